@@ -1,0 +1,1 @@
+//! Multi-process tests of the kalmap process group.
