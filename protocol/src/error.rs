@@ -1,0 +1,47 @@
+//! Errors of the protocol crate.
+
+use thiserror::Error;
+
+/// Everything that can go wrong while setting up kalmap communication.
+#[derive(Debug, Error)]
+pub enum ProtocolError {
+    /// The domain name is not usable as a file-name prefix.
+    #[error("invalid domain name {name:?}: {reason}")]
+    InvalidDomain { name: String, reason: &'static str },
+    /// Building the iceoryx2 configuration failed.
+    #[error("iceoryx2 config for domain {domain:?}: {detail}")]
+    Config { domain: String, detail: String },
+    /// Creating an iceoryx2 node failed.
+    #[error("creating node {name:?}: {detail}")]
+    Node { name: String, detail: String },
+    /// Opening or creating a service failed (after retries for transient errors).
+    #[error("service {service:?} ({pattern}): {detail}")]
+    Service {
+        service: String,
+        pattern: &'static str,
+        detail: String,
+    },
+    /// Removing domain files failed.
+    #[error("removing domain files: {0}")]
+    Io(#[from] std::io::Error),
+    /// A string does not name a known enum value.
+    #[error("unknown {what} {value:?} (expected one of: {expected})")]
+    UnknownValue {
+        what: &'static str,
+        value: String,
+        expected: &'static str,
+    },
+    /// A string does not fit its fixed-capacity message field.
+    #[error("{field} is {len} bytes, at most {max} fit")]
+    TooLong {
+        field: &'static str,
+        len: usize,
+        max: usize,
+    },
+    /// iceoryx2 fixed-capacity strings hold ASCII only (no NUL).
+    #[error("{field} must be ASCII without NUL")]
+    NotAscii { field: &'static str },
+    /// A numeric wire value does not map to a known enum value.
+    #[error("invalid {what} value {value}")]
+    InvalidWireValue { what: &'static str, value: u32 },
+}

@@ -1,0 +1,37 @@
+//! Control input of the robot.
+
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+use crate::{MotionModel, ProtocolError};
+
+/// A control command, held from `stamp_ns` until the next `Odometry` message.
+///
+/// `model` selects which fields are meaningful: [`MotionModel::Unicycle`] uses `v_mps` and
+/// `omega_radps`; [`MotionModel::Ackermann`] uses `v_mps` and `steer_rad`. Unused fields are 0.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("kalmap::Odometry")]
+pub struct Odometry {
+    pub stamp_ns: u64,
+    pub seq: u64,
+    /// Forward speed (m/s).
+    pub v_mps: f64,
+    /// Yaw rate (rad/s), unicycle model.
+    pub omega_radps: f64,
+    /// Steering angle (rad), Ackermann model.
+    pub steer_rad: f64,
+    /// [`MotionModel`] as u32.
+    pub model: u32,
+    #[serde(skip)]
+    pub _pad: u32,
+}
+
+const _: () = assert!(size_of::<Odometry>() == 48);
+
+impl Odometry {
+    /// The decoded motion model.
+    pub fn motion_model(&self) -> Result<MotionModel, ProtocolError> {
+        MotionModel::try_from(self.model)
+    }
+}

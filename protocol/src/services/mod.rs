@@ -1,0 +1,180 @@
+//! Service names and one `open_or_create` builder per service.
+//!
+//! Every kalmap process opens services only through these functions, so the QoS in
+//! [`qos`] is the same no matter which process starts first.
+//!
+//! Each pub-sub service has a paired **event service with the same name** (the messaging
+//! pattern is part of the service identity): publishers `notify()` after each `send()`,
+//! receivers attach a listener to a WaitSet. The mode service has two event services:
+//! [`names::MODE`] (client → estimator: "request pending") and [`names::MODE_REPLY`]
+//! (estimator → clients: "response sent").
+
+pub mod qos;
+pub mod retry;
+
+use iceoryx2::prelude::IceoryxSend;
+use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::prelude::{Node, ServiceName};
+use iceoryx2::service::builder::publish_subscribe::Builder as PubSubBuilder;
+use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
+
+use crate::{
+    Estimate, GroundTruth, Ipc, ModeReply, ModeRequest, Odometry, ProtocolError, Scan, StateHeader,
+};
+use qos::PubSubQos;
+use retry::with_retry;
+
+/// Service names (also the MCAP topic names with a leading `/`).
+pub mod names {
+    pub const ODOMETRY: &str = "kalmap/odometry";
+    pub const GROUND_TRUTH: &str = "kalmap/ground_truth";
+    pub const SCAN: &str = "kalmap/scan";
+    pub const ESTIMATE: &str = "kalmap/estimate";
+    pub const STATE: &str = "kalmap/state";
+    pub const MODE: &str = "kalmap/mode";
+    /// Event-only service: the estimator notifies it after answering a mode request.
+    pub const MODE_REPLY: &str = "kalmap/mode_reply";
+
+    /// All pub-sub topics, in the order the logger records them.
+    pub const TOPICS: &[&str] = &[ODOMETRY, GROUND_TRUTH, SCAN, ESTIMATE, STATE];
+}
+
+/// Port factory of a pub-sub service.
+pub type PubSub<T, H = ()> = publish_subscribe::PortFactory<Ipc, T, H>;
+/// Port factory of an event service.
+pub type Events = event::PortFactory<Ipc>;
+/// Port factory of the mode request-response service.
+pub type ModeService = request_response::PortFactory<Ipc, ModeRequest, (), ModeReply, ()>;
+
+fn service_name(name: &str) -> Result<ServiceName, ProtocolError> {
+    ServiceName::new(name).map_err(|e| ProtocolError::Service {
+        service: name.to_owned(),
+        pattern: "name",
+        detail: format!("{e:?}"),
+    })
+}
+
+fn apply<P, H>(b: PubSubBuilder<P, H, Ipc>, q: &PubSubQos) -> PubSubBuilder<P, H, Ipc>
+where
+    P: core::fmt::Debug + IceoryxSend + ?Sized,
+    H: core::fmt::Debug + ZeroCopySend,
+{
+    b.history_size(q.history)
+        .subscriber_max_buffer_size(q.buffer)
+        .subscriber_max_borrowed_samples(q.borrowed)
+        .max_subscribers(q.max_subscribers)
+        .max_publishers(q.max_publishers)
+        .max_nodes(q.max_nodes)
+        // Never let a stuck subscriber block a publisher (upstream #314).
+        .enable_safe_overflow(true)
+}
+
+fn fixed<T>(node: &Node<Ipc>, name: &str, q: &PubSubQos) -> Result<PubSub<T>, ProtocolError>
+where
+    T: core::fmt::Debug + ZeroCopySend,
+{
+    let sn = service_name(name)?;
+    with_retry(node, name, "publish-subscribe", || {
+        apply(node.service_builder(&sn).publish_subscribe::<T>(), q).open_or_create()
+    })
+}
+
+/// `kalmap/odometry` ([`qos::INPUT_QOS`]).
+pub fn odometry_service(node: &Node<Ipc>) -> Result<PubSub<Odometry>, ProtocolError> {
+    fixed(node, names::ODOMETRY, &qos::INPUT_QOS)
+}
+
+/// `kalmap/ground_truth` ([`qos::INPUT_QOS`]).
+pub fn ground_truth_service(node: &Node<Ipc>) -> Result<PubSub<GroundTruth>, ProtocolError> {
+    fixed(node, names::GROUND_TRUTH, &qos::INPUT_QOS)
+}
+
+/// `kalmap/scan` ([`qos::INPUT_QOS`]).
+pub fn scan_service(node: &Node<Ipc>) -> Result<PubSub<Scan>, ProtocolError> {
+    fixed(node, names::SCAN, &qos::INPUT_QOS)
+}
+
+/// `kalmap/estimate` ([`qos::ESTIMATE_QOS`]). Publish with [`crate::loan_default`].
+pub fn estimate_service(node: &Node<Ipc>) -> Result<PubSub<Estimate>, ProtocolError> {
+    fixed(node, names::ESTIMATE, &qos::ESTIMATE_QOS)
+}
+
+/// `kalmap/state`: `[f64]` slices with a [`StateHeader`] ([`qos::STATE_QOS`]); layout in
+/// [`crate::messages::state`]. Create the publisher with
+/// `.initial_max_slice_len(qos::STATE_INITIAL_SLICE_LEN)` and
+/// `.allocation_strategy(AllocationStrategy::PowerOfTwo)`.
+pub fn state_service(node: &Node<Ipc>) -> Result<PubSub<[f64], StateHeader>, ProtocolError> {
+    let sn = service_name(names::STATE)?;
+    let q = &qos::STATE_QOS;
+    with_retry(node, names::STATE, "publish-subscribe", || {
+        apply(
+            node.service_builder(&sn)
+                .publish_subscribe::<[f64]>()
+                .user_header::<StateHeader>(),
+            q,
+        )
+        .open_or_create()
+    })
+}
+
+/// `kalmap/mode` request-response (estimator = server, tools = clients).
+pub fn mode_service(node: &Node<Ipc>) -> Result<ModeService, ProtocolError> {
+    let sn = service_name(names::MODE)?;
+    with_retry(node, names::MODE, "request-response", || {
+        node.service_builder(&sn)
+            .request_response::<ModeRequest, ModeReply>()
+            .max_servers(qos::MODE_MAX_SERVERS)
+            .max_clients(qos::MODE_MAX_CLIENTS)
+            .max_active_requests_per_client(qos::MODE_MAX_ACTIVE_REQUESTS_PER_CLIENT)
+            .max_response_buffer_size(qos::MODE_RESPONSE_BUFFER)
+            .open_or_create()
+    })
+}
+
+/// The event service named `name` (pair of a pub-sub or request-response service).
+pub fn event_service(node: &Node<Ipc>, name: &str) -> Result<Events, ProtocolError> {
+    let sn = service_name(name)?;
+    with_retry(node, name, "event", || {
+        node.service_builder(&sn)
+            .event()
+            .max_listeners(qos::EVENT_MAX_LISTENERS)
+            .max_notifiers(qos::EVENT_MAX_NOTIFIERS)
+            .max_nodes(qos::EVENT_MAX_NODES)
+            .open_or_create()
+    })
+}
+
+/// Event pair of `kalmap/odometry`.
+pub fn odometry_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::ODOMETRY)
+}
+
+/// Event pair of `kalmap/ground_truth`.
+pub fn ground_truth_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::GROUND_TRUTH)
+}
+
+/// Event pair of `kalmap/scan`.
+pub fn scan_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::SCAN)
+}
+
+/// Event pair of `kalmap/estimate`.
+pub fn estimate_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::ESTIMATE)
+}
+
+/// Event pair of `kalmap/state`.
+pub fn state_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::STATE)
+}
+
+/// "Request pending" events for the estimator (client notifies after sending a request).
+pub fn mode_request_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::MODE)
+}
+
+/// "Reply sent" events for clients (estimator notifies after responding).
+pub fn mode_reply_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::MODE_REPLY)
+}

@@ -1,0 +1,2 @@
+mod ipc;
+mod serde_json_roundtrip;

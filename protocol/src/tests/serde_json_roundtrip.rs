@@ -1,0 +1,177 @@
+//! Every message survives JSON bit-exactly (serde_json `float_roundtrip`), which the
+//! logger and replay rely on.
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::*;
+
+fn roundtrip<T: Serialize + DeserializeOwned + PartialEq + core::fmt::Debug>(v: &T) -> T {
+    let text = serde_json::to_string(v).expect("serialize");
+    assert!(
+        !text.contains("_pad"),
+        "padding must not be serialized: {text}"
+    );
+    let back: T = serde_json::from_str(&text).expect("deserialize");
+    assert_eq!(&back, v, "{text}");
+    back
+}
+
+/// Awkward values: many digits, subnormal, negative zero, extremes.
+const F: [f64; 6] = [
+    0.1 + 0.2,
+    std::f64::consts::PI,
+    -1.0e-310,
+    f64::MAX,
+    -0.0,
+    123_456.789_012_345_68,
+];
+
+#[test]
+fn odometry() {
+    let o = Odometry {
+        stamp_ns: u64::MAX,
+        seq: 7,
+        v_mps: F[0],
+        omega_radps: F[1],
+        steer_rad: F[2],
+        model: MotionModel::Ackermann.as_u32(),
+        _pad: 0,
+    };
+    let back = roundtrip(&o);
+    assert_eq!(back.omega_radps.to_bits(), F[1].to_bits());
+    assert_eq!(back.steer_rad.to_bits(), F[2].to_bits());
+}
+
+#[test]
+fn ground_truth() {
+    roundtrip(&GroundTruth {
+        stamp_ns: 1,
+        seq: 2,
+        x_m: F[3],
+        y_m: F[4],
+        theta_rad: F[5],
+    });
+}
+
+#[test]
+fn scan() {
+    let mut s = Scan {
+        stamp_ns: 5,
+        seq: 9,
+        ..Scan::default()
+    };
+    for (i, f) in F.iter().enumerate() {
+        assert!(
+            s.observations
+                .push(RangeBearing {
+                    landmark_id: if i == 0 { UNKNOWN_LANDMARK } else { i as u32 },
+                    _pad: 0,
+                    range_m: *f,
+                    bearing_rad: -f,
+                })
+                .is_ok()
+        );
+    }
+    let back = roundtrip(&s);
+    assert_eq!(back.observations.len(), F.len());
+    assert!(!back.observations[0].has_id());
+    let json = serde_json::to_value(&s).expect("value");
+    assert!(json["observations"].is_array());
+}
+
+#[test]
+fn scan_capacity_is_enforced_on_deserialize() {
+    let obs: Vec<_> = (0..MAX_OBSERVATIONS + 1)
+        .map(|i| serde_json::json!({"landmark_id": i, "range_m": 1.0, "bearing_rad": 0.0}))
+        .collect();
+    let text = serde_json::json!({"stamp_ns": 0, "seq": 0, "observations": obs}).to_string();
+    assert!(serde_json::from_str::<Scan>(&text).is_err());
+}
+
+#[test]
+fn estimate() {
+    // Built on the heap here; publishers use loan_default instead.
+    let mut e = Box::new(Estimate {
+        stamp_ns: 10,
+        seq: 11,
+        mode: Mode::PriorSlam.as_u32(),
+        flags: estimate_flags::INITIALIZED | estimate_flags::SCAN_STALE,
+        association: Association::Jcbb.as_u32(),
+        _pad: 0,
+        x_m: F[0],
+        y_m: F[1],
+        theta_rad: F[2],
+        pose_cov: [F[0], F[1], F[2], F[3], F[4], F[5], 1.0, 2.0, 3.0],
+        input_seq: 12,
+        observations_used: 13,
+        observations_rejected: 14,
+        inputs_dropped: 15,
+        steps: 16,
+        estimator_instance: 0xdead_beef_cafe_f00d,
+        landmarks_total: 2,
+        landmarks: StaticVec::new(),
+    });
+    for id in 0..2 {
+        assert!(
+            e.landmarks
+                .push(LandmarkEstimate {
+                    landmark_id: id,
+                    _pad: 0,
+                    x_m: F[id as usize],
+                    y_m: F[5],
+                    cov_m2: [F[0], 0.0, 0.0, F[1]],
+                })
+                .is_ok()
+        );
+    }
+    let back = roundtrip(&*e);
+    assert_eq!(back.mode().ok(), Some(Mode::PriorSlam));
+    assert!(back.has_flag(estimate_flags::SCAN_STALE));
+    assert!(!back.has_flag(estimate_flags::ODOMETRY_STALE));
+}
+
+#[test]
+fn state_header() {
+    roundtrip(&StateHeader {
+        stamp_ns: 1,
+        seq: 2,
+        mode: 1,
+        n_landmarks: 3,
+        input_seq: 4,
+        estimator_instance: 5,
+        association: 2,
+        _pad: 0,
+    });
+}
+
+#[test]
+fn mode_request_and_reply() {
+    let req = ModeRequest::new(3, Mode::Localization, Association::Known)
+        .with_map_path("/maps/map-1.json")
+        .and_then(|r| r.with_prior_path(""))
+        .expect("fits");
+    let back = roundtrip(&req);
+    assert_eq!(static_str(&back.map_path), "/maps/map-1.json");
+    assert!(
+        ModeRequest::default()
+            .with_prior_path(&"x".repeat(256))
+            .is_err()
+    );
+    assert!(ModeRequest::default().with_map_path("/maps/ü").is_err());
+
+    let mut rep = ModeReply {
+        request_seq: 3,
+        previous_mode: 1,
+        new_mode: 0,
+        association: 1,
+        accepted: 1,
+        first_estimate_seq: 99,
+        ..ModeReply::default()
+    };
+    rep.set_reason(&"é".repeat(300)); // non-ASCII replaced, truncated to capacity
+    assert_eq!(rep.reason.as_bytes_const().len(), REASON_CAPACITY);
+    assert!(static_str(&rep.reason).starts_with("???"));
+    let back = roundtrip(&rep);
+    assert!(back.is_accepted());
+}
