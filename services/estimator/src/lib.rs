@@ -1,1 +1,18 @@
-//! placeholder
+//! kalmap's estimation core: an EKF for planar range-bearing localization, SLAM and
+//! prior-SLAM, as a library with no IPC. `main.rs` wraps it in the estimator process.
+//!
+//! Conventions: SI units, angles in (−π, π], frames `map` → `base_link` (REP 103/105), pose
+//! `(x, y, θ)`. nalgebra matrices are column-major; anything leaving the process is row-major.
+
+pub mod angle;
+pub mod chi2;
+pub mod filter;
+pub mod map;
+pub mod motion;
+pub mod observation;
+pub mod pipeline;
+pub mod state;
+
+pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UpdateOutcome};
+pub use map::{LandmarkMap, MapLandmark};
+pub use pipeline::{Estimator, Input};

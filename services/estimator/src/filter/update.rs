@@ -1,0 +1,236 @@
+//! Observation updates and landmark initialisation.
+//!
+//! H has at most two non-zero blocks (robot 2×3, one landmark 2×2), so `W = P Hᵀ` costs O(N),
+//! and the covariance update `P ← P − W S⁻¹ Wᵀ` is a symmetric rank-2 downdate costing O(N²).
+//! The lower triangle is computed and mirrored, so P stays exactly symmetric. With the optimal
+//! gain this equals the Joseph form `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic.
+
+use super::{Ekf, Mode, Observation};
+use crate::angle::wrap_angle;
+use crate::state::POSE_DIM;
+use nalgebra::{Matrix2, Matrix2x3, Matrix2xX, Vector2};
+
+/// What happened to one observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UpdateOutcome {
+    /// Fused; `nis` is the normalised innovation squared.
+    Used { nis: f64 },
+    /// A new landmark entered the state at this index.
+    Initialised { index: usize },
+    /// Outside the χ² gate; not fused.
+    Rejected { nis: f64 },
+    /// Localization: the id is not in the map.
+    UnknownLandmark,
+    /// Non-finite values, zero range, or a singular innovation covariance.
+    Degenerate,
+}
+
+/// The innovation with its bearing wrapped to (−π, π].
+pub(crate) fn innovation(measured: &Vector2<f64>, predicted: &Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(
+        measured[0] - predicted[0],
+        wrap_angle(measured[1] - predicted[1]),
+    )
+}
+
+impl Ekf {
+    /// Processes one observation with known association.
+    pub fn update(&mut self, observation: &Observation) -> UpdateOutcome {
+        let z = observation.z.as_vector();
+        if !(z.iter().all(|v| v.is_finite()) && z[0] > 0.0) {
+            self.counters.observations_degenerate += 1;
+            return UpdateOutcome::Degenerate;
+        }
+        let pose = self.state.pose();
+        let r = self.config.measurement_cov();
+        let id = observation.landmark_id;
+        let outcome = match self.mode {
+            Mode::Localization => match self.fixed_map.get(id).copied() {
+                None => UpdateOutcome::UnknownLandmark,
+                Some(landmark) => match self.config.sensor.predict(&pose, &landmark.position_m) {
+                    Some(pred) => {
+                        let hl = pred.jac_landmark;
+                        let r_eff = r + hl * landmark.cov_m2 * hl.transpose();
+                        self.kalman_update(
+                            Some(pred.jac_pose),
+                            None,
+                            innovation(&z, &pred.z),
+                            r_eff,
+                            true,
+                        )
+                    }
+                    None => UpdateOutcome::Degenerate,
+                },
+            },
+            Mode::Slam | Mode::PriorSlam => match self.state.landmark_index(id) {
+                Some(index) => {
+                    let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
+                    match self.config.sensor.predict(&pose, &landmark) {
+                        Some(pred) => self.kalman_update(
+                            Some(pred.jac_pose),
+                            Some((index, pred.jac_landmark)),
+                            innovation(&z, &pred.z),
+                            r,
+                            true,
+                        ),
+                        None => UpdateOutcome::Degenerate,
+                    }
+                }
+                None => self.initialise_landmark(observation),
+            },
+        };
+        match outcome {
+            UpdateOutcome::Used { nis } => {
+                self.counters.observations_used += 1;
+                self.counters.nis_sum += nis;
+            }
+            UpdateOutcome::Rejected { .. } => self.counters.observations_rejected += 1,
+            UpdateOutcome::Degenerate => self.counters.observations_degenerate += 1,
+            UpdateOutcome::Initialised { .. } => self.counters.landmarks_initialised += 1,
+            UpdateOutcome::UnknownLandmark => self.counters.observations_unknown += 1,
+        }
+        outcome
+    }
+
+    /// Processes a scan's observations one after the other, in order.
+    pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<UpdateOutcome> {
+        observations.iter().map(|o| self.update(o)).collect()
+    }
+
+    /// Undelayed initialisation from the inverse observation model, with the full
+    /// cross-covariance: `P_ll = G_r P_rr G_rᵀ + G_z R G_zᵀ`, `P_l· = G_r P_r·`.
+    fn initialise_landmark(&mut self, observation: &Observation) -> UpdateOutcome {
+        let pose = self.state.pose();
+        let init = self.config.sensor.initialise(&pose, &observation.z);
+        if !init.position.iter().all(|v| v.is_finite()) {
+            return UpdateOutcome::Degenerate;
+        }
+        let n = self.state.dim();
+        let gr = init.jac_pose;
+        let gz = init.jac_measurement;
+        let p_rr = self.state.pose_cov();
+        let cov_ll =
+            gr * p_rr * gr.transpose() + gz * self.config.measurement_cov() * gz.transpose();
+        let mut cross = Matrix2xX::zeros(n);
+        let cov = &self.state.cov;
+        for j in 0..n {
+            let column = nalgebra::Vector3::new(cov[(0, j)], cov[(1, j)], cov[(2, j)]);
+            cross.set_column(j, &(gr * column));
+        }
+        let index =
+            self.state
+                .push_landmark(observation.landmark_id, init.position, cov_ll, &cross);
+        UpdateOutcome::Initialised { index }
+    }
+
+    /// Fuses a direct observation of landmark position (a prior): H = [0 … I₂ … 0].
+    pub(crate) fn fuse_position_prior(
+        &mut self,
+        index: usize,
+        position: &Vector2<f64>,
+        cov: &Matrix2<f64>,
+    ) -> UpdateOutcome {
+        let current = self.state.mean.fixed_rows::<2>(index).into_owned();
+        self.kalman_update(
+            None,
+            Some((index, Matrix2::identity())),
+            position - current,
+            *cov,
+            false,
+        )
+    }
+
+    /// The sparse EKF update. `jac_pose` is H's robot block, `jac_landmark` its landmark block at
+    /// the given state index. Does not touch the counters.
+    pub(crate) fn kalman_update(
+        &mut self,
+        jac_pose: Option<Matrix2x3<f64>>,
+        jac_landmark: Option<(usize, Matrix2<f64>)>,
+        nu: Vector2<f64>,
+        r: Matrix2<f64>,
+        gated: bool,
+    ) -> UpdateOutcome {
+        let n = self.state.dim();
+        let w = &mut self.scratch_pht;
+        w.clear();
+        w.resize(n, [0.0; 2]);
+        let p = self.state.cov.as_slice(); // column-major, symmetric: column c = row c
+
+        // W = P Hᵀ, one column of P per non-zero column of H.
+        let mut add_column = |col: usize, h0: f64, h1: f64| {
+            let column = &p[col * n..(col + 1) * n];
+            for (wi, &pc) in w.iter_mut().zip(column) {
+                wi[0] += pc * h0;
+                wi[1] += pc * h1;
+            }
+        };
+        if let Some(h) = jac_pose {
+            for c in 0..POSE_DIM {
+                add_column(c, h[(0, c)], h[(1, c)]);
+            }
+        }
+        if let Some((k, h)) = jac_landmark {
+            for c in 0..2 {
+                add_column(k + c, h[(0, c)], h[(1, c)]);
+            }
+        }
+
+        // S = H W + R.
+        let mut s = r;
+        for a in 0..2 {
+            for b in 0..2 {
+                let mut acc = 0.0;
+                if let Some(h) = jac_pose {
+                    for c in 0..POSE_DIM {
+                        acc += h[(a, c)] * w[c][b];
+                    }
+                }
+                if let Some((k, h)) = jac_landmark {
+                    for c in 0..2 {
+                        acc += h[(a, c)] * w[k + c][b];
+                    }
+                }
+                s[(a, b)] += acc;
+            }
+        }
+        let s01 = 0.5 * (s[(0, 1)] + s[(1, 0)]);
+        let det = s[(0, 0)] * s[(1, 1)] - s01 * s01;
+        if !(det > 0.0 && det.is_finite()) {
+            return UpdateOutcome::Degenerate;
+        }
+        let s_inv = Matrix2::new(s[(1, 1)] / det, -s01 / det, -s01 / det, s[(0, 0)] / det);
+        let nis = nu.dot(&(s_inv * nu));
+        if gated && !(nis <= self.gate_nis) {
+            return UpdateOutcome::Rejected { nis };
+        }
+
+        // K = W S⁻¹; x += K ν.
+        let (i00, i01, i11) = (s_inv[(0, 0)], s_inv[(0, 1)], s_inv[(1, 1)]);
+        let mean = self.state.mean.as_mut_slice();
+        for (x, wi) in mean.iter_mut().zip(w.iter()) {
+            let k0 = wi[0] * i00 + wi[1] * i01;
+            let k1 = wi[0] * i01 + wi[1] * i11;
+            *x += k0 * nu[0] + k1 * nu[1];
+        }
+        mean[2] = wrap_angle(mean[2]);
+
+        // P −= K Wᵀ on the lower triangle, then mirror.
+        let p = self.state.cov.as_mut_slice();
+        for j in 0..n {
+            let wj = w[j];
+            let column = &mut p[j * n..(j + 1) * n];
+            for i in j..n {
+                let wi = w[i];
+                let k0 = wi[0] * i00 + wi[1] * i01;
+                let k1 = wi[0] * i01 + wi[1] * i11;
+                column[i] -= k0 * wj[0] + k1 * wj[1];
+            }
+        }
+        for j in 0..n {
+            for i in (j + 1)..n {
+                p[i * n + j] = p[j * n + i];
+            }
+        }
+        UpdateOutcome::Used { nis }
+    }
+}

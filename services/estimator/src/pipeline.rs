@@ -1,0 +1,110 @@
+//! Time-ordered processing of inputs: the one code path shared by `kalmap eval` and the
+//! estimator process, so both produce the same estimates bit for bit.
+//!
+//! A control stamped `t` holds from `t` until the next control. Each input first predicts the
+//! state from the previous input's stamp to its own with the control in force, then applies
+//! itself. Inputs older than the last processed stamp are refused (the process reorders within
+//! a window before calling this).
+
+use crate::filter::{Ekf, Observation, UpdateOutcome};
+use nalgebra::Vector2;
+
+/// One input of the estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// A control `(v_mps, omega_radps)` (or the model's two components) held from `stamp_ns`.
+    Control {
+        stamp_ns: u64,
+        control: Vector2<f64>,
+    },
+    /// A scan of observations taken at `stamp_ns`.
+    Scan {
+        stamp_ns: u64,
+        observations: Vec<Observation>,
+    },
+}
+
+impl Input {
+    pub fn stamp_ns(&self) -> u64 {
+        match self {
+            Input::Control { stamp_ns, .. } | Input::Scan { stamp_ns, .. } => *stamp_ns,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("input stamped {stamp_ns} ns is older than the last processed input ({last_ns} ns)")]
+pub struct OutOfOrder {
+    pub stamp_ns: u64,
+    pub last_ns: u64,
+}
+
+/// The filter plus its clock and the control in force.
+#[derive(Debug)]
+pub struct Estimator {
+    ekf: Ekf,
+    last_stamp_ns: Option<u64>,
+    control: Vector2<f64>,
+    inputs_processed: u64,
+    inputs_refused: u64,
+}
+
+impl Estimator {
+    pub fn new(ekf: Ekf) -> Self {
+        Self {
+            ekf,
+            last_stamp_ns: None,
+            control: Vector2::zeros(),
+            inputs_processed: 0,
+            inputs_refused: 0,
+        }
+    }
+
+    pub fn ekf(&self) -> &Ekf {
+        &self.ekf
+    }
+
+    /// Direct access, e.g. for mode switches between inputs.
+    pub fn ekf_mut(&mut self) -> &mut Ekf {
+        &mut self.ekf
+    }
+
+    pub fn last_stamp_ns(&self) -> Option<u64> {
+        self.last_stamp_ns
+    }
+
+    pub fn inputs_processed(&self) -> u64 {
+        self.inputs_processed
+    }
+
+    pub fn inputs_refused(&self) -> u64 {
+        self.inputs_refused
+    }
+
+    /// Predicts from the last stamp to `stamp_ns` with the control in force.
+    fn advance_to(&mut self, stamp_ns: u64) -> Result<(), OutOfOrder> {
+        if let Some(last_ns) = self.last_stamp_ns {
+            if stamp_ns < last_ns {
+                self.inputs_refused += 1;
+                return Err(OutOfOrder { stamp_ns, last_ns });
+            }
+            let dt_s = (stamp_ns - last_ns) as f64 * 1e-9;
+            self.ekf.predict(&self.control, dt_s);
+        }
+        self.last_stamp_ns = Some(stamp_ns);
+        Ok(())
+    }
+
+    /// Processes one input; returns the outcome of each observation of a scan.
+    pub fn process(&mut self, input: &Input) -> Result<Vec<UpdateOutcome>, OutOfOrder> {
+        self.advance_to(input.stamp_ns())?;
+        self.inputs_processed += 1;
+        Ok(match input {
+            Input::Control { control, .. } => {
+                self.control = *control;
+                Vec::new()
+            }
+            Input::Scan { observations, .. } => self.ekf.update_scan(observations),
+        })
+    }
+}

@@ -1,0 +1,16 @@
+//! Simulation: world, scenario, waypoint controller, robot and sensor.
+
+mod controller;
+mod rng;
+mod robot;
+mod scenario;
+mod scenario_builtins;
+mod sensor;
+mod world;
+
+pub use controller::WaypointController;
+pub use rng::{Stream, stream_rng};
+pub use robot::{RobotSim, RobotTick};
+pub use scenario::{PathConfig, PriorConfig, Scenario, ScenarioError, SensorConfig, WorldConfig};
+pub use sensor::{SensorSim, TrueObservation};
+pub use world::World;

@@ -1,0 +1,82 @@
+//! The simulated range-bearing sensor: range and field-of-view limits, Gaussian noise, a fixed
+//! scan period, true landmark ids.
+
+use super::rng::{Stream, stream_rng};
+use super::scenario::SensorConfig;
+use super::world::World;
+use kalmap_estimator::angle::wrap_angle;
+use kalmap_estimator::observation::RangeBearingModel;
+use nalgebra::Vector3;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// A noisy observation with the id of the landmark that caused it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueObservation {
+    pub landmark_id: u32,
+    pub range_m: f64,
+    pub bearing_rad: f64,
+}
+
+pub(crate) fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    rng.sample(StandardNormal)
+}
+
+#[derive(Debug, Clone)]
+pub struct SensorSim {
+    world: World,
+    config: SensorConfig,
+    model: RangeBearingModel,
+    epoch_ns: u64,
+    period_ns: u64,
+    rng: ChaCha8Rng,
+}
+
+impl SensorSim {
+    pub fn new(world: World, config: SensorConfig, epoch_ns: u64, seed: u64) -> Self {
+        Self {
+            model: RangeBearingModel::new(config.offset_m),
+            period_ns: (config.period_s * 1e9).round() as u64,
+            world,
+            config,
+            epoch_ns,
+            rng: stream_rng(seed, Stream::Sensor),
+        }
+    }
+
+    /// Whether a scan is taken at `stamp_ns` (every `period_s` from the epoch).
+    pub fn is_due(&self, stamp_ns: u64) -> bool {
+        stamp_ns >= self.epoch_ns && (stamp_ns - self.epoch_ns) % self.period_ns.max(1) == 0
+    }
+
+    /// Scans from the true pose, if a scan is due at `stamp_ns`. Landmarks in id order.
+    pub fn observe(&mut self, stamp_ns: u64, truth: &Vector3<f64>) -> Option<Vec<TrueObservation>> {
+        if !self.is_due(stamp_ns) {
+            return None;
+        }
+        let mut scan = Vec::new();
+        let half_fov = 0.5 * self.config.fov_rad;
+        for (id, position) in &self.world.landmarks {
+            let Some(pred) = self.model.predict(truth, position) else {
+                continue;
+            };
+            let (range, bearing) = (pred.z[0], pred.z[1]);
+            if range > self.config.max_range_m || bearing.abs() > half_fov {
+                continue;
+            }
+            // Draw both numbers for every visible landmark so the stream stays aligned.
+            let noisy_range = range + self.config.range_sigma_m * gaussian(&mut self.rng);
+            let noisy_bearing =
+                wrap_angle(bearing + self.config.bearing_sigma_rad * gaussian(&mut self.rng));
+            if noisy_range > 0.0 {
+                scan.push(TrueObservation {
+                    landmark_id: *id,
+                    range_m: noisy_range,
+                    bearing_rad: noisy_bearing,
+                });
+            }
+        }
+        Some(scan)
+    }
+}

@@ -1,0 +1,3 @@
+//! One module per `kalmap` subcommand.
+
+pub mod eval;
