@@ -1,0 +1,128 @@
+//! A small synthetic world for tests that need no simulator: landmarks on a ring, a robot
+//! circling inside it, noise from a fixed linear congruential stream (reproducible, no deps).
+
+use kalmap_estimator::filter::{FilterConfig, Observation};
+use kalmap_estimator::motion::{MotionModel, VelocityModel, VelocityNoise};
+use kalmap_estimator::observation::{RangeBearing, RangeBearingModel};
+use kalmap_estimator::{Ekf, Input};
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+/// Deterministic standard normals (Box–Muller over a 64-bit LCG).
+pub struct Normals(u64);
+
+impl Normals {
+    pub fn new(seed: u64) -> Self {
+        Self(
+            seed.wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407),
+        )
+    }
+    fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    pub fn next(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform(), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+pub fn config() -> FilterConfig {
+    FilterConfig {
+        range_sigma_m: 0.1,
+        bearing_sigma_rad: 0.01,
+        gate_probability: 0.999,
+        sensor: RangeBearingModel::new([0.2, 0.05]),
+    }
+}
+
+pub fn noise() -> VelocityNoise {
+    VelocityNoise {
+        v_const: 1e-4,
+        v_per_v2: 1e-3,
+        v_per_w2: 1e-4,
+        w_const: 1e-4,
+        w_per_v2: 1e-4,
+        w_per_w2: 1e-3,
+        additive: [1e-6, 1e-6, 1e-7],
+    }
+}
+
+pub fn new_ekf() -> Ekf {
+    Ekf::new(
+        config(),
+        Box::new(VelocityModel::new(noise())),
+        Vector3::zeros(),
+        Matrix3::from_diagonal_element(1e-4),
+    )
+}
+
+/// `n` landmarks on a ring of radius 12 m around (0, 8).
+pub fn ring_landmarks(n: usize) -> Vec<(u32, Vector2<f64>)> {
+    (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            (
+                k as u32 + 1,
+                Vector2::new(12.0 * a.cos(), 8.0 + 12.0 * a.sin()),
+            )
+        })
+        .collect()
+}
+
+/// Inputs of a robot circling at (v, ω) = (1, 0.125), scanning every 5th step of 0.1 s:
+/// landmarks within 9 m and ±90° are seen, at most `per_scan` per scan.
+pub fn circle_inputs(
+    steps: usize,
+    landmarks: &[(u32, Vector2<f64>)],
+    per_scan: usize,
+    seed: u64,
+) -> Vec<Input> {
+    let model = VelocityModel::new(noise());
+    let sensor = config().sensor;
+    let mut rng = Normals::new(seed);
+    let mut truth = Vector3::zeros();
+    let dt_ns = 100_000_000u64;
+    let mut inputs = Vec::new();
+    for k in 0..steps {
+        let stamp_ns = k as u64 * dt_ns;
+        let control = Vector2::new(1.0, 0.125);
+        let m = model.control_covariance(&control, 0.1);
+        let odometry =
+            control + Vector2::new(m[(0, 0)].sqrt() * rng.next(), m[(1, 1)].sqrt() * rng.next());
+        inputs.push(Input::Control {
+            stamp_ns,
+            control: odometry,
+        });
+        if k % 5 == 0 {
+            let mut observations = Vec::new();
+            for (id, l) in landmarks {
+                let Some(p) = sensor.predict(&truth, l) else {
+                    continue;
+                };
+                if p.z[0] < 9.0
+                    && p.z[1].abs() < std::f64::consts::FRAC_PI_2
+                    && observations.len() < per_scan
+                {
+                    let z = RangeBearing {
+                        range_m: p.z[0] + 0.1 * rng.next(),
+                        bearing_rad: p.z[1] + 0.01 * rng.next(),
+                    };
+                    observations.push(Observation {
+                        landmark_id: *id,
+                        z,
+                    });
+                }
+            }
+            inputs.push(Input::Scan {
+                stamp_ns,
+                observations,
+            });
+        }
+        truth = model.step(&truth, &control, 0.1).pose;
+    }
+    inputs
+}

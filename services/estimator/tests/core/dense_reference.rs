@@ -1,0 +1,163 @@
+//! The textbook dense EKF SLAM (full F, H and Joseph-form update) as a reference: the sparse
+//! filter must agree with it to 1e-9 (relative) after 1,000 steps with 50 landmarks.
+
+use super::common::{circle_inputs, config, new_ekf, noise, ring_landmarks};
+use kalmap_estimator::angle::wrap_angle;
+use kalmap_estimator::chi2;
+use kalmap_estimator::motion::{MotionModel, VelocityModel};
+use kalmap_estimator::{Estimator, Input};
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+use std::collections::HashMap;
+
+struct DenseEkf {
+    x: DVector<f64>,
+    p: DMatrix<f64>,
+    index: HashMap<u32, usize>,
+    last_ns: Option<u64>,
+    control: Vector2<f64>,
+    model: VelocityModel,
+    gate: f64,
+}
+
+impl DenseEkf {
+    fn new() -> Self {
+        Self {
+            x: DVector::zeros(3),
+            p: DMatrix::from_diagonal_element(3, 3, 1e-4),
+            index: HashMap::new(),
+            last_ns: None,
+            control: Vector2::zeros(),
+            model: VelocityModel::new(noise()),
+            gate: chi2::quantile(0.999, 2.0),
+        }
+    }
+
+    fn predict(&mut self, dt: f64) {
+        let n = self.x.len();
+        let pose = Vector3::new(self.x[0], self.x[1], self.x[2]);
+        let step = self.model.step(&pose, &self.control, dt);
+        let mut f = DMatrix::identity(n, n);
+        let mut g = DMatrix::zeros(n, 2);
+        for i in 0..3 {
+            for j in 0..3 {
+                f[(i, j)] = step.jac_pose[(i, j)];
+            }
+            for j in 0..2 {
+                g[(i, j)] = step.jac_control[(i, j)];
+            }
+        }
+        let m = self.model.control_covariance(&self.control, dt);
+        let m = DMatrix::from_fn(2, 2, |i, j| m[(i, j)]);
+        let mut q = DMatrix::zeros(n, n);
+        let qa = self.model.additive_noise(dt);
+        for i in 0..3 {
+            for j in 0..3 {
+                q[(i, j)] = qa[(i, j)];
+            }
+        }
+        self.p = &f * &self.p * f.transpose() + &g * m * g.transpose() + q;
+        for i in 0..3 {
+            self.x[i] = step.pose[i];
+        }
+    }
+
+    fn update(&mut self, id: u32, z: Vector2<f64>) {
+        let sensor = config().sensor;
+        let r = config().measurement_cov();
+        let r = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
+        let n = self.x.len();
+        let pose = Vector3::new(self.x[0], self.x[1], self.x[2]);
+        match self.index.get(&id) {
+            Some(&k) => {
+                let l = Vector2::new(self.x[k], self.x[k + 1]);
+                let pred = sensor.predict(&pose, &l).expect("valid geometry");
+                let mut h = DMatrix::zeros(2, n);
+                for i in 0..2 {
+                    for j in 0..3 {
+                        h[(i, j)] = pred.jac_pose[(i, j)];
+                    }
+                    for j in 0..2 {
+                        h[(i, k + j)] = pred.jac_landmark[(i, j)];
+                    }
+                }
+                let nu = DVector::from_vec(vec![z[0] - pred.z[0], wrap_angle(z[1] - pred.z[1])]);
+                let s = &h * &self.p * h.transpose() + &r;
+                let s_inv = s.clone().try_inverse().expect("S invertible");
+                if (nu.transpose() * &s_inv * &nu)[(0, 0)] > self.gate {
+                    return;
+                }
+                let k_gain = &self.p * h.transpose() * s_inv;
+                self.x += &k_gain * nu;
+                self.x[2] = wrap_angle(self.x[2]);
+                let i_kh = DMatrix::identity(n, n) - &k_gain * &h;
+                self.p = &i_kh * &self.p * i_kh.transpose() + &k_gain * r * k_gain.transpose();
+            }
+            None => {
+                let init = sensor.initialise(
+                    &pose,
+                    &kalmap_estimator::observation::RangeBearing {
+                        range_m: z[0],
+                        bearing_rad: z[1],
+                    },
+                );
+                let mut gx = DMatrix::zeros(n + 2, n);
+                for i in 0..n {
+                    gx[(i, i)] = 1.0;
+                }
+                let mut gz = DMatrix::zeros(n + 2, 2);
+                for i in 0..2 {
+                    for j in 0..3 {
+                        gx[(n + i, j)] = init.jac_pose[(i, j)];
+                    }
+                    for j in 0..2 {
+                        gz[(n + i, j)] = init.jac_measurement[(i, j)];
+                    }
+                }
+                self.p = &gx * &self.p * gx.transpose() + &gz * r * gz.transpose();
+                self.x = self.x.clone().insert_rows(n, 2, 0.0);
+                self.x[n] = init.position[0];
+                self.x[n + 1] = init.position[1];
+                self.index.insert(id, n);
+            }
+        }
+    }
+
+    fn process(&mut self, input: &Input) {
+        let stamp = input.stamp_ns();
+        if let Some(last) = self.last_ns {
+            let dt = (stamp - last) as f64 * 1e-9;
+            if dt > 0.0 {
+                self.predict(dt);
+            }
+        }
+        self.last_ns = Some(stamp);
+        match input {
+            Input::Control { control, .. } => self.control = *control,
+            Input::Scan { observations, .. } => {
+                for o in observations {
+                    self.update(o.landmark_id, o.z.as_vector());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn sparse_filter_equals_dense_reference() {
+    let landmarks = ring_landmarks(50);
+    let inputs = circle_inputs(1000, &landmarks, 6, 7);
+    let mut sparse = Estimator::new(new_ekf());
+    let mut dense = DenseEkf::new();
+    for input in &inputs {
+        sparse.process(input).expect("inputs are in order");
+        dense.process(input);
+    }
+    let state = sparse.ekf().state();
+    assert_eq!(state.landmark_count(), 50, "every landmark seen");
+    assert!(sparse.ekf().counters().observations_used > 500);
+    // Dense slots follow the same first-seen order, so the layouts coincide.
+    let x_err = (state.mean() - &dense.x).norm() / dense.x.norm();
+    let p_err = (state.cov() - &dense.p).norm() / dense.p.norm();
+    assert!(x_err < 1e-9, "mean differs: {x_err:e}");
+    assert!(p_err < 1e-9, "covariance differs: {p_err:e}");
+}

@@ -1,0 +1,7 @@
+//! The estimation core's tests, in one binary (one link step; nalgebra's layout).
+
+mod common;
+mod dense_reference;
+mod jacobians;
+mod long_run;
+mod modes;
