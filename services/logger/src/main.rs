@@ -1,1 +1,94 @@
-fn main() {}
+//! `kalmap-logger`: record every kalmap topic of a domain into an MCAP file.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context;
+use clap::Parser;
+use kalmap_logger::capture;
+use kalmap_logger::{FlushPolicy, Recorder};
+use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, create_node};
+use tracing_subscriber::EnvFilter;
+
+/// Record all kalmap topics (odometry, ground truth, scans, estimates, full state) of a
+/// domain into an MCAP file: JSON messages with JSON Schemas, one channel per topic
+/// (`/kalmap/odometry`, ...), log_time = publish_time = the message's stamp_ns.
+///
+/// Start it at any time: it picks up the latest sample of every topic (history 1), then
+/// records live data. Stop it with SIGINT or SIGTERM: the file is finished (seq-gap
+/// metadata, summary, indexes) and it exits 0.
+///
+/// Flush policy: messages are written in zstd chunks; a chunk is closed and handed to the
+/// OS every --flush-messages messages or every --flush-ms milliseconds, whichever is first,
+/// so a `kill -9` loses at most that much (the rest is readable without a summary).
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Isolation domain (iceoryx2 prefix + root path) of the process group.
+    #[arg(long, env = DOMAIN_ENV, default_value = DEFAULT_DOMAIN)]
+    domain: String,
+
+    /// Output file (parent directories are created).
+    #[arg(long, short)]
+    out: PathBuf,
+
+    /// Close a chunk after this many messages.
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
+    flush_messages: u64,
+
+    /// Close a chunk after this much wall time (ms) if anything is pending.
+    #[arg(long, default_value_t = 1000)]
+    flush_ms: u64,
+
+    /// Interval wakeup (ms) that picks up history samples and applies the time flush.
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
+    poll_ms: u64,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+
+    let node = create_node(&args.domain, "kalmap-logger").context("creating the node")?;
+    let run_meta = BTreeMap::from([
+        ("domain".to_owned(), args.domain.clone()),
+        ("pid".to_owned(), std::process::id().to_string()),
+        ("logger_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
+        (
+            "wall_start_unix_ns".to_owned(),
+            SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map(|d| d.as_nanos().to_string())
+                .unwrap_or_default(),
+        ),
+    ]);
+    let policy = FlushPolicy {
+        every_messages: args.flush_messages,
+        every: Duration::from_millis(args.flush_ms),
+    };
+    let mut rec = Recorder::create(&args.out, policy, run_meta)
+        .with_context(|| format!("opening {}", args.out.display()))?;
+
+    let out = args.out.display().to_string();
+    let reason = capture::run(&node, &mut rec, Duration::from_millis(args.poll_ms), || {
+        tracing::info!(domain = %args.domain, out = %out, "recording");
+    });
+    // Finish the file even when capture failed: everything recorded so far stays readable.
+    let counts = rec.finish().context("finishing the MCAP file")?;
+    let reason = reason.context("capture")?;
+    for (topic, c) in &counts {
+        tracing::info!(
+            topic,
+            messages = c.messages,
+            missing = c.missing,
+            resets = c.resets,
+            "recorded"
+        );
+    }
+    tracing::info!(?reason, out = %out, "stopped, file finished");
+    Ok(())
+}

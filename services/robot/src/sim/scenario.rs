@@ -153,7 +153,7 @@ fn default_initial_sigma() -> [f64; 3] {
     [0.01, 0.01, 0.001]
 }
 fn default_map_sigma() -> f64 {
-    0.01
+    0.001
 }
 
 impl Scenario {

@@ -31,7 +31,9 @@ fn base(
         },
         initial_pose,
         initial_pose_sigma: [0.01, 0.01, 0.001],
-        map_sigma_m: 0.01,
+        // A surveyed map (1 mm, like MRCLAM's Vicon landmarks). Localization treats map error as
+        // independent per observation, which is only honest while σ_map ≪ the pose σ.
+        map_sigma_m: 0.001,
         // Every built-in world has priors for two landmarks, so prior-slam works without a file.
         priors: Some(PriorConfig {
             ids: vec![3, 5],

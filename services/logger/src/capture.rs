@@ -1,0 +1,268 @@
+//! The iceoryx2 side of the logger: one subscriber + listener per topic, one WaitSet.
+//!
+//! The loop sleeps in the WaitSet until a publisher notifies (every kalmap publisher
+//! notifies the same-named event service after sending) or the poll interval fires. On
+//! every wakeup all listeners are drained and all subscribers are read until empty. The
+//! interval exists because history samples for a late joiner arrive *without* an event
+//! (they are pushed when the publisher next updates its connections) and to apply the
+//! time-based flush; it is not a busy poll.
+
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{CallbackProgression, Node, WaitSetBuilder};
+use iceoryx2::waitset::WaitSetRunResult;
+use kalmap_protocol::services::{self, qos};
+use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, ProtocolError, Scan, StateHeader};
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::recorder::{RecordError, Recorder};
+use crate::state_json::StateJson;
+use crate::topics::{self, Topic};
+
+#[derive(Debug, Error)]
+pub enum CaptureError {
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error("iceoryx2 {what}: {detail}")]
+    Ipc { what: &'static str, detail: String },
+}
+
+fn ipc_err(what: &'static str) -> impl Fn(&dyn core::fmt::Debug) -> CaptureError {
+    move |e| CaptureError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// Why the capture loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// SIGINT.
+    Interrupt,
+    /// SIGTERM.
+    Termination,
+}
+
+/// Messages that carry `stamp_ns` and `seq` (all fixed-size kalmap messages).
+pub trait Stamped {
+    fn stamp_seq(&self) -> (u64, u64);
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn stamp_seq(&self) -> (u64, u64) {
+                (self.stamp_ns, self.seq)
+            }
+        }
+    )*};
+}
+stamped!(Odometry, GroundTruth, Scan, Estimate);
+
+/// One recorded topic on the iceoryx2 side.
+trait Tap {
+    fn listener(&self) -> &Listener<Ipc>;
+    /// Record everything queued; returns the number of messages.
+    fn drain(&self, rec: &mut Recorder) -> Result<usize, CaptureError>;
+}
+
+struct FixedTap<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static> {
+    topic: Topic,
+    subscriber: Subscriber<Ipc, T, ()>,
+    listener: Listener<Ipc>,
+}
+
+impl<T> Tap for FixedTap<T>
+where
+    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Serialize + Stamped + 'static,
+{
+    fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    fn drain(&self, rec: &mut Recorder) -> Result<usize, CaptureError> {
+        let mut n = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| ipc_err("receive")(&e))?
+        {
+            let (stamp, seq) = sample.stamp_seq();
+            let publisher = sample.header().publisher_id().value();
+            rec.record(&self.topic, publisher, seq, stamp, &*sample)?;
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+struct StateTap {
+    subscriber: Subscriber<Ipc, [f64], StateHeader>,
+    listener: Listener<Ipc>,
+}
+
+impl Tap for StateTap {
+    fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    fn drain(&self, rec: &mut Recorder) -> Result<usize, CaptureError> {
+        let mut n = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| ipc_err("receive")(&e))?
+        {
+            let h = *sample.user_header();
+            let publisher = sample.header().publisher_id().value();
+            let json = StateJson::new(&h, sample.payload());
+            rec.record(&topics::STATE, publisher, h.seq, h.stamp_ns, &json)?;
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+fn fixed_tap<T>(
+    topic: Topic,
+    service: services::PubSub<T>,
+    events: services::Events,
+    buffer: usize,
+) -> Result<Box<dyn Tap>, CaptureError>
+where
+    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Serialize + Stamped + 'static,
+{
+    let subscriber = service
+        .subscriber_builder()
+        .buffer_size(buffer)
+        .create()
+        .map_err(|e| ipc_err("subscriber")(&e))?;
+    let listener = events
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc_err("listener")(&e))?;
+    Ok(Box::new(FixedTap {
+        topic,
+        subscriber,
+        listener,
+    }))
+}
+
+fn open_taps(node: &Node<Ipc>) -> Result<Vec<Box<dyn Tap>>, CaptureError> {
+    let input = qos::INPUT_QOS.buffer;
+    let mut taps = vec![
+        fixed_tap(
+            topics::ODOMETRY,
+            services::odometry_service(node)?,
+            services::odometry_events(node)?,
+            input,
+        )?,
+        fixed_tap(
+            topics::GROUND_TRUTH,
+            services::ground_truth_service(node)?,
+            services::ground_truth_events(node)?,
+            input,
+        )?,
+        fixed_tap(
+            topics::SCAN,
+            services::scan_service(node)?,
+            services::scan_events(node)?,
+            input,
+        )?,
+        fixed_tap(
+            topics::ESTIMATE,
+            services::estimate_service(node)?,
+            services::estimate_events(node)?,
+            qos::ESTIMATE_QOS.buffer,
+        )?,
+    ];
+    let state = services::state_service(node)?;
+    taps.push(Box::new(StateTap {
+        subscriber: state
+            .subscriber_builder()
+            .buffer_size(qos::STATE_QOS.buffer)
+            .create()
+            .map_err(|e| ipc_err("subscriber")(&e))?,
+        listener: services::state_events(node)?
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc_err("listener")(&e))?,
+    }));
+    Ok(taps)
+}
+
+fn drain_all(taps: &[Box<dyn Tap>], rec: &mut Recorder) -> Result<usize, CaptureError> {
+    let mut n = 0;
+    for tap in taps {
+        // Notifications collapse into counts; consume them so the fd is not ready again.
+        tap.listener()
+            .try_wait(|_| {})
+            .map_err(|e| ipc_err("listener wait")(&e))?;
+        n += tap.drain(rec)?;
+    }
+    Ok(n)
+}
+
+/// Record all topics of `node`'s domain into `rec` until SIGINT/SIGTERM.
+///
+/// `poll` is the interval wakeup (history pick-up + time-based flush). `on_ready` runs once
+/// the subscribers exist (tests use it to know when publishing starts to count).
+pub fn run(
+    node: &Node<Ipc>,
+    rec: &mut Recorder,
+    poll: Duration,
+    on_ready: impl FnOnce(),
+) -> Result<StopReason, CaptureError> {
+    let taps = open_taps(node)?;
+    let waitset = WaitSetBuilder::new()
+        .create::<Ipc>()
+        .map_err(|e| ipc_err("waitset")(&e))?;
+    let mut guards = Vec::with_capacity(taps.len());
+    for tap in &taps {
+        guards.push(
+            waitset
+                .attach_notification(tap.listener())
+                .map_err(|e| ipc_err("attach")(&e))?,
+        );
+    }
+    let tick = waitset
+        .attach_interval(poll)
+        .map_err(|e| ipc_err("attach interval")(&e))?;
+    // Poll once right away: history that is already there arrives without an event.
+    drain_all(&taps, rec)?;
+    on_ready();
+
+    let mut failure: Option<CaptureError> = None;
+    let result = waitset
+        .wait_and_process(|_id| {
+            let step = drain_all(&taps, rec).and_then(|_| Ok(rec.flush_if_due()?));
+            match step {
+                Ok(()) => CallbackProgression::Continue,
+                Err(e) => {
+                    failure = Some(e);
+                    CallbackProgression::Stop
+                }
+            }
+        })
+        .map_err(|e| ipc_err("waitset run")(&e))?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    // Whatever arrived between the signal and now is still worth keeping.
+    drain_all(&taps, rec)?;
+    drop(tick);
+    drop(guards);
+    match result {
+        WaitSetRunResult::Interrupt => Ok(StopReason::Interrupt),
+        WaitSetRunResult::TerminationRequest => Ok(StopReason::Termination),
+        // Neither happens: the callback only stops on failure, handled above.
+        WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => {
+            Ok(StopReason::Termination)
+        }
+    }
+}

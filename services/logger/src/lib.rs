@@ -1,0 +1,20 @@
+//! kalmap logger: records every kalmap topic into an MCAP file, and reads recordings back.
+//!
+//! * [`topics`]: the recorded topics (iceoryx2 service ↔ MCAP channel ↔ JSON schema).
+//! * [`schema`]: JSON Schemas (draft-07) of the recorded messages.
+//! * [`recorder`]: the MCAP writer with the flush policy and seq-gap bookkeeping.
+//! * [`gaps`]: per-publisher `seq` gap counting.
+//! * [`state_json`]: JSON form of the `[f64]` state slice.
+//! * [`read`]: reading a recording back (complete or truncated by `kill -9`).
+//! * [`capture`]: the iceoryx2 side (subscribers, listeners, WaitSet loop).
+
+pub mod capture;
+pub mod gaps;
+pub mod read;
+pub mod recorder;
+pub mod schema;
+pub mod state_json;
+pub mod topics;
+
+pub use read::{ReadError, Recorded, Recording, read_messages, read_recording};
+pub use recorder::{FlushPolicy, RecordError, Recorder};

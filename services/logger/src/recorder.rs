@@ -1,0 +1,207 @@
+//! The MCAP side of the logger: channels, JSON messages, flush policy, final metadata.
+//!
+//! Flush policy: messages go into zstd-compressed chunks; a chunk is closed and written to
+//! the OS (`Writer::flush`) after [`FlushPolicy::every_messages`] messages or
+//! [`FlushPolicy::every`] of wall time, whichever comes first. A `kill -9` therefore loses
+//! at most the open chunk, and [`crate::read`] recovers everything before it. A clean stop
+//! writes a `kalmap.seq_gaps` metadata record, the summary and the indexes.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{WriteOptions, Writer};
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::gaps::{SeqEvent, SeqTracker, TopicCounts};
+use crate::schema;
+use crate::topics::{self, Topic};
+
+/// Name of the metadata record with per-topic seq-gap counts (written at the end).
+pub const GAPS_METADATA: &str = "kalmap.seq_gaps";
+/// Name of the metadata record describing the run (written at the start).
+pub const RUN_METADATA: &str = "kalmap.run";
+
+/// When the open chunk is written out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlushPolicy {
+    pub every_messages: u64,
+    pub every: Duration,
+}
+
+impl Default for FlushPolicy {
+    fn default() -> Self {
+        Self {
+            every_messages: 500,
+            every: Duration::from_secs(1),
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum RecordError {
+    #[error("creating {path}: {source}")]
+    Create {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("mcap: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("serializing a {topic} message: {source}")]
+    Json {
+        topic: &'static str,
+        source: serde_json::Error,
+    },
+    #[error("unknown topic {0}")]
+    UnknownTopic(String),
+}
+
+/// Writes kalmap messages to one MCAP file.
+pub struct Recorder {
+    writer: Writer<BufWriter<File>>,
+    channels: HashMap<&'static str, u16>,
+    seqs: SeqTracker,
+    policy: FlushPolicy,
+    unflushed: u64,
+    last_flush: Instant,
+    buf: Vec<u8>,
+}
+
+impl Recorder {
+    /// Create `path` (parent directories too), register all topics and write the run
+    /// metadata record.
+    pub fn create(
+        path: &Path,
+        policy: FlushPolicy,
+        run: BTreeMap<String, String>,
+    ) -> Result<Self, RecordError> {
+        let create_err = |source| RecordError::Create {
+            path: path.to_owned(),
+            source,
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(create_err)?;
+        }
+        let file = File::create(path).map_err(create_err)?;
+        let mut writer = WriteOptions::new()
+            .profile("")
+            .library(concat!("kalmap-logger/", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .create(BufWriter::new(file))?;
+        let mut channels = HashMap::new();
+        for t in topics::ALL {
+            let schema_text = schema::for_topic(&t).to_string();
+            let schema_id = writer.add_schema(t.schema_name, "jsonschema", schema_text.as_bytes())?;
+            let meta = BTreeMap::from([("iceoryx2_service".to_owned(), t.service.to_owned())]);
+            let id = writer.add_channel(schema_id, t.channel, "json", &meta)?;
+            channels.insert(t.channel, id);
+        }
+        writer.write_metadata(&Metadata {
+            name: RUN_METADATA.to_owned(),
+            metadata: run,
+        })?;
+        writer.flush()?;
+        Ok(Self {
+            writer,
+            channels,
+            seqs: SeqTracker::new(),
+            policy,
+            unflushed: 0,
+            last_flush: Instant::now(),
+            buf: Vec::with_capacity(64 * 1024),
+        })
+    }
+
+    /// Record one message. `log_time = publish_time = stamp_ns` (sim clock);
+    /// `publisher` is the iceoryx2 publisher id (for gap tracking).
+    pub fn record<T: Serialize>(
+        &mut self,
+        topic: &Topic,
+        publisher: u128,
+        seq: u64,
+        stamp_ns: u64,
+        msg: &T,
+    ) -> Result<SeqEvent, RecordError> {
+        let channel_id = *self
+            .channels
+            .get(topic.channel)
+            .ok_or_else(|| RecordError::UnknownTopic(topic.channel.to_owned()))?;
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(|source| RecordError::Json {
+            topic: topic.channel,
+            source,
+        })?;
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                // MCAP's sequence is u32; the full seq is in the JSON.
+                sequence: seq as u32,
+                log_time: stamp_ns,
+                publish_time: stamp_ns,
+            },
+            &self.buf,
+        )?;
+        let event = self.seqs.observe(topic.channel, publisher, seq);
+        match event {
+            SeqEvent::Gap { missing } => {
+                tracing::warn!(topic = topic.channel, seq, missing, "seq gap")
+            }
+            SeqEvent::Reset => tracing::info!(topic = topic.channel, seq, "seq reset"),
+            SeqEvent::FirstFromPublisher => {
+                tracing::info!(topic = topic.channel, seq, "new publisher")
+            }
+            SeqEvent::InOrder => {}
+        }
+        self.unflushed += 1;
+        if self.unflushed >= self.policy.every_messages {
+            self.flush()?;
+        }
+        Ok(event)
+    }
+
+    /// Flush if the time limit of the policy has passed (call on a timer).
+    pub fn flush_if_due(&mut self) -> Result<(), RecordError> {
+        if self.unflushed > 0 && self.last_flush.elapsed() >= self.policy.every {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Close the open chunk and hand it to the OS.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush()?;
+        self.unflushed = 0;
+        self.last_flush = Instant::now();
+        Ok(())
+    }
+
+    /// Counters per topic so far.
+    pub fn counts(&self) -> &BTreeMap<&'static str, TopicCounts> {
+        self.seqs.counts()
+    }
+
+    /// Write the gap metadata, summary and indexes. Must be called for a complete file.
+    pub fn finish(mut self) -> Result<BTreeMap<&'static str, TopicCounts>, RecordError> {
+        let counts = self.seqs.counts().clone();
+        let mut meta = BTreeMap::new();
+        for t in topics::ALL {
+            let c = counts.get(t.channel).copied().unwrap_or_default();
+            meta.insert(format!("{}.messages", t.channel), c.messages.to_string());
+            meta.insert(format!("{}.missing", t.channel), c.missing.to_string());
+            meta.insert(format!("{}.gap_events", t.channel), c.gap_events.to_string());
+            meta.insert(format!("{}.resets", t.channel), c.resets.to_string());
+            meta.insert(format!("{}.publishers", t.channel), c.publishers.to_string());
+        }
+        self.writer.write_metadata(&Metadata {
+            name: GAPS_METADATA.to_owned(),
+            metadata: meta,
+        })?;
+        self.writer.finish()?;
+        // Dropping the writer after finish() only flushes the BufWriter.
+        Ok(counts)
+    }
+}

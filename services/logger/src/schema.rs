@@ -1,0 +1,173 @@
+//! JSON Schemas (draft-07) of the recorded messages, embedded in the MCAP schema records.
+//!
+//! Field names and meanings mirror `kalmap_protocol::messages`; `_pad` fields are not
+//! serialized. Keep these in sync with the protocol (the recorder tests validate the
+//! required field lists against real serialized messages).
+
+use serde_json::{Value, json};
+
+use crate::topics::{self, Topic};
+
+fn u64_() -> Value {
+    json!({"type": "integer", "minimum": 0})
+}
+fn u32_(desc: &str) -> Value {
+    json!({"type": "integer", "minimum": 0, "maximum": u32::MAX, "description": desc})
+}
+fn f64_(desc: &str) -> Value {
+    json!({"type": "number", "description": desc})
+}
+fn f64_array(len: usize, desc: &str) -> Value {
+    json!({"type": "array", "items": {"type": "number"}, "minItems": len, "maxItems": len,
+           "description": desc})
+}
+
+fn object(title: &str, desc: &str, props: Value) -> Value {
+    let required: Vec<String> = props
+        .as_object()
+        .map(|m| m.keys().cloned().collect())
+        .unwrap_or_default();
+    json!({
+        "$schema": "http://json-schema.org/draft-07/schema#",
+        "title": title,
+        "description": desc,
+        "type": "object",
+        "properties": props,
+        "required": required,
+    })
+}
+
+fn stamp_seq(mut props: Value) -> Value {
+    if let Some(m) = props.as_object_mut() {
+        m.insert(
+            "stamp_ns".into(),
+            json!({"type": "integer", "minimum": 0, "description": "sim time, ns"}),
+        );
+        m.insert(
+            "seq".into(),
+            json!({"type": "integer", "minimum": 0, "description": "per-publisher counter"}),
+        );
+    }
+    props
+}
+
+/// Odometry control input.
+pub fn odometry() -> Value {
+    object(
+        "kalmap.Odometry",
+        "Control held from stamp_ns until the next message.",
+        stamp_seq(json!({
+            "v_mps": f64_("forward speed, m/s"),
+            "omega_radps": f64_("yaw rate, rad/s (unicycle)"),
+            "steer_rad": f64_("steering angle, rad (ackermann)"),
+            "model": u32_("0 = unicycle (v, omega), 1 = ackermann (v, steer)"),
+        })),
+    )
+}
+
+/// Ground-truth pose.
+pub fn ground_truth() -> Value {
+    object(
+        "kalmap.GroundTruth",
+        "True pose of base_link in map.",
+        stamp_seq(json!({
+            "x_m": f64_("m"), "y_m": f64_("m"), "theta_rad": f64_("rad, (-pi, pi]"),
+        })),
+    )
+}
+
+/// Range-bearing scan.
+pub fn scan() -> Value {
+    let obs = json!({
+        "type": "object",
+        "properties": {
+            "landmark_id": u32_("true id, 4294967295 = unknown"),
+            "range_m": f64_("m"),
+            "bearing_rad": f64_("rad, counter-clockwise from +x of base_link"),
+        },
+        "required": ["landmark_id", "range_m", "bearing_rad"],
+    });
+    object(
+        "kalmap.Scan",
+        "Range-bearing observations taken at stamp_ns.",
+        stamp_seq(json!({
+            "observations": {"type": "array", "items": obs,
+                             "maxItems": kalmap_protocol::MAX_OBSERVATIONS},
+        })),
+    )
+}
+
+/// Estimator output.
+pub fn estimate() -> Value {
+    let lm = json!({
+        "type": "object",
+        "properties": {
+            "landmark_id": u32_("landmark id"),
+            "x_m": f64_("m"), "y_m": f64_("m"),
+            "cov_m2": f64_array(4, "row-major 2x2 covariance over (x, y), m^2"),
+        },
+        "required": ["landmark_id", "x_m", "y_m", "cov_m2"],
+    });
+    object(
+        "kalmap.Estimate",
+        "Pose estimate with covariance, counters and landmark map.",
+        stamp_seq(json!({
+            "mode": u32_("0 localization, 1 slam, 2 prior-slam"),
+            "flags": u32_("bit set, see kalmap_protocol::estimate_flags"),
+            "association": u32_("1 known, 2 nn, 3 jcbb"),
+            "x_m": f64_("m"), "y_m": f64_("m"), "theta_rad": f64_("rad"),
+            "pose_cov": f64_array(9, "row-major 3x3 covariance over (x, y, theta)"),
+            "input_seq": u64_(),
+            "observations_used": u64_(),
+            "observations_rejected": u64_(),
+            "inputs_dropped": u64_(),
+            "steps": u64_(),
+            "estimator_instance": u64_(),
+            "landmarks_total": u64_(),
+            "landmarks": {"type": "array", "items": lm, "maxItems": kalmap_protocol::MAX_LANDMARKS},
+        })),
+    )
+}
+
+/// Full filter state (header fields + decoded slice).
+pub fn state() -> Value {
+    let mut v = object(
+        "kalmap.State",
+        "Full EKF state: n landmarks, d = 3 + 2n; mean over (x, y, theta, lx1, ly1, ...), \
+         covariance row-major d x d. If the slice length does not match n, only `raw` is set.",
+        stamp_seq(json!({
+            "mode": u32_("0 localization, 1 slam, 2 prior-slam"),
+            "n_landmarks": u32_("n"),
+            "input_seq": u64_(),
+            "estimator_instance": u64_(),
+            "association": u32_("1 known, 2 nn, 3 jcbb"),
+            "landmark_ids": {"type": "array", "items": {"type": "integer", "minimum": 0}},
+            "mean": {"type": "array", "items": {"type": "number"}},
+            "covariance": {"type": "array", "items": {"type": "number"}},
+        })),
+    );
+    if let Some(m) = v.as_object_mut() {
+        m.insert(
+            "required".into(),
+            json!(["stamp_ns", "seq", "mode", "n_landmarks"]),
+        );
+        if let Some(p) = m.get_mut("properties").and_then(Value::as_object_mut) {
+            p.insert(
+                "raw".into(),
+                json!({"type": "array", "items": {"type": "number"}}),
+            );
+        }
+    }
+    v
+}
+
+/// Schema of a topic.
+pub fn for_topic(topic: &Topic) -> Value {
+    match topic.channel {
+        c if c == topics::ODOMETRY.channel => odometry(),
+        c if c == topics::GROUND_TRUTH.channel => ground_truth(),
+        c if c == topics::SCAN.channel => scan(),
+        c if c == topics::ESTIMATE.channel => estimate(),
+        _ => state(),
+    }
+}
