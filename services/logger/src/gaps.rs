@@ -86,7 +86,10 @@ mod tests {
         assert_eq!(t.observe("a", 1, 3), SeqEvent::Reset);
         assert_eq!(t.observe("b", 1, 0), SeqEvent::FirstFromPublisher);
         let a = t.counts()["a"];
-        assert_eq!((a.messages, a.missing, a.gap_events, a.resets, a.publishers), (6, 2, 1, 1, 2));
+        assert_eq!(
+            (a.messages, a.missing, a.gap_events, a.resets, a.publishers),
+            (6, 2, 1, 1, 2)
+        );
         assert_eq!(t.counts()["b"].missing, 0);
     }
 }

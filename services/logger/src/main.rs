@@ -57,7 +57,10 @@ fn main() -> anyhow::Result<()> {
     let run_meta = BTreeMap::from([
         ("domain".to_owned(), args.domain.clone()),
         ("pid".to_owned(), std::process::id().to_string()),
-        ("logger_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
+        (
+            "logger_version".to_owned(),
+            env!("CARGO_PKG_VERSION").to_owned(),
+        ),
         (
             "wall_start_unix_ns".to_owned(),
             SystemTime::now()

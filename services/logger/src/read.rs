@@ -66,7 +66,9 @@ pub struct Recording {
 
 /// Read every message of a recording, in file order. Fails on a truncated file; use
 /// [`read_recording`] to salvage one.
-pub fn read_messages(path: impl AsRef<Path>) -> Result<Vec<(String, u64, serde_json::Value)>, ReadError> {
+pub fn read_messages(
+    path: impl AsRef<Path>,
+) -> Result<Vec<(String, u64, serde_json::Value)>, ReadError> {
     let bytes = read_file(path.as_ref())?;
     let mut out = Vec::new();
     for (index, m) in mcap::MessageStream::new(&bytes)?.enumerate() {

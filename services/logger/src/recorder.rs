@@ -95,7 +95,8 @@ impl Recorder {
         let mut channels = HashMap::new();
         for t in topics::ALL {
             let schema_text = schema::for_topic(&t).to_string();
-            let schema_id = writer.add_schema(t.schema_name, "jsonschema", schema_text.as_bytes())?;
+            let schema_id =
+                writer.add_schema(t.schema_name, "jsonschema", schema_text.as_bytes())?;
             let meta = BTreeMap::from([("iceoryx2_service".to_owned(), t.service.to_owned())]);
             let id = writer.add_channel(schema_id, t.channel, "json", &meta)?;
             channels.insert(t.channel, id);
@@ -192,9 +193,15 @@ impl Recorder {
             let c = counts.get(t.channel).copied().unwrap_or_default();
             meta.insert(format!("{}.messages", t.channel), c.messages.to_string());
             meta.insert(format!("{}.missing", t.channel), c.missing.to_string());
-            meta.insert(format!("{}.gap_events", t.channel), c.gap_events.to_string());
+            meta.insert(
+                format!("{}.gap_events", t.channel),
+                c.gap_events.to_string(),
+            );
             meta.insert(format!("{}.resets", t.channel), c.resets.to_string());
-            meta.insert(format!("{}.publishers", t.channel), c.publishers.to_string());
+            meta.insert(
+                format!("{}.publishers", t.channel),
+                c.publishers.to_string(),
+            );
         }
         self.writer.write_metadata(&Metadata {
             name: GAPS_METADATA.to_owned(),

@@ -171,3 +171,73 @@ pub fn for_topic(topic: &Topic) -> Value {
         _ => state(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use kalmap_protocol::*;
+    use serde_json::Value;
+
+    /// Every serialized field is declared and every required field is serialized, so the
+    /// hand-written schemas cannot drift from the protocol structs.
+    fn check(schema: Value, msg: Value) {
+        let props = schema["properties"].as_object().expect("properties");
+        let obj = msg.as_object().expect("object");
+        for k in obj.keys() {
+            assert!(
+                props.contains_key(k),
+                "{}: undeclared field {k}",
+                schema["title"]
+            );
+        }
+        for r in schema["required"].as_array().expect("required") {
+            let r = r.as_str().expect("str");
+            assert!(obj.contains_key(r), "{}: missing {r}", schema["title"]);
+        }
+    }
+
+    #[test]
+    fn schemas_match_messages() {
+        let v = |x: serde_json::Result<Value>| x.expect("serialize");
+        check(
+            super::odometry(),
+            v(serde_json::to_value(Odometry::default())),
+        );
+        check(
+            super::ground_truth(),
+            v(serde_json::to_value(GroundTruth::default())),
+        );
+        let mut scan = Scan::default();
+        assert!(scan.observations.push(RangeBearing::default()).is_ok());
+        check(super::scan(), v(serde_json::to_value(&scan)));
+        let obs = v(serde_json::to_value(scan.observations[0]));
+        check(
+            super::scan()["properties"]["observations"]["items"].clone(),
+            obs,
+        );
+        let est: Box<Estimate> = serde_json::from_value(serde_json::json!({
+            "stamp_ns": 0, "seq": 0, "mode": 1, "flags": 0, "association": 1,
+            "x_m": 0.0, "y_m": 0.0, "theta_rad": 0.0, "pose_cov": [0.0; 9],
+            "input_seq": 0, "observations_used": 0, "observations_rejected": 0,
+            "inputs_dropped": 0, "steps": 0, "estimator_instance": 0, "landmarks_total": 0,
+            "landmarks": [{"landmark_id": 1, "x_m": 0.0, "y_m": 0.0, "cov_m2": [0.0; 4]}],
+        }))
+        .expect("estimate from json");
+        check(super::estimate(), v(serde_json::to_value(&*est)));
+        let lm = v(serde_json::to_value(est.landmarks[0]));
+        check(
+            super::estimate()["properties"]["landmarks"]["items"].clone(),
+            lm,
+        );
+        let h = StateHeader {
+            n_landmarks: 1,
+            ..Default::default()
+        };
+        let data = vec![0.0; state_len(1)];
+        let s = crate::state_json::StateJson::new(&h, &data);
+        check(super::state(), v(serde_json::to_value(&s)));
+        let bad = crate::state_json::StateJson::new(&h, &data[1..]);
+        let bad = v(serde_json::to_value(&bad));
+        assert!(bad.get("raw").is_some() && bad.get("mean").is_none());
+        check(super::state(), bad);
+    }
+}

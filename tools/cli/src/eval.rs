@@ -2,10 +2,10 @@
 
 use crate::sim_inputs::{SimInputs, TickInputs};
 use crate::tum::tum_line;
-use kalmap_estimator::angle::wrap_angle;
-use kalmap_estimator::map::LandmarkMap;
-use kalmap_estimator::motion::VelocityModel;
-use kalmap_estimator::{Ekf, Estimator, Mode};
+use kalmap_ekf::angle::wrap_angle;
+use kalmap_ekf::map::LandmarkMap;
+use kalmap_ekf::motion::VelocityModel;
+use kalmap_ekf::{Ekf, Estimator, Mode};
 use kalmap_robot::sim::{Scenario, World};
 use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
@@ -97,7 +97,7 @@ pub enum EvalError {
     #[error("cannot start in {mode}: {reason}")]
     Mode {
         mode: Mode,
-        reason: kalmap_estimator::filter::ModeError,
+        reason: kalmap_ekf::filter::ModeError,
     },
 }
 

@@ -1,9 +1,9 @@
 //! The simulator as a stream of estimator inputs, tick by tick, in the order the process
 //! group delivers them: the tick's control, then its scan (same stamp).
 
-use kalmap_estimator::filter::Observation;
-use kalmap_estimator::observation::RangeBearing;
-use kalmap_estimator::pipeline::Input;
+use kalmap_ekf::filter::Observation;
+use kalmap_ekf::observation::RangeBearing;
+use kalmap_ekf::pipeline::Input;
 use kalmap_robot::sim::{RobotSim, Scenario, ScenarioError, SensorSim};
 use nalgebra::Vector3;
 

@@ -1,7 +1,7 @@
 //! A waypoint-following controller: constant speed, turn rate proportional to the heading
 //! error, clamped.
 
-use kalmap_estimator::angle::wrap_angle;
+use kalmap_ekf::angle::wrap_angle;
 use nalgebra::{Vector2, Vector3};
 
 #[derive(Debug, Clone)]

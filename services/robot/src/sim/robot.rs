@@ -5,7 +5,7 @@ use super::controller::WaypointController;
 use super::rng::{Stream, stream_rng};
 use super::scenario::Scenario;
 use super::sensor::gaussian;
-use kalmap_estimator::motion::{MotionModel, VelocityModel};
+use kalmap_ekf::motion::{MotionModel, VelocityModel};
 use nalgebra::{Vector2, Vector3};
 use rand_chacha::ChaCha8Rng;
 
@@ -43,7 +43,7 @@ impl RobotSim {
         let pose = Vector3::new(
             nominal[0] + sigma[0] * gaussian(&mut rng),
             nominal[1] + sigma[1] * gaussian(&mut rng),
-            kalmap_estimator::angle::wrap_angle(nominal[2] + sigma[2] * gaussian(&mut rng)),
+            kalmap_ekf::angle::wrap_angle(nominal[2] + sigma[2] * gaussian(&mut rng)),
         );
         let period_ns = scenario.control_period_ns();
         Self {

@@ -4,10 +4,10 @@
 //! file with the same fields (see `data/scenarios/example.toml`).
 
 use super::world::World;
-use kalmap_estimator::filter::FilterConfig;
-use kalmap_estimator::map::{LandmarkMap, MapError, MapLandmark};
-use kalmap_estimator::motion::VelocityNoise;
-use kalmap_estimator::observation::RangeBearingModel;
+use kalmap_ekf::filter::FilterConfig;
+use kalmap_ekf::map::{LandmarkMap, MapError, MapLandmark};
+use kalmap_ekf::motion::VelocityNoise;
+use kalmap_ekf::observation::RangeBearingModel;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use std::path::{Path, PathBuf};
 

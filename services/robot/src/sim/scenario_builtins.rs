@@ -1,7 +1,7 @@
 //! The built-in scenarios.
 
 use super::scenario::{PathConfig, PriorConfig, Scenario, SensorConfig, WorldConfig};
-use kalmap_estimator::motion::VelocityNoise;
+use kalmap_ekf::motion::VelocityNoise;
 
 fn base(
     name: &str,

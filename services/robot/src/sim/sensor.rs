@@ -4,8 +4,8 @@
 use super::rng::{Stream, stream_rng};
 use super::scenario::SensorConfig;
 use super::world::World;
-use kalmap_estimator::angle::wrap_angle;
-use kalmap_estimator::observation::RangeBearingModel;
+use kalmap_ekf::angle::wrap_angle;
+use kalmap_ekf::observation::RangeBearingModel;
 use nalgebra::Vector3;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;

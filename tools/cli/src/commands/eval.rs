@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use kalmap_cli::eval::{EvalOptions, run};
-use kalmap_estimator::{LandmarkMap, Mode};
+use kalmap_ekf::{LandmarkMap, Mode};
 use kalmap_robot::sim::Scenario;
 use std::path::PathBuf;
 

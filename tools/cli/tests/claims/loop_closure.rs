@@ -2,7 +2,7 @@
 //! position covariance drops at least 5×, and every landmark's covariance shrinks.
 
 use kalmap_cli::eval::{EvalOptions, TickPhase, run_with};
-use kalmap_estimator::{Mode, pipeline::Input};
+use kalmap_ekf::{Mode, pipeline::Input};
 use kalmap_robot::sim::Scenario;
 use std::collections::HashMap;
 
@@ -20,14 +20,22 @@ fn closing_the_loop_shrinks_every_covariance() {
         let mut before_trace = 0.0;
         let mut before_landmarks: HashMap<u32, f64> = HashMap::new();
         let mut result: Option<(f64, usize, usize)> = None;
-        let options = EvalOptions { scenario: scenario.clone(), mode: Mode::Slam, seed, prior: None, map: None };
+        let options = EvalOptions {
+            scenario: scenario.clone(),
+            mode: Mode::Slam,
+            seed,
+            prior: None,
+            map: None,
+        };
         run_with(&options, |phase, tick, estimator| {
             let state = estimator.ekf().state();
             let seen: Vec<u32> = tick
                 .inputs
                 .iter()
                 .flat_map(|i| match i {
-                    Input::Scan { observations, .. } => observations.iter().map(|o| o.landmark_id).collect(),
+                    Input::Scan { observations, .. } => {
+                        observations.iter().map(|o| o.landmark_id).collect()
+                    }
                     Input::Control { .. } => Vec::new(),
                 })
                 .collect();
@@ -35,7 +43,10 @@ fn closing_the_loop_shrinks_every_covariance() {
                 TickPhase::Before => {
                     let p = state.pose_cov();
                     before_trace = p[(0, 0)] + p[(1, 1)];
-                    before_landmarks = state.landmarks().map(|(id, _, c)| (id, c.trace())).collect();
+                    before_landmarks = state
+                        .landmarks()
+                        .map(|(id, _, c)| (id, c.trace()))
+                        .collect();
                 }
                 TickPhase::After => {
                     if first_landmark.is_none() {
@@ -45,13 +56,18 @@ fn closing_the_loop_shrinks_every_covariance() {
                     if !seen.contains(&first) {
                         return;
                     }
-                    if !closed && tick.stamp_ns - last_seen_ns.max(scenario.epoch_ns) > GAP_NS && last_seen_ns > 0 {
+                    if !closed
+                        && tick.stamp_ns - last_seen_ns.max(scenario.epoch_ns) > GAP_NS
+                        && last_seen_ns > 0
+                    {
                         closed = true;
                         let p = state.pose_cov();
                         let drop = before_trace / (p[(0, 0)] + p[(1, 1)]);
                         let shrunk = state
                             .landmarks()
-                            .filter(|(id, _, c)| before_landmarks.get(id).is_some_and(|b| c.trace() < *b))
+                            .filter(|(id, _, c)| {
+                                before_landmarks.get(id).is_some_and(|b| c.trace() < *b)
+                            })
                             .count();
                         result = Some((drop, shrunk, before_landmarks.len()));
                     }
@@ -61,8 +77,13 @@ fn closing_the_loop_shrinks_every_covariance() {
         })
         .expect("loop run");
         let (drop, shrunk, total) = result.expect("the first landmark is seen again");
-        eprintln!("seed {seed}: loop closure drops the position covariance {drop:.1}x; {shrunk}/{total} landmarks shrink");
-        assert_eq!(shrunk, total, "seed {seed}: every landmark's covariance shrinks");
+        eprintln!(
+            "seed {seed}: loop closure drops the position covariance {drop:.1}x; {shrunk}/{total} landmarks shrink"
+        );
+        assert_eq!(
+            shrunk, total,
+            "seed {seed}: every landmark's covariance shrinks"
+        );
         worst_drop = worst_drop.min(drop);
     }
     eprintln!("worst loop-closure drop over 10 seeds: {worst_drop:.1}x");

@@ -1,5 +1,6 @@
 //! kalmap's estimation core: an EKF for planar range-bearing localization, SLAM and
-//! prior-SLAM, as a library with no IPC. `main.rs` wraps it in the estimator process.
+//! prior-SLAM, as a library with no IPC. The `kalmap-estimator` process (`services/estimator`)
+//! wraps it.
 //!
 //! Conventions: SI units, angles in (−π, π], frames `map` → `base_link` (REP 103/105), pose
 //! `(x, y, θ)`. nalgebra matrices are column-major; anything leaving the process is row-major.

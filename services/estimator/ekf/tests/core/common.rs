@@ -1,10 +1,10 @@
 //! A small synthetic world for tests that need no simulator: landmarks on a ring, a robot
 //! circling inside it, noise from a fixed linear congruential stream (reproducible, no deps).
 
-use kalmap_estimator::filter::{FilterConfig, Observation};
-use kalmap_estimator::motion::{MotionModel, VelocityModel, VelocityNoise};
-use kalmap_estimator::observation::{RangeBearing, RangeBearingModel};
-use kalmap_estimator::{Ekf, Input};
+use kalmap_ekf::filter::{FilterConfig, Observation};
+use kalmap_ekf::motion::{MotionModel, VelocityModel, VelocityNoise};
+use kalmap_ekf::observation::{RangeBearing, RangeBearingModel};
+use kalmap_ekf::{Ekf, Input};
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 /// Deterministic standard normals (Box–Muller over a 64-bit LCG).

@@ -2,10 +2,10 @@
 //! filter must agree with it to 1e-9 (relative) after 1,000 steps with 50 landmarks.
 
 use super::common::{circle_inputs, config, new_ekf, noise, ring_landmarks};
-use kalmap_estimator::angle::wrap_angle;
-use kalmap_estimator::chi2;
-use kalmap_estimator::motion::{MotionModel, VelocityModel};
-use kalmap_estimator::{Estimator, Input};
+use kalmap_ekf::angle::wrap_angle;
+use kalmap_ekf::chi2;
+use kalmap_ekf::motion::{MotionModel, VelocityModel};
+use kalmap_ekf::{Estimator, Input};
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use std::collections::HashMap;
 
@@ -95,7 +95,7 @@ impl DenseEkf {
             None => {
                 let init = sensor.initialise(
                     &pose,
-                    &kalmap_estimator::observation::RangeBearing {
+                    &kalmap_ekf::observation::RangeBearing {
                         range_m: z[0],
                         bearing_rad: z[1],
                     },

@@ -1,7 +1,7 @@
 //! Numerical health over long runs: P stays symmetric and positive semi-definite.
 
 use super::common::{circle_inputs, new_ekf, ring_landmarks};
-use kalmap_estimator::{Estimator, Input};
+use kalmap_ekf::{Estimator, Input};
 
 #[test]
 fn covariance_stays_symmetric_psd_over_10000_steps() {

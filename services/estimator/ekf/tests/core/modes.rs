@@ -1,8 +1,8 @@
 //! Mode transitions: the pose is kept, P stays symmetric PSD, the map moves as documented.
 
 use super::common::{circle_inputs, new_ekf, ring_landmarks};
-use kalmap_estimator::filter::ModeError;
-use kalmap_estimator::{Ekf, Estimator, LandmarkMap, MapLandmark, Mode};
+use kalmap_ekf::filter::ModeError;
+use kalmap_ekf::{Ekf, Estimator, LandmarkMap, MapLandmark, Mode};
 use nalgebra::{Matrix2, Vector2};
 
 /// A SLAM filter after 300 steps around 12 landmarks.

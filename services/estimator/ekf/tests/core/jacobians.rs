@@ -1,8 +1,8 @@
 //! Every analytic Jacobian against central finite differences (relative error ≤ 1e-6).
 
-use kalmap_estimator::angle::wrap_angle;
-use kalmap_estimator::motion::{MotionModel, VelocityModel};
-use kalmap_estimator::observation::{RangeBearing, RangeBearingModel};
+use kalmap_ekf::angle::wrap_angle;
+use kalmap_ekf::motion::{MotionModel, VelocityModel};
+use kalmap_ekf::observation::{RangeBearing, RangeBearingModel};
 use nalgebra::{DMatrix, Vector2, Vector3};
 
 const TOLERANCE: f64 = 1e-6;
