@@ -45,7 +45,7 @@ impl SeqTracker {
     pub fn observe(&mut self, topic: &'static str, publisher: u128, seq: u64) -> SeqEvent {
         let c = self.counts.entry(topic).or_default();
         c.messages += 1;
-        let event = match self.last.insert((topic, publisher), seq) {
+        match self.last.insert((topic, publisher), seq) {
             None => {
                 c.publishers += 1;
                 SeqEvent::FirstFromPublisher
@@ -61,8 +61,7 @@ impl SeqTracker {
                 c.resets += 1;
                 SeqEvent::Reset
             }
-        };
-        event
+        }
     }
 
     /// Counters per topic (topics never seen are absent).

@@ -216,10 +216,10 @@ mod tests {
         );
         let est: Box<Estimate> = serde_json::from_value(serde_json::json!({
             "stamp_ns": 0, "seq": 0, "mode": 1, "flags": 0, "association": 1,
-            "x_m": 0.0, "y_m": 0.0, "theta_rad": 0.0, "pose_cov": [0.0; 9],
+            "x_m": 0.0, "y_m": 0.0, "theta_rad": 0.0, "pose_cov": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             "input_seq": 0, "observations_used": 0, "observations_rejected": 0,
             "inputs_dropped": 0, "steps": 0, "estimator_instance": 0, "landmarks_total": 0,
-            "landmarks": [{"landmark_id": 1, "x_m": 0.0, "y_m": 0.0, "cov_m2": [0.0; 4]}],
+            "landmarks": [{"landmark_id": 1, "x_m": 0.0, "y_m": 0.0, "cov_m2": [0.0, 0.0, 0.0, 0.0]}],
         }))
         .expect("estimate from json");
         check(super::estimate(), v(serde_json::to_value(&*est)));
