@@ -24,6 +24,8 @@ pub mod estimate_flags {
     pub const COVARIANCE_SUSPECT: u32 = 1 << 4;
     /// A mode switch was applied in this step.
     pub const MODE_CHANGED: u32 = 1 << 5;
+    /// The estimator joined a running group and was placed at the ground-truth pose.
+    pub const JOINED_LATE: u32 = 1 << 6;
 }
 
 /// Marginal estimate of one landmark in `map`.

@@ -1,1 +1,123 @@
-fn main() {}
+//! `kalmap-robot`: drives the simulated robot and publishes its odometry and ground truth.
+
+mod pacing;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use kalmap_protocol::{GroundTruth, Odometry, services};
+use kalmap_robot::sim::{RobotSim, Scenario};
+use pacing::{Pacer, Rate};
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// kalmap simulated robot: publishes odometry (v, ω held until the next message) and ground
+/// truth at every control tick, paced against simulation time.
+#[derive(Debug, Parser)]
+#[command(name = "kalmap-robot", version, about)]
+struct Args {
+    /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
+    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
+    domain: String,
+    /// The world: `sim:<scenario>` or `sim:<file.toml>`.
+    #[arg(long, default_value = "sim:loop")]
+    dataset: String,
+    /// Seed; the robot draws its noise from its own stream of it.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Real-time factor (`1`, `20`, …) or `max`: as fast as the estimator consumes, never more
+    /// than `--lead-ticks` ahead of its latest estimate, so nothing is lost.
+    #[arg(long, default_value = "1")]
+    rate: Rate,
+    /// At `--rate max`, how many ticks the robot may run ahead of the estimator.
+    #[arg(long, default_value_t = 50)]
+    lead_ticks: u64,
+    /// Seconds to wait at start for the estimator and the sensor to be up.
+    #[arg(long, default_value_t = 10.0)]
+    wait_for_peers_s: f64,
+    /// Seconds to stay up after the last tick, so the peers drain their queues.
+    #[arg(long, default_value_t = 1.0)]
+    linger_s: f64,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
+    let node = kalmap_protocol::create_node(&args.domain, "robot")?;
+    let odometry = services::odometry_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("odometry publisher")?;
+    let odometry_notifier = services::odometry_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("odometry notifier")?;
+    let truth = services::ground_truth_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("truth publisher")?;
+    let truth_notifier = services::ground_truth_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("truth notifier")?;
+    let mut pacer = Pacer::new(
+        &node,
+        args.rate,
+        args.lead_ticks * scenario.control_period_ns(),
+    )?;
+
+    if !pacer.wait_for_peers(
+        &node,
+        Duration::from_secs_f64(args.wait_for_peers_s.max(0.0)),
+    )? {
+        return Ok(()); // interrupted while waiting
+    }
+    tracing::info!(dataset = %args.dataset, seed = args.seed, rate = ?args.rate, "robot driving");
+    let mut ticks = 0u64;
+    for tick in RobotSim::new(&scenario, args.seed) {
+        if !pacer.pace(&node, tick.stamp_ns - scenario.epoch_ns, tick.stamp_ns)? {
+            tracing::info!(ticks, "robot stopping on request");
+            return Ok(());
+        }
+        truth
+            .send_copy(GroundTruth {
+                stamp_ns: tick.stamp_ns,
+                seq: tick.index,
+                x_m: tick.truth[0],
+                y_m: tick.truth[1],
+                theta_rad: tick.truth[2],
+            })
+            .context("sending truth")?;
+        let _ = truth_notifier.notify();
+        odometry
+            .send_copy(Odometry {
+                stamp_ns: tick.stamp_ns,
+                seq: tick.index,
+                v_mps: tick.odometry[0],
+                omega_radps: tick.odometry[1],
+                model: kalmap_protocol::MotionModel::Unicycle.as_u32(),
+                ..Odometry::default()
+            })
+            .context("sending odometry")?;
+        let _ = odometry_notifier.notify();
+        ticks += 1;
+    }
+    tracing::info!(ticks, "scenario finished");
+    // Stay up so the sensor and estimator can drain; leave early on a signal.
+    let _ = node.wait(Duration::from_secs_f64(args.linger_s.max(0.0)));
+    Ok(())
+}

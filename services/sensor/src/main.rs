@@ -1,1 +1,147 @@
-fn main() {}
+//! `kalmap-sensor`: the simulated range-bearing sensor. It answers every ground-truth tick with
+//! a scan: the visible landmarks when a scan is due, an empty scan otherwise. The empty scans
+//! carry no measurement; they tell the estimator how far the sensor's time has advanced, which
+//! is what lets it order odometry and scans exactly.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use iceoryx2::prelude::*;
+use iceoryx2_bb_container::vector::Vector;
+use kalmap_protocol::{MAX_OBSERVATIONS, RangeBearing, Scan, services};
+use kalmap_robot::sim::{Scenario, SensorSim};
+use nalgebra::Vector3;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// kalmap simulated sensor: range and bearing to the landmarks in range and field of view, with
+/// their true ids, seeded noise, at the scenario's scan period.
+#[derive(Debug, Parser)]
+#[command(name = "kalmap-sensor", version, about)]
+struct Args {
+    /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
+    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
+    domain: String,
+    /// The world: `sim:<scenario>` or `sim:<file.toml>` (the same as the robot's).
+    #[arg(long, default_value = "sim:loop")]
+    dataset: String,
+    /// Seed; the sensor draws its noise from its own stream of it.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
+    let mut sensor = SensorSim::new(
+        scenario.world()?,
+        scenario.sensor,
+        scenario.epoch_ns,
+        args.seed,
+    );
+    let node = kalmap_protocol::create_node(&args.domain, "sensor")?;
+    // Subscribe before publishing: the robot waits for our publisher as the sign we listen.
+    let truth = services::ground_truth_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("truth subscriber")?;
+    let truth_listener = services::ground_truth_events(&node)?
+        .listener_builder()
+        .create()
+        .context("truth listener")?;
+    let scans = services::scan_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("scan publisher")?;
+    let scan_notifier = services::scan_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("scan notifier")?;
+    let mut seq = 0u64;
+    let mut last_stamp: Option<u64> = None;
+    tracing::info!(dataset = %args.dataset, seed = args.seed, "sensor up");
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .context("waitset")?;
+    let truth_guard = waitset
+        .attach_notification(&truth_listener)
+        .context("attach truth")?;
+    let _tick = waitset
+        .attach_interval(Duration::from_millis(100))
+        .context("attach interval")?;
+    let mut failure = None;
+    let result = waitset.wait_and_process(|id| {
+        if id.has_event_from(&truth_guard) {
+            let _ = truth_listener.try_wait(|_| {});
+        }
+        let outcome = (|| -> Result<()> {
+            while let Some(gt) = truth.receive().context("receiving truth")? {
+                let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
+                if !pose.iter().all(|v| v.is_finite())
+                    || last_stamp.is_some_and(|s| gt.stamp_ns <= s)
+                {
+                    tracing::warn!(
+                        seq = gt.seq,
+                        "ignored ground truth that is non-finite or not newer"
+                    );
+                    continue;
+                }
+                last_stamp = Some(gt.stamp_ns);
+                let observations = sensor.observe(gt.stamp_ns, &pose).unwrap_or_default();
+                // More than one message's worth goes out as several scans with the same stamp.
+                let mut chunks: Vec<&[_]> = observations.chunks(MAX_OBSERVATIONS).collect();
+                if chunks.is_empty() {
+                    chunks.push(&[]);
+                }
+                for chunk in chunks {
+                    let mut scan = Scan {
+                        stamp_ns: gt.stamp_ns,
+                        seq,
+                        ..Scan::default()
+                    };
+                    for o in chunk {
+                        let rb = RangeBearing {
+                            landmark_id: o.landmark_id,
+                            range_m: o.range_m,
+                            bearing_rad: o.bearing_rad,
+                            ..RangeBearing::default()
+                        };
+                        let _ = scan.observations.push(rb); // chunk length ≤ capacity
+                    }
+                    scans.send_copy(scan).context("sending a scan")?;
+                    seq += 1;
+                }
+                let _ = scan_notifier.notify();
+            }
+            Ok(())
+        })();
+        match outcome {
+            Ok(()) => CallbackProgression::Continue,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let result = result.context("waitset")?;
+    tracing::info!(?result, scans = seq, "sensor stopping");
+    Ok(())
+}

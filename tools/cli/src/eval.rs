@@ -4,8 +4,7 @@ use crate::sim_inputs::{SimInputs, TickInputs};
 use crate::tum::tum_line;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::map::LandmarkMap;
-use kalmap_ekf::motion::VelocityModel;
-use kalmap_ekf::{Ekf, Estimator, Mode};
+use kalmap_ekf::{Estimator, Mode};
 use kalmap_robot::sim::{Scenario, World};
 use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
@@ -94,44 +93,22 @@ impl EvalRun {
 pub enum EvalError {
     #[error(transparent)]
     Scenario(#[from] kalmap_robot::sim::ScenarioError),
-    #[error("cannot start in {mode}: {reason}")]
-    Mode {
-        mode: Mode,
-        reason: kalmap_ekf::filter::ModeError,
-    },
+    #[error(transparent)]
+    Setup(#[from] kalmap_robot::sim::SetupError),
 }
 
 /// A filter set up for the scenario and mode, before any input.
 pub fn initial_estimator(options: &EvalOptions) -> Result<Estimator, EvalError> {
     let scenario = &options.scenario;
-    let mut ekf = Ekf::new(
-        scenario.filter_config(),
-        Box::new(VelocityModel::new(scenario.noise)),
-        scenario.initial_pose(),
-        scenario.initial_pose_cov(),
-    );
-    let mode_error = |reason| EvalError::Mode {
-        mode: options.mode,
-        reason,
-    };
-    match options.mode {
-        Mode::Slam => {}
-        Mode::Localization => {
-            let map = match &options.map {
-                Some(m) => m.clone(),
-                None => scenario.known_map(options.seed)?,
-            };
-            ekf.switch_mode(Mode::Localization, Some(&map), None)
-                .map_err(mode_error)?;
-        }
-        Mode::PriorSlam => {
-            let priors = match &options.prior {
-                Some(p) => Some(p.clone()),
-                None => scenario.priors(options.seed)?,
-            };
-            ekf.switch_mode(Mode::PriorSlam, None, priors.as_ref())
-                .map_err(mode_error)?;
-        }
+    let mut ekf = scenario.new_filter();
+    if options.mode != Mode::Slam {
+        scenario.switch_filter(
+            &mut ekf,
+            options.mode,
+            options.seed,
+            options.map.as_ref(),
+            options.prior.as_ref(),
+        )?;
     }
     Ok(Estimator::new(ekf))
 }

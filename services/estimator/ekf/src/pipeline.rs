@@ -81,6 +81,11 @@ impl Estimator {
         self.inputs_refused
     }
 
+    /// Sets the clock without predicting (a filter placed at a known pose at `stamp_ns`).
+    pub fn start_clock_at(&mut self, stamp_ns: u64) {
+        self.last_stamp_ns = Some(stamp_ns);
+    }
+
     /// Predicts from the last stamp to `stamp_ns` with the control in force.
     fn advance_to(&mut self, stamp_ns: u64) -> Result<(), OutOfOrder> {
         if let Some(last_ns) = self.last_stamp_ns {

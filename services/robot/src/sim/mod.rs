@@ -1,6 +1,7 @@
 //! Simulation: world, scenario, waypoint controller, robot and sensor.
 
 mod controller;
+mod filter_setup;
 mod rng;
 mod robot;
 mod scenario;
@@ -9,6 +10,7 @@ mod sensor;
 mod world;
 
 pub use controller::WaypointController;
+pub use filter_setup::SetupError;
 pub use rng::{Stream, stream_rng};
 pub use robot::{RobotSim, RobotTick};
 pub use scenario::{PathConfig, PriorConfig, Scenario, ScenarioError, SensorConfig, WorldConfig};

@@ -1,0 +1,208 @@
+//! The estimator process: receives odometry and scans, puts them in stamp order, runs the EKF,
+//! publishes the estimate after every scan and the full state every few, and serves mode
+//! requests between updates. Event-driven: it sleeps in a WaitSet until an input, a request or
+//! its housekeeping interval wakes it.
+
+mod convert;
+mod mode_server;
+mod publish;
+mod reorder;
+
+use anyhow::{Context, Result};
+use iceoryx2::prelude::*;
+use kalmap_ekf::{Estimator, Mode};
+use kalmap_protocol::services;
+use kalmap_robot::sim::Scenario;
+use reorder::ReorderBuffer;
+use std::time::{Duration, Instant};
+
+/// kalmap EKF estimator: localization, SLAM or prior-SLAM over the group's odometry and scans.
+#[derive(Debug, clap::Parser)]
+#[command(name = "kalmap-estimator", version, about)]
+pub struct Args {
+    /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
+    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
+    pub domain: String,
+    /// The world whose noise models, map and priors configure the filter: `sim:<scenario>`.
+    #[arg(long, default_value = "sim:loop")]
+    pub dataset: String,
+    /// Seed of the world (its surveyed map and priors derive from it).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Mode to start in.
+    #[arg(long, default_value = "slam")]
+    pub mode: Mode,
+    /// Publish the full state (mean + covariance) after every N-th estimate.
+    #[arg(long, default_value_t = 10)]
+    pub state_every: u64,
+    /// Wall-clock time a silent input stream may hold the other back, in ms.
+    #[arg(long, default_value_t = 500)]
+    pub stall_timeout_ms: u64,
+}
+
+/// Everything the loop mutates.
+pub(crate) struct Core {
+    pub scenario: Scenario,
+    pub seed: u64,
+    pub estimator: Estimator,
+    pub reorder: ReorderBuffer,
+    pub instance: u64,
+    /// Seq of the next estimate to publish.
+    pub next_estimate_seq: u64,
+    /// Seq of the last input processed (odometry or scan).
+    pub last_input_seq: u64,
+    /// The first input came after the scenario's start: the filter was placed on the truth.
+    pub joined_late: bool,
+    pub initialised: bool,
+    pub inputs_refused: u64,
+}
+
+fn instance_id() -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    nanos ^ (u64::from(std::process::id()) << 32)
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
+    let mut ekf = scenario.new_filter();
+    if args.mode != Mode::Slam {
+        scenario.switch_filter(&mut ekf, args.mode, args.seed, None, None)?;
+    }
+    let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
+    let odometry = services::odometry_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("odometry subscriber")?;
+    let scans = services::scan_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("scan subscriber")?;
+    let truth = services::ground_truth_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("truth subscriber")?;
+    let odometry_listener = services::odometry_events(&node)?
+        .listener_builder()
+        .create()
+        .context("odometry listener")?;
+    let scan_listener = services::scan_events(&node)?
+        .listener_builder()
+        .create()
+        .context("scan listener")?;
+    let mut publisher = publish::Publisher::new(&node, args.state_every)?;
+    let mode = mode_server::ModeServer::new(&node)?;
+
+    let mut core = Core {
+        scenario,
+        seed: args.seed,
+        estimator: Estimator::new(ekf),
+        reorder: ReorderBuffer::new(Duration::from_millis(args.stall_timeout_ms)),
+        instance: instance_id(),
+        next_estimate_seq: 0,
+        last_input_seq: 0,
+        joined_late: false,
+        initialised: false,
+        inputs_refused: 0,
+    };
+    tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .context("waitset")?;
+    let odometry_guard = waitset
+        .attach_notification(&odometry_listener)
+        .context("attach odometry")?;
+    let scan_guard = waitset
+        .attach_notification(&scan_listener)
+        .context("attach scans")?;
+    let mode_guard = waitset
+        .attach_notification(mode.listener())
+        .context("attach mode requests")?;
+    let tick_guard = waitset
+        .attach_interval(Duration::from_millis(50))
+        .context("attach interval")?;
+    let mut failure: Option<anyhow::Error> = None;
+    let ports = Ports {
+        odometry,
+        scans,
+        truth,
+    };
+
+    let result = waitset.wait_and_process(|id| {
+        let outcome = (|| -> Result<()> {
+            if id.has_event_from(&odometry_guard) {
+                odometry_listener
+                    .try_wait(|_| {})
+                    .context("odometry listener")?;
+            }
+            if id.has_event_from(&scan_guard) {
+                scan_listener.try_wait(|_| {}).context("scan listener")?;
+            }
+            // Requests first: a switch lands between the inputs processed before and after it.
+            if id.has_event_from(&mode_guard) || id.has_event_from(&tick_guard) {
+                mode.serve(&mut core)?;
+                publisher.update_connections();
+            }
+            ports.step(&mut core, &mut publisher)
+        })();
+        match outcome {
+            Ok(()) => CallbackProgression::Continue,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let result = result.context("waitset")?;
+    tracing::info!(
+        ?result,
+        processed = core.estimator.inputs_processed(),
+        "estimator stopping"
+    );
+    Ok(())
+}
+
+struct Ports {
+    odometry: iceoryx2::port::subscriber::Subscriber<ipc::Service, kalmap_protocol::Odometry, ()>,
+    scans: iceoryx2::port::subscriber::Subscriber<ipc::Service, kalmap_protocol::Scan, ()>,
+    truth: iceoryx2::port::subscriber::Subscriber<ipc::Service, kalmap_protocol::GroundTruth, ()>,
+}
+
+impl Ports {
+    /// Drains the inputs, then processes whatever the reorder buffer releases.
+    fn step(&self, core: &mut Core, publisher: &mut publish::Publisher) -> Result<()> {
+        let now = Instant::now();
+        while let Some(sample) = self.odometry.receive().context("receiving odometry")? {
+            convert::queue_odometry(core, &sample, now);
+        }
+        while let Some(sample) = self.scans.receive().context("receiving scans")? {
+            convert::queue_scan(core, &sample, now);
+        }
+        if !core.initialised {
+            convert::initialise(core, &self.truth)?;
+        } else {
+            // Keep the truth buffer drained; only a late join reads it.
+            while self.truth.receive().context("receiving truth")?.is_some() {}
+        }
+        while core.initialised {
+            let Some((seq, input)) = core.reorder.pop_ready(Instant::now()) else {
+                break;
+            };
+            let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
+            if let Err(e) = core.estimator.process(&input) {
+                tracing::warn!("dropped an input: {e}");
+                continue;
+            }
+            core.last_input_seq = seq;
+            if is_scan {
+                publisher.publish(core)?;
+            }
+        }
+        Ok(())
+    }
+}

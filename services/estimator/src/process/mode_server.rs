@@ -1,0 +1,130 @@
+//! The mode service: a request names the mode (and optionally prior or map files); the reply
+//! says accepted or refused with the reason, the previous and new mode, and the `seq` of the
+//! first estimate published in the new mode. Requests are served between two inputs, so no
+//! input is lost across a switch.
+
+use super::Core;
+use anyhow::{Context, Result};
+use iceoryx2::prelude::*;
+use kalmap_ekf::LandmarkMap;
+use kalmap_protocol::services;
+use kalmap_protocol::{Association, Ipc, ModeReply, ModeRequest, static_str};
+
+pub struct ModeServer {
+    server: iceoryx2::port::server::Server<Ipc, ModeRequest, (), ModeReply, ()>,
+    listener: iceoryx2::port::listener::Listener<Ipc>,
+    reply_notifier: iceoryx2::port::notifier::Notifier<Ipc>,
+}
+
+pub(crate) fn to_ekf_mode(mode: kalmap_protocol::Mode) -> kalmap_ekf::Mode {
+    match mode {
+        kalmap_protocol::Mode::Localization => kalmap_ekf::Mode::Localization,
+        kalmap_protocol::Mode::Slam => kalmap_ekf::Mode::Slam,
+        kalmap_protocol::Mode::PriorSlam => kalmap_ekf::Mode::PriorSlam,
+    }
+}
+
+fn to_wire_mode(mode: kalmap_ekf::Mode) -> u32 {
+    match mode {
+        kalmap_ekf::Mode::Localization => kalmap_protocol::Mode::Localization.as_u32(),
+        kalmap_ekf::Mode::Slam => kalmap_protocol::Mode::Slam.as_u32(),
+        kalmap_ekf::Mode::PriorSlam => kalmap_protocol::Mode::PriorSlam.as_u32(),
+    }
+}
+
+fn load(path: &str) -> Result<Option<LandmarkMap>, String> {
+    if path.is_empty() {
+        return Ok(None);
+    }
+    LandmarkMap::load(std::path::Path::new(path))
+        .map(Some)
+        .map_err(|e| e.to_string())
+}
+
+/// Applies one request; `Err` is the refusal reason.
+fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, String> {
+    let mode = request.mode().map_err(|e| e.to_string())?;
+    match request.association().map_err(|e| e.to_string())? {
+        Association::Keep | Association::Known => {}
+        other => {
+            return Err(format!(
+                "association {} is not available yet (only known)",
+                other.as_str()
+            ));
+        }
+    }
+    let prior = load(&static_str(&request.prior_path))?;
+    let map = load(&static_str(&request.map_path))?;
+    let target = to_ekf_mode(mode);
+    let scenario = core.scenario.clone();
+    scenario
+        .switch_filter(
+            core.estimator.ekf_mut(),
+            target,
+            core.seed,
+            map.as_ref(),
+            prior.as_ref(),
+        )
+        .map_err(|e| e.to_string())?;
+    Ok(target)
+}
+
+impl ModeServer {
+    pub fn new(node: &Node<Ipc>) -> Result<Self> {
+        Ok(Self {
+            server: services::mode_service(node)?
+                .server_builder()
+                .create()
+                .context("mode server")?,
+            listener: services::mode_request_events(node)?
+                .listener_builder()
+                .create()
+                .context("mode listener")?,
+            reply_notifier: services::mode_reply_events(node)?
+                .notifier_builder()
+                .create()
+                .context("mode reply notifier")?,
+        })
+    }
+
+    pub fn listener(&self) -> &iceoryx2::port::listener::Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Answers every pending request.
+    pub fn serve(&self, core: &mut Core) -> Result<()> {
+        self.listener.try_wait(|_| {}).context("mode listener")?;
+        let mut answered = false;
+        while let Some(active) = self.server.receive().context("receiving a mode request")? {
+            let request = *active.payload();
+            let previous = core.estimator.ekf().mode();
+            let mut reply = ModeReply {
+                request_seq: request.seq,
+                previous_mode: to_wire_mode(previous),
+                association: Association::Known.as_u32(),
+                ..ModeReply::default()
+            };
+            match apply(core, &request) {
+                Ok(current) => {
+                    reply.accepted = 1;
+                    reply.new_mode = to_wire_mode(current);
+                    tracing::info!(from = %previous, to = %current, first_estimate_seq = core.next_estimate_seq, "mode switched");
+                }
+                Err(reason) => {
+                    reply.new_mode = to_wire_mode(previous);
+                    reply.set_reason(&reason);
+                    tracing::warn!(%reason, "mode request refused");
+                }
+            }
+            reply.first_estimate_seq = core.next_estimate_seq;
+            if let Err(e) = active.send_copy(reply) {
+                tracing::warn!("could not answer a mode request: {e:?}");
+            }
+            answered = true;
+        }
+        if answered {
+            let _ = self.reply_notifier.notify();
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,159 @@
+//! Publishing the estimate (every scan) and the full state (every N-th estimate).
+//!
+//! Both are written straight into the loaned shared-memory sample: the estimate with
+//! `placement_default`, the state slice element by element, so nothing large is built on the
+//! stack or copied. Covariances are written row-major.
+
+use super::Core;
+use anyhow::{Context, Result};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2_bb_container::vector::Vector;
+use kalmap_ekf::state::POSE_DIM;
+use kalmap_protocol::services::{self, qos};
+use kalmap_protocol::{
+    Estimate, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader, estimate_flags, state_len,
+};
+
+pub struct Publisher {
+    estimate: iceoryx2::port::publisher::Publisher<Ipc, Estimate, ()>,
+    estimate_notifier: iceoryx2::port::notifier::Notifier<Ipc>,
+    state: iceoryx2::port::publisher::Publisher<Ipc, [f64], StateHeader>,
+    state_notifier: iceoryx2::port::notifier::Notifier<Ipc>,
+    state_every: u64,
+}
+
+fn mode_code(mode: kalmap_ekf::Mode) -> u32 {
+    match mode {
+        kalmap_ekf::Mode::Localization => kalmap_protocol::Mode::Localization.as_u32(),
+        kalmap_ekf::Mode::Slam => kalmap_protocol::Mode::Slam.as_u32(),
+        kalmap_ekf::Mode::PriorSlam => kalmap_protocol::Mode::PriorSlam.as_u32(),
+    }
+}
+
+impl Publisher {
+    pub fn new(node: &Node<Ipc>, state_every: u64) -> Result<Self> {
+        Ok(Self {
+            estimate: services::estimate_service(node)?
+                .publisher_builder()
+                .create()
+                .context("estimate publisher")?,
+            estimate_notifier: services::estimate_events(node)?
+                .notifier_builder()
+                .create()
+                .context("estimate notifier")?,
+            state: services::state_service(node)?
+                .publisher_builder()
+                .initial_max_slice_len(qos::STATE_INITIAL_SLICE_LEN)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .context("state publisher")?,
+            state_notifier: services::state_events(node)?
+                .notifier_builder()
+                .create()
+                .context("state notifier")?,
+            state_every: state_every.max(1),
+        })
+    }
+
+    /// Serves history to late subscribers even while no estimate is being published.
+    pub fn update_connections(&self) {
+        let _ = self.estimate.update_connections();
+        let _ = self.state.update_connections();
+    }
+
+    pub fn publish(&mut self, core: &mut Core) -> Result<()> {
+        let seq = core.next_estimate_seq;
+        core.next_estimate_seq += 1;
+        let ekf = core.estimator.ekf();
+        let state = ekf.state();
+        let stamp_ns = core.estimator.last_stamp_ns().unwrap_or(0);
+        let mut sample =
+            kalmap_protocol::loan_default(&self.estimate).context("loaning an estimate")?;
+        let e = sample.payload_mut();
+        let pose = state.pose();
+        let cov = state.pose_cov();
+        e.stamp_ns = stamp_ns;
+        e.seq = seq;
+        e.mode = mode_code(ekf.mode());
+        e.association = kalmap_protocol::Association::Known.as_u32();
+        e.flags = estimate_flags::INITIALIZED;
+        e.x_m = pose[0];
+        e.y_m = pose[1];
+        e.theta_rad = pose[2];
+        for r in 0..3 {
+            for c in 0..3 {
+                e.pose_cov[3 * r + c] = cov[(r, c)];
+            }
+        }
+        let counters = ekf.counters();
+        e.input_seq = core.last_input_seq;
+        e.observations_used = counters.observations_used;
+        e.observations_rejected = counters.observations_rejected;
+        e.inputs_dropped =
+            core.reorder.dropped() + core.inputs_refused + core.estimator.inputs_refused();
+        e.steps = core.estimator.inputs_processed();
+        e.estimator_instance = core.instance;
+        e.landmarks_total = state.landmark_count() as u64;
+        for (id, mean, c) in state.landmarks().take(MAX_LANDMARKS) {
+            let lm = LandmarkEstimate {
+                landmark_id: id,
+                x_m: mean[0],
+                y_m: mean[1],
+                cov_m2: [c[(0, 0)], c[(0, 1)], c[(1, 0)], c[(1, 1)]],
+                ..LandmarkEstimate::default()
+            };
+            // Capacity is MAX_LANDMARKS and we take at most that many.
+            let _ = e.landmarks.push(lm);
+        }
+        if state.landmark_count() > MAX_LANDMARKS {
+            e.flags |= estimate_flags::LANDMARKS_TRUNCATED;
+        }
+        if core.joined_late {
+            e.flags |= estimate_flags::JOINED_LATE;
+        }
+        sample.send().context("sending an estimate")?;
+        let _ = self.estimate_notifier.notify();
+        if seq % self.state_every == 0 {
+            self.publish_state(core, seq, stamp_ns)?;
+        }
+        Ok(())
+    }
+
+    fn publish_state(&self, core: &Core, seq: u64, stamp_ns: u64) -> Result<()> {
+        let ekf = core.estimator.ekf();
+        let state = ekf.state();
+        let n = state.landmark_count();
+        let d = POSE_DIM + 2 * n;
+        let ids = state.landmark_ids();
+        let mean = state.mean();
+        let cov = state.cov();
+        let mut sample = self
+            .state
+            .loan_slice_uninit(state_len(n))
+            .context("loaning the state")?;
+        *sample.user_header_mut() = StateHeader {
+            stamp_ns,
+            seq,
+            mode: mode_code(ekf.mode()),
+            n_landmarks: n as u32,
+            input_seq: core.last_input_seq,
+            estimator_instance: core.instance,
+            association: kalmap_protocol::Association::Known.as_u32(),
+            ..StateHeader::default()
+        };
+        let sample = sample.write_from_fn(|i| {
+            if i < n {
+                f64::from(ids[i])
+            } else if i < n + d {
+                mean[i - n]
+            } else {
+                let k = i - n - d;
+                cov[(k / d, k % d)] // row-major
+            }
+        });
+        sample.send().context("sending the state")?;
+        let _ = self.state_notifier.notify();
+        Ok(())
+    }
+}

@@ -1,0 +1,222 @@
+//! Puts the two input streams (odometry, scans) back into time-stamp order.
+//!
+//! Each stream is in order on its own, but they arrive interleaved arbitrarily. An input is
+//! released once every live stream has reached its stamp (a watermark per stream), so the
+//! filter sees exactly the order `kalmap eval` uses: by stamp, control before scan at equal
+//! stamps, then by `seq`. A stream that has not advanced for `stall_timeout` (wall clock) while
+//! the other has inputs waiting stops holding the other back; anything it sends later that is
+//! older than what was already released is dropped and counted.
+
+use kalmap_ekf::Input;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Which stream an input came from (also its order at equal stamps).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Stream {
+    Odometry = 0,
+    Scan = 1,
+}
+
+/// Why an input was dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DropReason {
+    /// Older than an input already processed.
+    TooLate,
+    /// A `seq` not above the stream's last one.
+    DuplicateSeq,
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct StreamMark {
+    stamp_ns: Option<u64>,
+    seq: Option<u64>,
+    advanced_at: Option<Instant>,
+}
+
+#[derive(Debug)]
+pub struct ReorderBuffer {
+    pending: BTreeMap<(u64, Stream, u64), Input>,
+    marks: [StreamMark; 2],
+    released_ns: Option<u64>,
+    first_input_at: Option<Instant>,
+    stall_timeout: Duration,
+    pub dropped_too_late: u64,
+    pub dropped_duplicate: u64,
+}
+
+impl ReorderBuffer {
+    pub fn new(stall_timeout: Duration) -> Self {
+        Self {
+            pending: BTreeMap::new(),
+            marks: [StreamMark::default(); 2],
+            released_ns: None,
+            first_input_at: None,
+            stall_timeout,
+            dropped_too_late: 0,
+            dropped_duplicate: 0,
+        }
+    }
+
+    /// Queues an input; refuses one that can no longer be processed in order.
+    pub fn push(
+        &mut self,
+        stream: Stream,
+        seq: u64,
+        input: Input,
+        now: Instant,
+    ) -> Result<(), DropReason> {
+        let stamp = input.stamp_ns();
+        self.first_input_at.get_or_insert(now);
+        let mark = &mut self.marks[stream as usize];
+        // A seq that does not advance is a duplicate, unless time moves on: then the
+        // publisher restarted and counts from zero again.
+        let stamp_advances = mark.stamp_ns.is_none_or(|s| stamp > s);
+        if mark.seq.is_some_and(|last| seq <= last) && !stamp_advances {
+            self.dropped_duplicate += 1;
+            return Err(DropReason::DuplicateSeq);
+        }
+        if self.released_ns.is_some_and(|r| stamp < r) {
+            self.dropped_too_late += 1;
+            mark.seq = Some(seq);
+            return Err(DropReason::TooLate);
+        }
+        mark.seq = Some(seq);
+        if mark.stamp_ns.is_none_or(|s| stamp >= s) {
+            mark.stamp_ns = Some(stamp);
+            mark.advanced_at = Some(now);
+        }
+        self.pending.insert((stamp, stream, seq), input);
+        Ok(())
+    }
+
+    /// A stream holds the others back unless it has stalled: it reported and has not advanced
+    /// for `stall_timeout`, or it never reported and the first input came that long ago.
+    fn holds(&self, mark: &StreamMark, now: Instant) -> bool {
+        let since = |t: Instant| now.duration_since(t) < self.stall_timeout;
+        match mark.advanced_at {
+            Some(t) => since(t),
+            None => self.first_input_at.is_none_or(since),
+        }
+    }
+
+    /// The stamp up to which inputs may be released now (`u64::MAX`: everything).
+    fn watermark(&self, now: Instant) -> Option<u64> {
+        let mut limit = u64::MAX;
+        for mark in self.marks.iter().filter(|m| self.holds(m, now)) {
+            limit = limit.min(mark.stamp_ns?);
+        }
+        Some(limit)
+    }
+
+    /// The next input in order, if it may be processed now.
+    pub fn pop_ready(&mut self, now: Instant) -> Option<(u64, Input)> {
+        let limit = self.watermark(now)?;
+        let (&key, _) = self.pending.iter().next()?;
+        if key.0 > limit {
+            return None;
+        }
+        let input = self.pending.remove(&key)?;
+        self.released_ns = Some(key.0);
+        Some((key.2, input))
+    }
+
+    /// The oldest queued stamp.
+    pub fn first_stamp(&self) -> Option<u64> {
+        self.pending.keys().next().map(|k| k.0)
+    }
+
+    /// Drops queued inputs older than `stamp_ns`; returns how many.
+    pub fn drop_before(&mut self, stamp_ns: u64) -> usize {
+        let keep = self.pending.split_off(&(stamp_ns, Stream::Odometry, 0));
+        let dropped = self.pending.len();
+        self.pending = keep;
+        self.released_ns = Some(stamp_ns);
+        dropped
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.dropped_too_late + self.dropped_duplicate
+    }
+
+    #[allow(dead_code)]
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    fn control(stamp_ns: u64) -> Input {
+        Input::Control {
+            stamp_ns,
+            control: Vector2::zeros(),
+        }
+    }
+    fn scan(stamp_ns: u64) -> Input {
+        Input::Scan {
+            stamp_ns,
+            observations: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn releases_in_stamp_order_once_both_streams_reach_it() {
+        let now = Instant::now();
+        let mut b = ReorderBuffer::new(Duration::from_secs(1));
+        b.push(Stream::Odometry, 0, control(10), now)
+            .expect("queued");
+        b.push(Stream::Odometry, 1, control(20), now)
+            .expect("queued");
+        assert_eq!(
+            b.pop_ready(now),
+            None,
+            "the scan stream has not reported yet"
+        );
+        b.push(Stream::Scan, 0, scan(10), now).expect("queued");
+        assert_eq!(
+            b.pop_ready(now),
+            Some((0, control(10))),
+            "control first at equal stamps"
+        );
+        assert_eq!(b.pop_ready(now), Some((0, scan(10))));
+        assert_eq!(
+            b.pop_ready(now),
+            None,
+            "control 20 waits for the scan stream"
+        );
+        b.push(Stream::Scan, 1, scan(20), now).expect("queued");
+        assert_eq!(b.pop_ready(now), Some((1, control(20))));
+        assert_eq!(b.pop_ready(now), Some((1, scan(20))));
+    }
+
+    #[test]
+    fn a_stalled_stream_stops_holding_and_late_inputs_are_dropped() {
+        let t0 = Instant::now();
+        let mut b = ReorderBuffer::new(Duration::from_millis(100));
+        b.push(Stream::Scan, 0, scan(5), t0).expect("queued");
+        b.push(Stream::Odometry, 0, control(5), t0).expect("queued");
+        assert_eq!(b.pop_ready(t0), Some((0, control(5))));
+        assert_eq!(b.pop_ready(t0), Some((0, scan(5))));
+        let later = t0 + Duration::from_millis(150);
+        b.push(Stream::Odometry, 1, control(30), later)
+            .expect("queued");
+        assert_eq!(
+            b.pop_ready(later),
+            Some((1, control(30))),
+            "the scan stream stalled"
+        );
+        assert_eq!(
+            b.push(Stream::Scan, 1, scan(20), later),
+            Err(DropReason::TooLate)
+        );
+        assert_eq!(
+            b.push(Stream::Odometry, 1, control(40), later),
+            Err(DropReason::DuplicateSeq)
+        );
+        assert_eq!((b.dropped_too_late, b.dropped_duplicate), (1, 1));
+    }
+}

@@ -1,0 +1,149 @@
+//! Pacing the simulation: against the wall clock (`--rate k`) or against the estimator's
+//! progress (`--rate max`).
+
+use anyhow::{Context, Result, bail};
+use iceoryx2::prelude::*;
+use kalmap_protocol::{Estimate, Ipc, services};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Rate {
+    RealTimeFactor(f64),
+    Max,
+}
+
+impl std::str::FromStr for Rate {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        if s == "max" {
+            return Ok(Rate::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(k) if k.is_finite() && k > 0.0 => Ok(Rate::RealTimeFactor(k)),
+            _ => bail!("rate {s:?} is neither a positive real-time factor nor `max`"),
+        }
+    }
+}
+
+pub struct Pacer {
+    rate: Rate,
+    lead_ns: u64,
+    started: Option<Instant>,
+    estimates: iceoryx2::port::subscriber::Subscriber<Ipc, Estimate, ()>,
+    estimate_listener: iceoryx2::port::listener::Listener<Ipc>,
+    estimate_service: services::PubSub<Estimate>,
+    scan_service: services::PubSub<kalmap_protocol::Scan>,
+    latest_estimate_ns: u64,
+    first_stamp_ns: Option<u64>,
+}
+
+/// How long the estimator may show no progress before the robot stops waiting for it.
+const STALL: Duration = Duration::from_secs(2);
+
+impl Pacer {
+    pub fn new(node: &Node<Ipc>, rate: Rate, lead_ns: u64) -> Result<Self> {
+        let estimate_service = services::estimate_service(node)?;
+        Ok(Self {
+            rate,
+            lead_ns,
+            started: None,
+            estimates: estimate_service
+                .subscriber_builder()
+                .create()
+                .context("estimate subscriber")?,
+            estimate_listener: services::estimate_events(node)?
+                .listener_builder()
+                .create()
+                .context("estimate listener")?,
+            estimate_service,
+            scan_service: services::scan_service(node)?,
+            latest_estimate_ns: 0,
+            first_stamp_ns: None,
+        })
+    }
+
+    fn estimator_present(&self) -> bool {
+        self.estimate_service
+            .dynamic_config()
+            .number_of_publishers()
+            > 0
+    }
+
+    /// Waits until an estimator and a sensor publish (they subscribe before they publish), so
+    /// no tick is sent before they listen. Returns `false` if interrupted.
+    pub fn wait_for_peers(&mut self, node: &Node<Ipc>, timeout: Duration) -> Result<bool> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let ready = self.estimator_present()
+                && self.scan_service.dynamic_config().number_of_publishers() > 0;
+            if ready {
+                return Ok(true);
+            }
+            if Instant::now() >= deadline {
+                tracing::warn!("estimator or sensor not up after {timeout:?}; driving anyway");
+                return Ok(true);
+            }
+            if node.wait(Duration::from_millis(10)).is_err() {
+                return Ok(false);
+            }
+        }
+    }
+
+    fn drain_estimates(&mut self) -> Result<()> {
+        while let Some(e) = self.estimates.receive().context("receiving estimates")? {
+            self.latest_estimate_ns = self.latest_estimate_ns.max(e.stamp_ns);
+        }
+        Ok(())
+    }
+
+    /// Waits until the tick at `sim_elapsed_ns` (stamped `stamp_ns`) may be sent. Returns
+    /// `false` on SIGINT/SIGTERM.
+    pub fn pace(&mut self, node: &Node<Ipc>, sim_elapsed_ns: u64, stamp_ns: u64) -> Result<bool> {
+        match self.rate {
+            Rate::RealTimeFactor(k) => {
+                let started = *self.started.get_or_insert_with(Instant::now);
+                let due = started + Duration::from_secs_f64(sim_elapsed_ns as f64 * 1e-9 / k);
+                let now = Instant::now();
+                if due > now && node.wait(due - now).is_err() {
+                    return Ok(false);
+                }
+                Ok(true)
+            }
+            Rate::Max => {
+                let mut last_progress = Instant::now();
+                // Until the first estimate, count the lead from the first tick.
+                let first = *self.first_stamp_ns.get_or_insert(stamp_ns);
+                self.latest_estimate_ns = self.latest_estimate_ns.max(first);
+                loop {
+                    self.drain_estimates()?;
+                    if !self.estimator_present()
+                        || stamp_ns <= self.latest_estimate_ns + self.lead_ns
+                    {
+                        return Ok(true);
+                    }
+                    if last_progress.elapsed() > STALL {
+                        tracing::warn!(
+                            "estimator made no progress for {STALL:?}; not waiting for it"
+                        );
+                        return Ok(true);
+                    }
+                    let before = self.latest_estimate_ns;
+                    match self
+                        .estimate_listener
+                        .timed_wait(|_| {}, Duration::from_millis(20))
+                    {
+                        Ok(_) => {}
+                        Err(e) => tracing::debug!("estimate listener: {e:?}"),
+                    }
+                    if node.wait(Duration::ZERO).is_err() {
+                        return Ok(false);
+                    }
+                    self.drain_estimates()?;
+                    if self.latest_estimate_ns > before {
+                        last_progress = Instant::now();
+                    }
+                }
+            }
+        }
+    }
+}

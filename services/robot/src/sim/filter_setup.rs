@@ -1,0 +1,75 @@
+//! How a scenario configures the filter: the one place `kalmap eval` and the estimator process
+//! both build their EKF from, so they start identically.
+
+use super::scenario::{Scenario, ScenarioError};
+use kalmap_ekf::filter::ModeError;
+use kalmap_ekf::motion::VelocityModel;
+use kalmap_ekf::{Ekf, LandmarkMap, Mode};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("cannot switch to {mode}: {reason}")]
+    Mode { mode: Mode, reason: ModeError },
+}
+
+impl Scenario {
+    /// A filter in slam mode at the scenario's nominal start, with its noise models (honest:
+    /// the simulator's own).
+    pub fn new_filter(&self) -> Ekf {
+        Ekf::new(
+            self.filter_config(),
+            Box::new(VelocityModel::new(self.noise)),
+            self.initial_pose(),
+            self.initial_pose_cov(),
+        )
+    }
+
+    /// Switches `ekf` to `mode` with the scenario's defaults: localization uses `map`, else the
+    /// frozen SLAM map if the state has landmarks, else the scenario's surveyed map;
+    /// prior-slam uses `prior`, else the scenario's priors.
+    pub fn switch_filter(
+        &self,
+        ekf: &mut Ekf,
+        mode: Mode,
+        seed: u64,
+        map: Option<&LandmarkMap>,
+        prior: Option<&LandmarkMap>,
+    ) -> Result<kalmap_ekf::filter::ModeChange, SetupError> {
+        let mode_error = |reason| SetupError::Mode { mode, reason };
+        match mode {
+            Mode::Slam => ekf.switch_mode(Mode::Slam, map, None).map_err(mode_error),
+            Mode::Localization => {
+                let fallback;
+                let map = match map {
+                    Some(m) => Some(m),
+                    None if ekf.mode() != Mode::Localization
+                        && ekf.state().landmark_count() > 0 =>
+                    {
+                        None
+                    }
+                    None if ekf.mode() == Mode::Localization && !ekf.fixed_map().is_empty() => None,
+                    None => {
+                        fallback = self.known_map(seed)?;
+                        Some(&fallback)
+                    }
+                };
+                ekf.switch_mode(Mode::Localization, map, None)
+                    .map_err(mode_error)
+            }
+            Mode::PriorSlam => {
+                let fallback;
+                let prior = match prior {
+                    Some(p) => Some(p),
+                    None => {
+                        fallback = self.priors(seed)?;
+                        fallback.as_ref()
+                    }
+                };
+                ekf.switch_mode(Mode::PriorSlam, map, prior)
+                    .map_err(mode_error)
+            }
+        }
+    }
+}
