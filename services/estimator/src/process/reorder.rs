@@ -214,8 +214,12 @@ mod tests {
             Err(DropReason::TooLate)
         );
         assert_eq!(
-            b.push(Stream::Odometry, 1, control(40), later),
+            b.push(Stream::Odometry, 1, control(30), later),
             Err(DropReason::DuplicateSeq)
+        );
+        assert!(
+            b.push(Stream::Odometry, 0, control(40), later).is_ok(),
+            "a restarted publisher counts from 0 again"
         );
         assert_eq!((b.dropped_too_late, b.dropped_duplicate), (1, 1));
     }
