@@ -1,1 +1,170 @@
-fn main() {}
+//! `kalmap-launch`: run the kalmap process group from a TOML launch file.
+
+mod child;
+mod config;
+mod output;
+mod supervisor;
+mod timestamp;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, validate_domain_name};
+use tracing_subscriber::EnvFilter;
+
+use config::{LaunchFile, Vars};
+use supervisor::{Entry, Outcome};
+
+/// Start the kalmap process group (logger, estimator, sensor, robot by default) and stop it
+/// in order.
+///
+/// Processes start in file order (consumers first) and stop in reverse order (producers
+/// first, the logger last so it can finish its file). Each stop sends SIGINT to the child's
+/// process group, waits grace_period_s, then SIGTERM, waits again, then SIGKILL.
+/// A second Ctrl-C kills everything at once.
+///
+/// Exit codes: 0 after a clean run or --stop-after, 130 after Ctrl-C/SIGTERM, 1 if a
+/// required process failed (or a config error).
+///
+/// Binaries are looked up next to this executable, then on PATH. Every child gets
+/// KALMAP_DOMAIN; placeholders {name} {domain} {timestamp} {record} are expanded in args
+/// and env values.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Launch file; without it the built-in configs/sim.toml is used.
+    config: Option<PathBuf>,
+
+    /// End the run after this many seconds (ordered shutdown, exit 0). Overrides
+    /// [launch] stop_after_s.
+    #[arg(long)]
+    stop_after: Option<f64>,
+
+    /// Isolation domain passed to every child. Precedence: this flag, [launch] domain,
+    /// $KALMAP_DOMAIN, "kalmap".
+    #[arg(long)]
+    domain: Option<String>,
+
+    /// Print the expanded process list and exit.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .with_writer(|| output::Sink)
+        .init();
+    match run(Args::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            output::line(true, &format!("[launch] error: {e:#}"));
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let file = LaunchFile::load(args.config.as_deref())?;
+    let domain = args
+        .domain
+        .clone()
+        .or_else(|| file.launch.domain.clone())
+        .or_else(|| std::env::var(DOMAIN_ENV).ok())
+        .unwrap_or_else(|| DEFAULT_DOMAIN.to_owned());
+    validate_domain_name(&domain)?;
+
+    let mut vars = Vars {
+        name: file.launch.name.clone(),
+        domain: domain.clone(),
+        timestamp: timestamp::now_utc(),
+        record: None,
+    };
+    vars.record = file
+        .launch
+        .record
+        .as_deref()
+        .filter(|r| !r.is_empty())
+        .and_then(|r| vars.expand(r));
+
+    let entries = build_entries(&file, &vars)?;
+    if args.dry_run {
+        for e in &entries {
+            println!(
+                "{}: {} {}",
+                e.spec.name,
+                e.spec.program.display(),
+                e.spec.args.join(" ")
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+
+    let signals = Arc::new(AtomicUsize::new(0));
+    let counter = Arc::clone(&signals);
+    ctrlc::set_handler(move || {
+        counter.fetch_add(1, Ordering::SeqCst);
+    })
+    .context("installing the signal handler")?;
+
+    let stop_after = args.stop_after.unwrap_or(file.launch.stop_after_s);
+    anyhow::ensure!(
+        stop_after.is_finite() && stop_after >= 0.0,
+        "--stop-after must be >= 0"
+    );
+    let opts = supervisor::Options {
+        grace: Duration::from_secs_f64(file.launch.grace_period_s),
+        stop_after: (stop_after > 0.0).then(|| Duration::from_secs_f64(stop_after)),
+        signals,
+    };
+    if let Some(r) = &vars.record {
+        output::line(true, &format!("[launch] domain {domain}, recording to {r}"));
+    }
+    Ok(match supervisor::run(entries, &opts) {
+        Outcome::Completed => ExitCode::SUCCESS,
+        Outcome::Interrupted => ExitCode::from(130),
+        Outcome::RequiredFailed => ExitCode::from(1),
+    })
+}
+
+fn build_entries(file: &LaunchFile, vars: &Vars) -> anyhow::Result<Vec<Entry>> {
+    let mut entries = Vec::new();
+    for p in &file.processes {
+        let args: Option<Vec<String>> = p.args.iter().map(|a| vars.expand(a)).collect();
+        let env: Option<Vec<(String, String)>> = p
+            .env
+            .iter()
+            .map(|(k, v)| vars.expand(v).map(|v| (k.clone(), v)))
+            .collect();
+        let (Some(args), Some(mut env)) = (args, env) else {
+            output::line(
+                true,
+                &format!(
+                    "[launch] {}: uses {{record}} but recording is off, skipped",
+                    p.name
+                ),
+            );
+            continue;
+        };
+        env.push((DOMAIN_ENV.to_owned(), vars.domain.clone()));
+        entries.push(Entry {
+            spec: child::Spec {
+                name: p.name.clone(),
+                program: child::resolve(&p.bin),
+                args,
+                env,
+            },
+            required: p.required,
+            restart: p.restart,
+            max_restarts: p.max_restarts,
+            restart_delay: Duration::from_secs_f64(p.restart_delay_s),
+        });
+    }
+    anyhow::ensure!(!entries.is_empty(), "nothing to start");
+    Ok(entries)
+}

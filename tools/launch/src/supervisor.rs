@@ -1,0 +1,305 @@
+//! Running the process group: start in order, watch, restart, stop in reverse order.
+
+use std::process::{Child, ExitStatus};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::child::{self, Spec};
+use crate::config::Restart;
+use crate::output;
+
+/// How often children are polled.
+const TICK: Duration = Duration::from_millis(50);
+/// Restart back-off cap.
+const MAX_BACKOFF: Duration = Duration::from_secs(30);
+
+/// A process plus its supervision policy.
+#[derive(Debug, Clone)]
+pub struct Entry {
+    pub spec: Spec,
+    pub required: bool,
+    pub restart: Restart,
+    pub max_restarts: u32,
+    pub restart_delay: Duration,
+}
+
+#[derive(Debug)]
+enum State {
+    Running(Child),
+    /// Waiting to be restarted at the given instant.
+    Backoff(Instant),
+    Exited(ExitStatus),
+    /// Could not be (re)started.
+    Failed,
+}
+
+struct Slot {
+    entry: Entry,
+    state: State,
+    restarts: u32,
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// `--stop-after` elapsed or every child ended on its own, no required failure.
+    Completed,
+    /// SIGINT/SIGTERM to the launcher.
+    Interrupted,
+    /// A required child failed for good.
+    RequiredFailed,
+}
+
+pub struct Options {
+    pub grace: Duration,
+    pub stop_after: Option<Duration>,
+    /// Incremented by the signal handler.
+    pub signals: Arc<AtomicUsize>,
+}
+
+fn say(text: &str) {
+    output::line(true, &format!("[launch] {text}"));
+}
+
+fn failed(st: &ExitStatus) -> bool {
+    !st.success()
+}
+
+/// Run the group to the end; always reaps every child before returning.
+pub fn run(entries: Vec<Entry>, opts: &Options) -> Outcome {
+    let live = output::stderr_is_terminal();
+    let mut slots: Vec<Slot> = Vec::with_capacity(entries.len());
+    let mut outcome = Outcome::Completed;
+    let t0 = Instant::now();
+
+    // Start in order (consumers first); stop early if a signal arrives meanwhile.
+    for entry in entries {
+        if opts.signals.load(Ordering::SeqCst) > 0 {
+            break;
+        }
+        let state = match child::spawn(&entry.spec) {
+            Ok(c) => {
+                say(&format!("started {} (pid {})", entry.spec.name, c.id()));
+                State::Running(c)
+            }
+            Err(e) => {
+                say(&format!("{e:#}"));
+                State::Failed
+            }
+        };
+        let required_failed = matches!(state, State::Failed) && entry.required;
+        slots.push(Slot {
+            entry,
+            state,
+            restarts: 0,
+        });
+        if required_failed {
+            outcome = Outcome::RequiredFailed;
+            break;
+        }
+    }
+
+    let mut last_status = Instant::now() - Duration::from_secs(60);
+    let status_every = if live {
+        Duration::from_secs(1)
+    } else {
+        Duration::from_secs(5)
+    };
+    while outcome == Outcome::Completed {
+        if opts.signals.load(Ordering::SeqCst) > 0 {
+            say("interrupted, stopping");
+            outcome = Outcome::Interrupted;
+            break;
+        }
+        if opts.stop_after.is_some_and(|d| t0.elapsed() >= d) {
+            say("stop-after elapsed, stopping");
+            break;
+        }
+        if let Some(o) = watch(&mut slots) {
+            outcome = o;
+            break;
+        }
+        if slots
+            .iter()
+            .all(|s| matches!(s.state, State::Exited(_) | State::Failed))
+        {
+            say("all processes ended");
+            break;
+        }
+        if last_status.elapsed() >= status_every {
+            output::status(&status_line(&slots, t0), live);
+            last_status = Instant::now();
+        }
+        std::thread::sleep(TICK);
+    }
+
+    if shutdown(&mut slots, opts) {
+        outcome = Outcome::Interrupted;
+    }
+    output::finish();
+    for s in &slots {
+        let end = match &s.state {
+            State::Exited(st) => child::describe(st),
+            _ => "not running".into(),
+        };
+        say(&format!(
+            "{}: {end} (restarts: {})",
+            s.entry.spec.name, s.restarts
+        ));
+    }
+    outcome
+}
+
+/// Reap exits, apply restart policies. Returns an outcome when the group must stop.
+fn watch(slots: &mut [Slot]) -> Option<Outcome> {
+    let mut stop = None;
+    for s in slots.iter_mut() {
+        let name = s.entry.spec.name.clone();
+        match &mut s.state {
+            State::Running(c) => {
+                let Ok(Some(st)) = c.try_wait() else { continue };
+                say(&format!("{name} exited ({})", child::describe(&st)));
+                let e = &s.entry;
+                if failed(&st) && e.restart == Restart::OnFailure && s.restarts < e.max_restarts {
+                    let delay = e
+                        .restart_delay
+                        .saturating_mul(1 << s.restarts.min(16))
+                        .min(MAX_BACKOFF);
+                    say(&format!(
+                        "restarting {name} in {:.1} s ({}/{})",
+                        delay.as_secs_f64(),
+                        s.restarts + 1,
+                        e.max_restarts
+                    ));
+                    s.state = State::Backoff(Instant::now() + delay);
+                } else {
+                    s.state = State::Exited(st);
+                    if e.required {
+                        say(&format!("{name} is required, shutting down"));
+                        // A clean exit of a required child ends the run "completed";
+                        // a failure anywhere wins.
+                        if failed(&st) {
+                            stop = Some(Outcome::RequiredFailed);
+                        } else {
+                            stop.get_or_insert(Outcome::Completed);
+                        }
+                    }
+                }
+            }
+            State::Backoff(at) if Instant::now() >= *at => {
+                s.restarts += 1;
+                match child::spawn(&s.entry.spec) {
+                    Ok(c) => {
+                        say(&format!("restarted {name} (pid {})", c.id()));
+                        s.state = State::Running(c);
+                    }
+                    Err(e) => {
+                        say(&format!("{e:#}"));
+                        s.state = State::Failed;
+                        if s.entry.required {
+                            stop = Some(Outcome::RequiredFailed);
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    stop
+}
+
+fn status_line(slots: &[Slot], t0: Instant) -> String {
+    let parts: Vec<String> = slots
+        .iter()
+        .map(|s| {
+            let n = &s.entry.spec.name;
+            match &s.state {
+                State::Running(_) => format!("{n}:up"),
+                State::Backoff(_) => format!("{n}:restarting"),
+                State::Exited(st) => format!("{n}:exited({})", child::describe(st)),
+                State::Failed => format!("{n}:failed"),
+            }
+        })
+        .collect();
+    format!(
+        "[launch] {:>6.1}s  {}",
+        t0.elapsed().as_secs_f64(),
+        parts.join("  ")
+    )
+}
+
+/// Stop every child, producers first (reverse start order): SIGINT, grace, SIGTERM, grace,
+/// SIGKILL, always reaping. A new signal to the launcher during this kills all remaining
+/// children at once. Returns whether that happened.
+fn shutdown(slots: &mut [Slot], opts: &Options) -> bool {
+    let seen = opts.signals.load(Ordering::SeqCst);
+    let mut forced = false;
+    for s in slots.iter_mut().rev() {
+        let name = s.entry.spec.name.clone();
+        let State::Running(c) = &mut s.state else {
+            if matches!(s.state, State::Backoff(_)) {
+                s.state = State::Failed;
+            }
+            continue;
+        };
+        let mut status = None;
+        if !forced {
+            for sig in [libc::SIGINT, libc::SIGTERM] {
+                say(&format!(
+                    "stopping {name} ({})",
+                    if sig == libc::SIGINT {
+                        "SIGINT"
+                    } else {
+                        "SIGTERM"
+                    }
+                ));
+                child::signal_group(c, sig);
+                status = wait_or_signal(c, opts.grace, &opts.signals, seen);
+                if status.is_some() {
+                    break;
+                }
+                if opts.signals.load(Ordering::SeqCst) > seen {
+                    say("second signal: killing everything");
+                    forced = true;
+                    break;
+                }
+                say(&format!(
+                    "{name} did not stop within {:.1} s",
+                    opts.grace.as_secs_f64()
+                ));
+            }
+        }
+        let st = match status {
+            Some(st) => st,
+            None => {
+                child::signal_group(c, libc::SIGKILL);
+                match c.wait() {
+                    Ok(st) => st,
+                    Err(_) => continue,
+                }
+            }
+        };
+        s.state = State::Exited(st);
+    }
+    forced
+}
+
+/// Wait for exit, giving up early if the launcher gets another signal.
+fn wait_or_signal(
+    c: &mut Child,
+    timeout: Duration,
+    signals: &AtomicUsize,
+    seen: usize,
+) -> Option<ExitStatus> {
+    let t0 = Instant::now();
+    loop {
+        if let Some(st) = child::wait_timeout(c, Duration::ZERO) {
+            return Some(st);
+        }
+        if signals.load(Ordering::SeqCst) > seen || t0.elapsed() >= timeout {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -1,0 +1,260 @@
+//! The launcher against `sh` children: ordering, escalation, restarts, exit codes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+struct Launcher {
+    child: Option<Child>,
+    _dir: tempfile::TempDir,
+    log: PathBuf,
+}
+
+impl Launcher {
+    /// Write `toml` (with `@LOG@` replaced by a log file path) and start the launcher.
+    fn start(toml: &str, extra: &[&str]) -> Self {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let log = dir.path().join("events.log");
+        let cfg = dir.path().join("launch.toml");
+        std::fs::write(&cfg, toml.replace("@LOG@", &log.display().to_string()))
+            .expect("write config");
+        let child = Command::new(env!("CARGO_BIN_EXE_kalmap-launch"))
+            .arg(&cfg)
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("spawn launcher");
+        Self {
+            child: Some(child),
+            _dir: dir,
+            log,
+        }
+    }
+
+    fn signal(&self, sig: i32) {
+        if let Some(c) = &self.child {
+            // SAFETY: kill(2) on our own child.
+            unsafe { libc::kill(c.id() as i32, sig) };
+        }
+    }
+
+    fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        let child = self.child.as_mut().expect("running");
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = child.try_wait().expect("try_wait") {
+                self.child = None;
+                return st;
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "launcher still running after {timeout:?}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn events(&self) -> Vec<String> {
+        read_lines(&self.log)
+    }
+
+    /// Wait until the log holds `n` lines matching `pat`.
+    fn wait_for(&self, pat: &str, n: usize) {
+        let t0 = Instant::now();
+        while self.events().iter().filter(|l| l.contains(pat)).count() < n {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "no {n}x {pat:?}: {:?}",
+                self.events()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Launcher {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn read_lines(p: &Path) -> Vec<String> {
+    std::fs::read_to_string(p)
+        .unwrap_or_default()
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// A child that logs its start, logs SIGINT and exits on it.
+fn polite(name: &str) -> String {
+    format!(
+        r#"
+[[process]]
+name = "{name}"
+bin = "sh"
+args = ["-c", "trap 'echo {name}:int >> \"$LOG\"; exit 0' INT; echo {name}:start:$KALMAP_DOMAIN >> \"$LOG\"; while :; do sleep 0.05; done"]
+env = {{ LOG = "@LOG@" }}
+"#
+    )
+}
+
+const HEADER: &str = "[launch]\nname = \"t\"\ndomain = \"tdom\"\ngrace_period_s = 0.5\n";
+
+#[test]
+fn sigint_stops_in_reverse_order_and_exits_130() {
+    let toml = format!(
+        "{HEADER}{}{}{}",
+        polite("logger"),
+        polite("estimator"),
+        polite("robot")
+    );
+    let mut l = Launcher::start(&toml, &[]);
+    l.wait_for(":start", 3);
+    let starts: Vec<_> = l
+        .events()
+        .into_iter()
+        .filter(|e| e.contains(":start"))
+        .collect();
+    assert_eq!(
+        starts,
+        [
+            "logger:start:tdom",
+            "estimator:start:tdom",
+            "robot:start:tdom"
+        ]
+    );
+    l.signal(libc::SIGINT);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(130));
+    let stops: Vec<_> = l
+        .events()
+        .into_iter()
+        .filter(|e| e.contains(":int"))
+        .collect();
+    assert_eq!(stops, ["robot:int", "estimator:int", "logger:int"]);
+}
+
+#[test]
+fn stop_after_is_ordered_and_exits_0() {
+    let toml = format!("{HEADER}{}{}", polite("logger"), polite("robot"));
+    let mut l = Launcher::start(&toml, &["--stop-after", "0.5", "--domain", "other"]);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(0));
+    let ev = l.events();
+    assert!(ev.contains(&"logger:start:other".to_owned()), "{ev:?}");
+    let stops: Vec<_> = ev.into_iter().filter(|e| e.contains(":int")).collect();
+    assert_eq!(stops, ["robot:int", "logger:int"]);
+}
+
+#[test]
+fn escalates_to_sigterm_when_sigint_is_ignored() {
+    let stubborn = r#"
+[[process]]
+name = "stubborn"
+bin = "sh"
+args = ["-c", "trap '' INT; trap 'echo term >> \"$LOG\"; exit 0' TERM; echo start >> \"$LOG\"; while :; do sleep 0.05; done"]
+env = { LOG = "@LOG@" }
+"#;
+    let mut l = Launcher::start(&format!("{HEADER}{stubborn}"), &[]);
+    l.wait_for("start", 1);
+    let t0 = Instant::now();
+    l.signal(libc::SIGTERM);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(130));
+    assert!(
+        t0.elapsed() >= Duration::from_millis(450),
+        "grace period honoured"
+    );
+    assert!(l.events().contains(&"term".to_owned()), "{:?}", l.events());
+}
+
+#[test]
+fn second_signal_kills_everything_at_once() {
+    let deaf = r#"
+[launch]
+grace_period_s = 30.0
+
+[[process]]
+name = "deaf"
+bin = "sh"
+args = ["-c", "trap '' INT TERM; echo $$ >> \"$LOG\"; while :; do sleep 0.05; done"]
+env = { LOG = "@LOG@" }
+"#;
+    let mut l = Launcher::start(deaf, &[]);
+    l.wait_for("", 1);
+    let pid: i32 = l.events()[0].trim().parse().expect("pid");
+    l.signal(libc::SIGINT);
+    std::thread::sleep(Duration::from_millis(300));
+    let t0 = Instant::now();
+    l.signal(libc::SIGINT);
+    let st = l.wait(Duration::from_secs(5));
+    assert!(t0.elapsed() < Duration::from_secs(3));
+    assert_eq!(st.code(), Some(130));
+    // SAFETY: signal 0 only checks existence; the child was reaped by the launcher.
+    let alive = unsafe { libc::kill(pid, 0) } == 0;
+    assert!(!alive, "child must be killed and reaped");
+}
+
+#[test]
+fn restarts_on_failure_then_fails_the_run() {
+    let flaky = r#"
+[[process]]
+name = "flaky"
+bin = "sh"
+args = ["-c", "echo run >> \"$LOG\"; exit 3"]
+env = { LOG = "@LOG@" }
+restart = "on-failure"
+max_restarts = 2
+restart_delay_s = 0.05
+"#;
+    let mut l = Launcher::start(&format!("{HEADER}{flaky}"), &[]);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(1), "required child failed for good");
+    assert_eq!(l.events(), ["run", "run", "run"], "1 start + 2 restarts");
+}
+
+#[test]
+fn clean_exit_of_required_child_ends_run_with_0() {
+    let once = r#"
+[[process]]
+name = "once"
+bin = "sh"
+args = ["-c", "echo done >> \"$LOG\"; exit 0"]
+env = { LOG = "@LOG@" }
+restart = "on-failure"
+"#;
+    let toml = format!("{HEADER}{}{once}", polite("logger"));
+    let mut l = Launcher::start(&toml, &[]);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(0));
+    let ev = l.events();
+    assert_eq!(
+        ev.iter().filter(|e| *e == "done").count(),
+        1,
+        "no restart after success"
+    );
+    assert!(
+        ev.contains(&"logger:int".to_owned()),
+        "others stopped: {ev:?}"
+    );
+}
+
+#[test]
+fn missing_binary_of_required_process_fails() {
+    let toml = format!(
+        "{HEADER}{}[[process]]\nname = \"ghost\"\nbin = \"kalmap-no-such-binary\"\n",
+        polite("logger")
+    );
+    let mut l = Launcher::start(&toml, &[]);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(1));
+    assert!(
+        l.events().contains(&"logger:int".to_owned()),
+        "started ones are stopped"
+    );
+}
