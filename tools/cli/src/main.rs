@@ -17,16 +17,33 @@ struct Cli {
 enum Command {
     /// Run the filter in-process over a dataset and score it against ground truth.
     Eval(commands::eval::EvalArgs),
+    /// Switch the running estimator's mode (exit 0 when accepted).
+    Mode(commands::mode::ModeArgs),
+    /// Show the nodes, topic rates and estimator state of a running group.
+    Status(commands::status::StatusArgs),
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
         )
         .with_writer(std::io::stderr)
         .init();
-    match Cli::parse().command {
-        Command::Eval(args) => commands::eval::execute(args),
+    let result: Result<std::process::ExitCode> = match Cli::parse().command {
+        Command::Eval(args) => {
+            commands::eval::execute(args).map(|()| std::process::ExitCode::SUCCESS)
+        }
+        Command::Mode(args) => commands::mode::execute(args),
+        Command::Status(args) => {
+            commands::status::execute(args).map(|()| std::process::ExitCode::SUCCESS)
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("kalmap: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }

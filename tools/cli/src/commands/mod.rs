@@ -1,3 +1,5 @@
 //! One module per `kalmap` subcommand.
 
 pub mod eval;
+pub mod mode;
+pub mod status;

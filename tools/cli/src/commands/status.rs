@@ -1,0 +1,172 @@
+//! `kalmap status`: what is running in a domain: nodes, topic rates, the estimator's mode and
+//! counters.
+
+use anyhow::{Context, Result};
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use kalmap_protocol::{Estimate, Ipc, Mode, estimate_flags, services};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, clap::Args)]
+pub struct StatusArgs {
+    /// Isolation domain of the process group.
+    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
+    pub domain: String,
+    /// Seconds to listen to the topics to measure their rates.
+    #[arg(long, default_value_t = 1.0)]
+    pub window_s: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Default, serde::Serialize)]
+struct NodeCounts {
+    alive: Vec<String>,
+    dead: Vec<String>,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct EstimatorStatus {
+    mode: String,
+    estimator_instance: u64,
+    started_fresh: bool,
+    joined_late: bool,
+    estimate_seq: u64,
+    stamp_ns: u64,
+    observations_used: u64,
+    observations_rejected: u64,
+    inputs_dropped: u64,
+    steps: u64,
+    landmarks: u64,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct Status {
+    domain: String,
+    nodes: NodeCounts,
+    topic_rates_hz: BTreeMap<String, f64>,
+    estimator: Option<EstimatorStatus>,
+}
+
+fn nodes(domain: &str) -> Result<NodeCounts> {
+    let config = kalmap_protocol::domain_config(domain)?;
+    let mut counts = NodeCounts::default();
+    Node::<Ipc>::list(&config, |state| {
+        let name = |d: &Option<iceoryx2::node::NodeDetails>| {
+            d.as_ref().map_or("?".to_owned(), |d| d.name().to_string())
+        };
+        match state {
+            NodeState::Alive(view) => counts.alive.push(name(view.details())),
+            NodeState::Dead(view) => counts.dead.push(name(view.details())),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow::anyhow!("listing nodes: {e:?}"))?;
+    counts.alive.sort();
+    counts.dead.sort();
+    Ok(counts)
+}
+
+pub fn execute(args: StatusArgs) -> Result<()> {
+    let node_counts = nodes(&args.domain)?;
+    let node = kalmap_protocol::create_node(&args.domain, "kalmap-status")?;
+    let odometry = services::odometry_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("odometry")?;
+    let truth = services::ground_truth_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("truth")?;
+    let scans = services::scan_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("scans")?;
+    let estimates = services::estimate_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("estimates")?;
+    let window = Duration::from_secs_f64(args.window_s.max(0.05));
+    let started = Instant::now();
+    let mut counts = [0u64; 4];
+    let mut latest: Option<Estimate> = None;
+    // The latest estimate comes from history even when the group is idle.
+    while started.elapsed() < window {
+        while odometry.receive()?.is_some() {
+            counts[0] += 1;
+        }
+        while truth.receive()?.is_some() {
+            counts[1] += 1;
+        }
+        while scans.receive()?.is_some() {
+            counts[2] += 1;
+        }
+        while let Some(e) = estimates.receive()? {
+            counts[3] += 1;
+            latest = Some((*e).clone());
+        }
+        if node.wait(Duration::from_millis(10)).is_err() {
+            break;
+        }
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    let names = ["odometry", "ground_truth", "scan", "estimate"];
+    let topic_rates_hz = names
+        .iter()
+        .zip(counts)
+        .map(|(n, c)| (format!("kalmap/{n}"), c as f64 / seconds))
+        .collect();
+    let estimator = latest.map(|e| EstimatorStatus {
+        mode: Mode::try_from(e.mode).map_or_else(
+            |_| format!("unknown({})", e.mode),
+            |m| m.as_str().to_owned(),
+        ),
+        estimator_instance: e.estimator_instance,
+        started_fresh: true,
+        joined_late: e.has_flag(estimate_flags::JOINED_LATE),
+        estimate_seq: e.seq,
+        stamp_ns: e.stamp_ns,
+        observations_used: e.observations_used,
+        observations_rejected: e.observations_rejected,
+        inputs_dropped: e.inputs_dropped,
+        steps: e.steps,
+        landmarks: e.landmarks_total,
+    });
+    let status = Status {
+        domain: args.domain,
+        nodes: node_counts,
+        topic_rates_hz,
+        estimator,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&status)?);
+        return Ok(());
+    }
+    println!("domain {}", status.domain);
+    println!("  nodes alive: {}", status.nodes.alive.join(", "));
+    if !status.nodes.dead.is_empty() {
+        println!("  nodes dead:  {}", status.nodes.dead.join(", "));
+    }
+    for (topic, hz) in &status.topic_rates_hz {
+        println!("  {topic:<22} {hz:8.1} Hz");
+    }
+    match &status.estimator {
+        Some(e) => println!(
+            "  estimator {} (instance {:x}{}): estimate {} at {} ns, {} observations used, {} rejected, {} inputs dropped, {} landmarks",
+            e.mode,
+            e.estimator_instance,
+            if e.joined_late { ", joined late" } else { "" },
+            e.estimate_seq,
+            e.stamp_ns,
+            e.observations_used,
+            e.observations_rejected,
+            e.inputs_dropped,
+            e.landmarks
+        ),
+        None => println!("  estimator: no estimate seen"),
+    }
+    Ok(())
+}
