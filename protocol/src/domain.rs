@@ -115,6 +115,25 @@ pub fn remove_domain_files(name: &str) -> Result<(), ProtocolError> {
     Ok(())
 }
 
+/// Whether any node of the domain is still alive (dead nodes' leftovers do not count).
+pub fn domain_has_live_nodes(name: &str) -> Result<bool, ProtocolError> {
+    use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
+    let config = domain_config(name)?;
+    let mut alive = false;
+    Node::<crate::Ipc>::list(&config, |state| {
+        if matches!(state, NodeState::Alive(_)) {
+            alive = true;
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ProtocolError::Config {
+        domain: name.to_owned(),
+        detail: format!("listing nodes: {e:?}"),
+    })?;
+    Ok(alive)
+}
+
 fn ignore_missing(r: std::io::Result<()>) -> Result<(), ProtocolError> {
     match r {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e.into()),

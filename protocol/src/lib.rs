@@ -24,8 +24,8 @@ pub mod testing;
 mod tests;
 
 pub use domain::{
-    DEFAULT_DOMAIN, DOMAIN_ENV, create_node, domain_config, domain_prefix, domain_root_path,
-    remove_domain_files, validate_domain_name,
+    DEFAULT_DOMAIN, DOMAIN_ENV, create_node, domain_config, domain_has_live_nodes, domain_prefix,
+    domain_root_path, remove_domain_files, validate_domain_name,
 };
 pub use error::ProtocolError;
 pub use loan::loan_default;

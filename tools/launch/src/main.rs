@@ -125,7 +125,9 @@ fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(r) = &vars.record {
         output::line(true, &format!("[launch] domain {domain}, recording to {r}"));
     }
-    Ok(match supervisor::run(entries, &opts) {
+    let outcome = supervisor::run(entries, &opts);
+    remove_domain_leftovers(&domain);
+    Ok(match outcome {
         Outcome::Completed => ExitCode::SUCCESS,
         Outcome::Interrupted => ExitCode::from(130),
         Outcome::RequiredFailed => ExitCode::from(1),
@@ -167,4 +169,25 @@ fn build_entries(file: &LaunchFile, vars: &Vars) -> anyhow::Result<Vec<Entry>> {
     }
     anyhow::ensure!(!entries.is_empty(), "nothing to start");
     Ok(entries)
+}
+
+/// Once every child is gone, removes what iceoryx2 leaves behind even after a clean exit (the
+/// per-prefix management segment and the empty root directory), unless some other process
+/// still has a node in the domain.
+fn remove_domain_leftovers(domain: &str) {
+    match kalmap_protocol::domain_has_live_nodes(domain) {
+        Ok(false) => {
+            if let Err(e) = kalmap_protocol::remove_domain_files(domain) {
+                output::line(
+                    true,
+                    &format!("[launch] could not remove the domain's files: {e}"),
+                );
+            }
+        }
+        Ok(true) => output::line(
+            true,
+            &format!("[launch] domain {domain} still has live nodes; leaving its files"),
+        ),
+        Err(e) => output::line(true, &format!("[launch] {e}")),
+    }
 }

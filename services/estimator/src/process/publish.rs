@@ -21,6 +21,8 @@ pub struct Publisher {
     state: iceoryx2::port::publisher::Publisher<Ipc, [f64], StateHeader>,
     state_notifier: iceoryx2::port::notifier::Notifier<Ipc>,
     state_every: u64,
+    /// The state topic counts its own messages (seq is per publisher).
+    state_seq: u64,
 }
 
 fn mode_code(mode: kalmap_ekf::Mode) -> u32 {
@@ -53,6 +55,7 @@ impl Publisher {
                 .create()
                 .context("state notifier")?,
             state_every: state_every.max(1),
+            state_seq: 0,
         })
     }
 
@@ -115,12 +118,14 @@ impl Publisher {
         sample.send().context("sending an estimate")?;
         let _ = self.estimate_notifier.notify();
         if seq % self.state_every == 0 {
-            self.publish_state(core, seq, stamp_ns)?;
+            self.publish_state(core, stamp_ns)?;
         }
         Ok(())
     }
 
-    fn publish_state(&self, core: &Core, seq: u64, stamp_ns: u64) -> Result<()> {
+    fn publish_state(&mut self, core: &Core, stamp_ns: u64) -> Result<()> {
+        let seq = self.state_seq;
+        self.state_seq += 1;
         let ekf = core.estimator.ekf();
         let state = ekf.state();
         let n = state.landmark_count();
