@@ -34,6 +34,8 @@ pub mod names {
     pub const MODE: &str = "kalmap/mode";
     /// Event-only service: the estimator notifies it after answering a mode request.
     pub const MODE_REPLY: &str = "kalmap/mode_reply";
+    /// Consumers' progress (loggers), for `--rate max` pacing; not recorded.
+    pub const PROGRESS: &str = "kalmap/progress";
 
     /// All pub-sub topics, in the order the logger records them.
     pub const TOPICS: &[&str] = &[ODOMETRY, GROUND_TRUTH, SCAN, ESTIMATE, STATE];
@@ -147,6 +149,16 @@ pub fn event_service(node: &Node<Ipc>, name: &str) -> Result<Events, ProtocolErr
 /// Event pair of `kalmap/odometry`.
 pub fn odometry_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
     event_service(node, names::ODOMETRY)
+}
+
+/// `kalmap/progress` ([`qos::PROGRESS_QOS`]).
+pub fn progress_service(node: &Node<Ipc>) -> Result<PubSub<crate::Progress>, ProtocolError> {
+    fixed(node, names::PROGRESS, &qos::PROGRESS_QOS)
+}
+
+/// Event pair of `kalmap/progress`.
+pub fn progress_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
+    event_service(node, names::PROGRESS)
 }
 
 /// Event pair of `kalmap/ground_truth`.

@@ -22,6 +22,16 @@ pub struct PubSubQos {
 /// Inputs (odometry, ground truth, scans): a logger at full rate must not drop, so the
 /// queue covers ~1 s at 256 Hz. Subscribers: estimator, sensor, 2 loggers, tests, status
 /// tool, spare.
+/// Loggers' progress: a few publishers (loggers), few subscribers (robots, tests).
+pub const PROGRESS_QOS: PubSubQos = PubSubQos {
+    history: 1,
+    buffer: 16,
+    borrowed: 2,
+    max_subscribers: 8,
+    max_publishers: 8,
+    max_nodes: 20,
+};
+
 pub const INPUT_QOS: PubSubQos = PubSubQos {
     history: 1,
     buffer: 256,

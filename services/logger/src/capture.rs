@@ -233,14 +233,18 @@ pub fn run(
     let tick = waitset
         .attach_interval(poll)
         .map_err(|e| ipc_err("attach interval")(&e))?;
+    let mut progress = ProgressReporter::new(node)?;
     // Poll once right away: history that is already there arrives without an event.
     drain_all(&taps, rec)?;
     on_ready();
+    progress.report(rec);
 
     let mut failure: Option<CaptureError> = None;
     let result = waitset
         .wait_and_process(|_id| {
-            let step = drain_all(&taps, rec).and_then(|_| Ok(rec.flush_if_due()?));
+            let step = drain_all(&taps, rec)
+                .and_then(|_| Ok(rec.flush_if_due()?))
+                .map(|()| progress.report(rec));
             match step {
                 Ok(()) => CallbackProgression::Continue,
                 Err(e) => {
@@ -263,6 +267,54 @@ pub fn run(
         // Neither happens: the callback only stops on failure, handled above.
         WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => {
             Ok(StopReason::Termination)
+        }
+    }
+}
+
+/// Tells producers at `--rate max` how far this logger has recorded, so they wait for it
+/// rather than overflow its buffers.
+struct ProgressReporter {
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, kalmap_protocol::Progress, ()>,
+    notifier: iceoryx2::port::notifier::Notifier<Ipc>,
+    consumer_id: u64,
+    seq: u64,
+    last_reported: Option<u64>,
+}
+
+impl ProgressReporter {
+    fn new(node: &Node<Ipc>) -> Result<Self, CaptureError> {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        Ok(Self {
+            publisher: services::progress_service(node)?
+                .publisher_builder()
+                .create()
+                .map_err(|e| ipc_err("progress publisher")(&e))?,
+            notifier: services::progress_events(node)?
+                .notifier_builder()
+                .create()
+                .map_err(|e| ipc_err("progress notifier")(&e))?,
+            consumer_id: nanos ^ (u64::from(std::process::id()) << 40),
+            seq: 0,
+            last_reported: None,
+        })
+    }
+
+    fn report(&mut self, rec: &Recorder) {
+        let stamp_ns = rec.newest_stamp(topics::ESTIMATE_CHANNEL).unwrap_or(0);
+        if self.last_reported == Some(stamp_ns) {
+            return;
+        }
+        let progress = kalmap_protocol::Progress {
+            stamp_ns,
+            seq: self.seq,
+            consumer_id: self.consumer_id,
+        };
+        if self.publisher.send_copy(progress).is_ok() {
+            self.seq += 1;
+            self.last_reported = Some(stamp_ns);
+            let _ = self.notifier.notify();
         }
     }
 }

@@ -69,6 +69,7 @@ pub struct Recorder {
     unflushed: u64,
     last_flush: Instant,
     buf: Vec<u8>,
+    newest_stamp: HashMap<&'static str, u64>,
 }
 
 impl Recorder {
@@ -110,6 +111,7 @@ impl Recorder {
             writer,
             channels,
             seqs: SeqTracker::new(),
+            newest_stamp: HashMap::new(),
             policy,
             unflushed: 0,
             last_flush: Instant::now(),
@@ -146,6 +148,8 @@ impl Recorder {
             },
             &self.buf,
         )?;
+        let newest = self.newest_stamp.entry(topic.channel).or_insert(stamp_ns);
+        *newest = (*newest).max(stamp_ns);
         let event = self.seqs.observe(topic.channel, publisher, seq);
         match event {
             SeqEvent::Gap { missing } => {
@@ -162,6 +166,11 @@ impl Recorder {
             self.flush()?;
         }
         Ok(event)
+    }
+
+    /// The newest stamp recorded on a channel (e.g. `/kalmap/estimate`).
+    pub fn newest_stamp(&self, channel: &str) -> Option<u64> {
+        self.newest_stamp.get(channel).copied()
     }
 
     /// Flush if the time limit of the policy has passed (call on a timer).

@@ -2,6 +2,9 @@
 
 use kalmap_protocol::services::names;
 
+/// The estimate channel, whose progress loggers report.
+pub const ESTIMATE_CHANNEL: &str = "/kalmap/estimate";
+
 /// One recorded topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Topic {

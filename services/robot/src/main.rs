@@ -29,7 +29,7 @@ struct Args {
     #[arg(long, default_value = "1")]
     rate: Rate,
     /// At `--rate max`, how many ticks the robot may run ahead of the estimator.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 10)]
     lead_ticks: u64,
     /// Seconds to wait at start for the estimator and the sensor to be up.
     #[arg(long, default_value_t = 10.0)]
@@ -116,7 +116,7 @@ fn run(args: Args) -> Result<()> {
         let _ = odometry_notifier.notify();
         ticks += 1;
     }
-    tracing::info!(ticks, "scenario finished");
+    tracing::info!(ticks, loggers = pacer.loggers_seen(), "scenario finished");
     // Stay up so the sensor and estimator can drain; leave early on a signal.
     let _ = node.wait(Duration::from_secs_f64(args.linger_s.max(0.0)));
     Ok(())

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::*;
 use kalmap_protocol::{Estimate, Ipc, services};
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,6 +36,10 @@ pub struct Pacer {
     scan_service: services::PubSub<kalmap_protocol::Scan>,
     latest_estimate_ns: u64,
     first_stamp_ns: Option<u64>,
+    progress: iceoryx2::port::subscriber::Subscriber<Ipc, kalmap_protocol::Progress, ()>,
+    progress_listener: iceoryx2::port::listener::Listener<Ipc>,
+    /// Per logger: newest recorded estimate stamp and when it last reported.
+    loggers: HashMap<u64, (u64, Instant)>,
 }
 
 /// How long the estimator may show no progress before the robot stops waiting for it.
@@ -59,6 +64,15 @@ impl Pacer {
             scan_service: services::scan_service(node)?,
             latest_estimate_ns: 0,
             first_stamp_ns: None,
+            progress: services::progress_service(node)?
+                .subscriber_builder()
+                .create()
+                .context("progress subscriber")?,
+            progress_listener: services::progress_events(node)?
+                .listener_builder()
+                .create()
+                .context("progress listener")?,
+            loggers: HashMap::new(),
         })
     }
 
@@ -93,7 +107,36 @@ impl Pacer {
         while let Some(e) = self.estimates.receive().context("receiving estimates")? {
             self.latest_estimate_ns = self.latest_estimate_ns.max(e.stamp_ns);
         }
+        let now = Instant::now();
+        while let Some(p) = self.progress.receive().context("receiving progress")? {
+            let entry = self
+                .loggers
+                .entry(p.consumer_id)
+                .or_insert((p.stamp_ns, now));
+            if p.stamp_ns >= entry.0 {
+                *entry = (p.stamp_ns, now);
+            }
+        }
+        // A logger that has said nothing for a while is gone (or stuck): stop waiting for it.
+        self.loggers
+            .retain(|_, (_, seen)| now.duration_since(*seen) < STALL);
         Ok(())
+    }
+
+    /// How far every live consumer has got: the estimator, and each logger.
+    pub fn loggers_seen(&self) -> usize {
+        self.loggers.len()
+    }
+
+    fn consumed_ns(&self) -> u64 {
+        let first = self.first_stamp_ns.unwrap_or(0);
+        let loggers = self
+            .loggers
+            .values()
+            .map(|(stamp, _)| *stamp)
+            .min()
+            .unwrap_or(u64::MAX);
+        self.latest_estimate_ns.min(loggers).max(first)
     }
 
     /// Waits until the tick at `sim_elapsed_ns` (stamped `stamp_ns`) may be sent. Returns
@@ -112,13 +155,10 @@ impl Pacer {
             Rate::Max => {
                 let mut last_progress = Instant::now();
                 // Until the first estimate, count the lead from the first tick.
-                let first = *self.first_stamp_ns.get_or_insert(stamp_ns);
-                self.latest_estimate_ns = self.latest_estimate_ns.max(first);
+                self.first_stamp_ns.get_or_insert(stamp_ns);
                 loop {
                     self.drain_estimates()?;
-                    if !self.estimator_present()
-                        || stamp_ns <= self.latest_estimate_ns + self.lead_ns
-                    {
+                    if !self.estimator_present() || stamp_ns <= self.consumed_ns() + self.lead_ns {
                         return Ok(true);
                     }
                     if last_progress.elapsed() > STALL {
@@ -127,19 +167,20 @@ impl Pacer {
                         );
                         return Ok(true);
                     }
-                    let before = self.latest_estimate_ns;
-                    match self
+                    let before = self.consumed_ns();
+                    // Woken by an estimate; a logger's progress is drained with it.
+                    if let Err(e) = self
                         .estimate_listener
-                        .timed_wait(|_| {}, Duration::from_millis(20))
+                        .timed_wait(|_| {}, Duration::from_millis(5))
                     {
-                        Ok(_) => {}
-                        Err(e) => tracing::debug!("estimate listener: {e:?}"),
+                        tracing::debug!("estimate listener: {e:?}");
                     }
+                    let _ = self.progress_listener.try_wait(|_| {});
                     if node.wait(Duration::ZERO).is_err() {
                         return Ok(false);
                     }
                     self.drain_estimates()?;
-                    if self.latest_estimate_ns > before {
+                    if self.consumed_ns() > before {
                         last_progress = Instant::now();
                     }
                 }

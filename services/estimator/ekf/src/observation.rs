@@ -74,7 +74,7 @@ impl RangeBearingModel {
         let d = landmark - sensor;
         let q = d.norm_squared();
         let r = q.sqrt();
-        if !(r > MIN_RANGE_M) {
+        if r.is_nan() || r <= MIN_RANGE_M {
             return None;
         }
         let bearing = wrap_angle(d[1].atan2(d[0]) - pose[2]);

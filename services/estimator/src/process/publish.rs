@@ -117,7 +117,7 @@ impl Publisher {
         }
         sample.send().context("sending an estimate")?;
         let _ = self.estimate_notifier.notify();
-        if seq % self.state_every == 0 {
+        if seq.is_multiple_of(self.state_every) {
             self.publish_state(core, stamp_ns)?;
         }
         Ok(())

@@ -180,11 +180,11 @@ impl Scenario {
             source: Box::new(e),
         })?;
         // A relative map file is relative to the scenario file.
-        if let Some(map) = &scenario.world.map_file {
-            if map.is_relative() {
-                let base = path.parent().unwrap_or(Path::new("."));
-                scenario.world.map_file = Some(base.join(map));
-            }
+        if let Some(map) = &scenario.world.map_file
+            && map.is_relative()
+        {
+            let base = path.parent().unwrap_or(Path::new("."));
+            scenario.world.map_file = Some(base.join(map));
         }
         scenario.validate()?;
         Ok(scenario)
@@ -252,7 +252,8 @@ impl Scenario {
             .initial_pose_sigma
             .iter()
             .any(|v| !(v.is_finite() && *v >= 0.0))
-            || !(self.map_sigma_m >= 0.0)
+            || self.map_sigma_m.is_nan()
+            || self.map_sigma_m < 0.0
         {
             return Err(self.invalid("sigmas must be finite and ≥ 0"));
         }
@@ -267,10 +268,10 @@ impl Scenario {
                 )));
             }
         }
-        if let Some(p) = &self.priors {
-            if !positive(p.sigma_m) {
-                return Err(self.invalid("priors sigma_m must be > 0"));
-            }
+        if let Some(p) = &self.priors
+            && !positive(p.sigma_m)
+        {
+            return Err(self.invalid("priors sigma_m must be > 0"));
         }
         Ok(())
     }

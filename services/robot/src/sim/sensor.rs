@@ -47,7 +47,8 @@ impl SensorSim {
 
     /// Whether a scan is taken at `stamp_ns` (every `period_s` from the epoch).
     pub fn is_due(&self, stamp_ns: u64) -> bool {
-        stamp_ns >= self.epoch_ns && (stamp_ns - self.epoch_ns) % self.period_ns.max(1) == 0
+        stamp_ns >= self.epoch_ns
+            && (stamp_ns - self.epoch_ns).is_multiple_of(self.period_ns.max(1))
     }
 
     /// Scans from the true pose, if a scan is due at `stamp_ns`. Landmarks in id order.

@@ -9,7 +9,7 @@ impl Ekf {
     ///
     /// `P_rr ← F P_rr Fᵀ + Q`, `P_rm ← F P_rm` (and its transpose); landmark blocks are untouched.
     pub fn predict(&mut self, control: &Vector2<f64>, dt_s: f64) {
-        if !(dt_s > 0.0) {
+        if dt_s.is_nan() || dt_s <= 0.0 {
             return;
         }
         let pose = self.state.pose();

@@ -200,7 +200,7 @@ impl Ekf {
         }
         let s_inv = Matrix2::new(s[(1, 1)] / det, -s01 / det, -s01 / det, s[(0, 0)] / det);
         let nis = nu.dot(&(s_inv * nu));
-        if gated && !(nis <= self.gate_nis) {
+        if gated && (nis.is_nan() || nis > self.gate_nis) {
             return UpdateOutcome::Rejected { nis };
         }
 

@@ -1,0 +1,155 @@
+//! `kalmap eval` on recorded datasets: the same [`Estimator`] pipeline as the simulator path,
+//! fed by `kalmap-datasets`, scored against the dataset's ground truth.
+//!
+//! Scoring: the estimate is recorded at every *record stamp* (for MRCLAM every distinct
+//! odometry stamp, after every input up to that stamp) and compared with the ground truth
+//! interpolated at that stamp, over the stamps inside the ground-truth span. The frame is the
+//! dataset's world frame, fixed by the initial pose; nothing is aligned or fitted, except
+//! `aligned_landmark_rmse_m`, which is the map error after a rigid 2-D alignment.
+
+pub mod align;
+pub mod mrclam;
+pub mod report;
+pub mod victoria_park;
+
+use kalmap_datasets::interp::PoseTrack;
+use kalmap_ekf::motion::MotionModel;
+use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
+use nalgebra::{Matrix3, Vector2, Vector3};
+use std::time::Instant;
+
+pub use report::DatasetReport;
+
+/// A dataset turned into estimator inputs plus what it is scored against.
+#[derive(Debug, Clone, Default)]
+pub struct DatasetSpec {
+    pub inputs: Vec<Input>,
+    /// Where the trajectory is recorded (increasing).
+    pub record_stamps_ns: Vec<u64>,
+    /// Robot ground truth (MRCLAM Dataset6).
+    pub truth: Option<PoseTrack>,
+    /// Position fixes to score against (Victoria Park GPS).
+    pub gps: Vec<(u64, Vector2<f64>)>,
+    /// True landmark positions (MRCLAM `Landmark_Groundtruth.dat`).
+    pub landmark_truth: Option<LandmarkMap>,
+}
+
+/// How the filter starts.
+#[derive(Debug)]
+pub struct RunSetup {
+    pub mode: Mode,
+    pub filter: FilterConfig,
+    pub motion: Box<dyn MotionModel>,
+    pub initial_pose: Vector3<f64>,
+    pub initial_pose_cov: Matrix3<f64>,
+    /// The clock starts here (the initial pose holds at this stamp).
+    pub start_stamp_ns: u64,
+    /// The fixed map of localization.
+    pub map: Option<LandmarkMap>,
+    /// Priors of prior-slam.
+    pub prior: Option<LandmarkMap>,
+}
+
+/// The estimate at one record stamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseRecord {
+    pub stamp_ns: u64,
+    pub pose: Vector3<f64>,
+    pub pose_cov: Matrix3<f64>,
+}
+
+/// A finished dataset run.
+pub struct DatasetRun {
+    pub records: Vec<PoseRecord>,
+    pub estimator: Estimator,
+    pub wall_s: f64,
+}
+
+impl DatasetRun {
+    /// TUM trajectory, one pose per record stamp.
+    pub fn trajectory_tum(&self) -> String {
+        let mut out = String::from("# timestamp x y z qx qy qz qw\n");
+        for r in &self.records {
+            out.push_str(&crate::tum::tum_line(r.stamp_ns, &r.pose));
+            out.push('\n');
+        }
+        out
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("cannot start in {mode}: {source}")]
+    Mode {
+        mode: Mode,
+        source: kalmap_ekf::filter::ModeError,
+    },
+    #[error(transparent)]
+    OutOfOrder(#[from] kalmap_ekf::pipeline::OutOfOrder),
+}
+
+/// The filter of `setup`, before any input.
+pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
+    let mode = setup.mode;
+    let mut ekf = Ekf::new(
+        setup.filter,
+        setup.motion,
+        setup.initial_pose,
+        setup.initial_pose_cov,
+    );
+    let mode_error = |source| RunError::Mode { mode, source };
+    match mode {
+        Mode::Slam => {}
+        Mode::Localization => {
+            ekf.switch_mode(Mode::Localization, setup.map.as_ref(), None)
+                .map_err(mode_error)?;
+        }
+        Mode::PriorSlam => {
+            ekf.switch_mode(Mode::PriorSlam, None, setup.prior.as_ref())
+                .map_err(mode_error)?;
+        }
+    }
+    let mut estimator = Estimator::new(ekf);
+    estimator.start_clock_at(setup.start_stamp_ns);
+    Ok(estimator)
+}
+
+/// Runs every input through the estimator, recording the estimate at the record stamps.
+/// Inputs before the start stamp are skipped (the initial pose holds from there).
+pub fn run(spec: &DatasetSpec, setup: RunSetup) -> Result<DatasetRun, RunError> {
+    let started = Instant::now();
+    let start_ns = setup.start_stamp_ns;
+    let mut estimator = initial_estimator(setup)?;
+    let mut records = Vec::with_capacity(spec.record_stamps_ns.len());
+    let mut next_record = spec.record_stamps_ns.partition_point(|&s| s < start_ns);
+    let inputs: Vec<&Input> = spec
+        .inputs
+        .iter()
+        .filter(|i| i.stamp_ns() >= start_ns)
+        .collect();
+    for (k, input) in inputs.iter().enumerate() {
+        estimator.process(input)?;
+        let stamp = input.stamp_ns();
+        let last_at_stamp = inputs.get(k + 1).is_none_or(|n| n.stamp_ns() > stamp);
+        if !last_at_stamp {
+            continue;
+        }
+        while next_record < spec.record_stamps_ns.len()
+            && spec.record_stamps_ns[next_record] <= stamp
+        {
+            // Record stamps are input stamps, so the state is exactly at the record stamp.
+            let state = estimator.ekf().state();
+            records.push(PoseRecord {
+                stamp_ns: spec.record_stamps_ns[next_record],
+                pose: state.pose(),
+                pose_cov: state.pose_cov(),
+            });
+            next_record += 1;
+        }
+    }
+    Ok(DatasetRun {
+        records,
+        estimator,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,103 @@
+//! MRCLAM runs: the documented defaults (tuned once on Dataset6, used for every dataset) and
+//! the setup of a run.
+
+use super::{DatasetSpec, RunSetup};
+use kalmap_datasets::DatasetError;
+use kalmap_datasets::mrclam::{Calibration, MrclamRun, read_robot};
+use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
+use kalmap_ekf::{FilterConfig, LandmarkMap, Mode};
+use nalgebra::{Matrix3, Vector3};
+use std::path::Path;
+
+/// Everything configurable about an MRCLAM run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MrclamConfig {
+    pub filter: FilterConfig,
+    pub noise: VelocityNoise,
+    pub calibration: Calibration,
+    /// σ of the initial pose (x_m, y_m, θ_rad).
+    pub initial_pose_sigma: [f64; 3],
+}
+
+impl Default for MrclamConfig {
+    /// The defaults, chosen once on Dataset6 (see `data/README.md` and the report table).
+    fn default() -> Self {
+        Self {
+            filter: FilterConfig {
+                range_sigma_m: 0.175,
+                bearing_sigma_rad: 0.0124,
+                gate_probability: 0.999,
+                ..FilterConfig::default()
+            },
+            noise: VelocityNoise {
+                v_const: 1e-6,
+                v_per_v2: 0.01086,
+                v_per_w2: 0.00211,
+                w_const: 0.00055,
+                w_per_v2: 0.0,
+                w_per_w2: 0.0676,
+                additive: [0.0; 3],
+            },
+            calibration: Calibration {
+                control_delay_s: 0.2,
+                v_scale: 0.93,
+                w_scale: 0.91,
+                measurement_delay_s: 0.05,
+            },
+            initial_pose_sigma: [0.01, 0.01, 0.01],
+        }
+    }
+}
+
+/// A read robot with its spec.
+pub struct MrclamData {
+    pub run: MrclamRun,
+    pub spec: DatasetSpec,
+}
+
+/// Reads robot `robot` of the dataset in `dir`.
+pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData, DatasetError> {
+    let mut run = read_robot(dir, robot, &config.calibration)?;
+    let spec = DatasetSpec {
+        inputs: std::mem::take(&mut run.inputs),
+        record_stamps_ns: run.odometry_stamps_ns.clone(),
+        truth: run.ground_truth.clone(),
+        gps: Vec::new(),
+        landmark_truth: Some(run.landmarks.clone()),
+    };
+    Ok(MrclamData { run, spec })
+}
+
+/// The setup of a run in `mode`: the initial pose from ground truth at the first input (the
+/// world origin without ground truth); localization uses the dataset's landmark map unless
+/// `map` is given; prior-slam uses `prior` (default: the dataset's landmark truth).
+pub fn setup(
+    data: &MrclamData,
+    config: &MrclamConfig,
+    mode: Mode,
+    map: Option<LandmarkMap>,
+    prior: Option<LandmarkMap>,
+) -> RunSetup {
+    let start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
+    let initial_pose = data
+        .spec
+        .truth
+        .as_ref()
+        .and_then(|t| t.at(start_stamp_ns))
+        .unwrap_or_else(Vector3::zeros);
+    let s = config.initial_pose_sigma;
+    RunSetup {
+        mode,
+        filter: config.filter,
+        motion: Box::new(VelocityModel::new(config.noise)),
+        initial_pose,
+        initial_pose_cov: Matrix3::from_diagonal(&Vector3::new(
+            s[0] * s[0],
+            s[1] * s[1],
+            s[2] * s[2],
+        )),
+        start_stamp_ns,
+        map: Some(map.unwrap_or_else(|| data.run.landmarks.clone())),
+        prior: Some(prior.unwrap_or_else(|| data.run.landmarks.clone())),
+    }
+}

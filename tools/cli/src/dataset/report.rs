@@ -1,0 +1,124 @@
+//! Scoring a dataset run: the core's JSON keys plus dataset-only ones.
+
+use super::align::rigid_align;
+use super::{DatasetRun, DatasetSpec};
+use crate::eval::EvalReport;
+use kalmap_datasets::interp::PoseTrack;
+use kalmap_ekf::angle::wrap_angle;
+use kalmap_ekf::{LandmarkMap, Mode};
+use nalgebra::Vector3;
+
+/// The JSON report of a dataset run: every key of the simulator's [`EvalReport`] (position and
+/// heading figures are `null` without robot ground truth) plus the dataset keys.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DatasetReport {
+    #[serde(flatten)]
+    pub core: EvalReport,
+    /// Map RMSE after a rigid 2-D alignment of the estimate to the true landmarks.
+    pub aligned_landmark_rmse_m: Option<f64>,
+    /// Position RMSE against the GPS fixes inside the estimate's span.
+    pub gps_rmse_m: Option<f64>,
+    /// Record stamps inside the ground-truth span (the ones scored).
+    pub scored_steps: usize,
+    /// Landmarks in the final map that are not in the landmark truth.
+    pub landmarks_unmatched: usize,
+}
+
+fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in values {
+        sum += v * v;
+        n += 1;
+    }
+    (n > 0).then(|| (sum / n as f64).sqrt())
+}
+
+/// Landmark RMSE (unaligned and aligned) of `map` against `truth`, and how many mapped
+/// landmarks have no truth.
+pub fn map_errors(map: &LandmarkMap, truth: &LandmarkMap) -> (Option<f64>, Option<f64>, usize) {
+    let pairs: Vec<_> = map
+        .iter()
+        .filter_map(|l| truth.get(l.id).map(|t| (l.position_m, t.position_m)))
+        .collect();
+    let unmatched = map.len() - pairs.len();
+    let raw = rms(pairs.iter().map(|(e, t)| (e - t).norm()));
+    let aligned = rigid_align(&pairs).map(|(_, _, rmse)| rmse);
+    (raw, aligned, unmatched)
+}
+
+pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
+    let ekf = run.estimator.ekf();
+    let c = ekf.counters();
+    let slam = ekf.mode() != Mode::Localization;
+    let scored: Vec<(Vector3<f64>, &super::PoseRecord)> = match &spec.truth {
+        Some(truth) => run
+            .records
+            .iter()
+            .filter_map(|r| truth.at(r.stamp_ns).map(|t| (t, r)))
+            .collect(),
+        None => Vec::new(),
+    };
+    let position_error = |(t, r): &(Vector3<f64>, &super::PoseRecord)| {
+        (r.pose.fixed_rows::<2>(0) - t.fixed_rows::<2>(0)).norm()
+    };
+    let nees = |(t, r): &(Vector3<f64>, &super::PoseRecord)| {
+        let e = Vector3::new(
+            r.pose[0] - t[0],
+            r.pose[1] - t[1],
+            wrap_angle(r.pose[2] - t[2]),
+        );
+        match r.pose_cov.cholesky() {
+            Some(ch) => e.dot(&ch.solve(&e)),
+            None => f64::INFINITY,
+        }
+    };
+    let map = ekf.current_map();
+    let (landmark_rmse, aligned, unmatched) = match (&spec.landmark_truth, slam) {
+        (Some(truth), true) => map_errors(&map, truth),
+        _ => (None, None, 0),
+    };
+    let gps_rmse = if spec.gps.is_empty() || run.records.len() < 2 {
+        None
+    } else {
+        let track = PoseTrack::new(run.records.iter().map(|r| (r.stamp_ns, r.pose)).collect());
+        rms(spec
+            .gps
+            .iter()
+            .filter_map(|(t, p)| track.at(*t).map(|e| (e.fixed_rows::<2>(0) - p).norm())))
+    };
+    let nan_if_none = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let core = EvalReport {
+        position_rmse_m: nan_if_none(rms(scored.iter().map(position_error))),
+        heading_rmse_rad: nan_if_none(rms(scored
+            .iter()
+            .map(|(t, r)| wrap_angle(r.pose[2] - t[2])))),
+        final_position_error_m: nan_if_none(scored.last().map(position_error)),
+        landmark_rmse_m: landmark_rmse,
+        landmarks_mapped: if slam {
+            ekf.state().landmark_count()
+        } else {
+            0
+        },
+        nees_mean: if scored.is_empty() {
+            f64::NAN
+        } else {
+            scored.iter().map(nees).sum::<f64>() / scored.len() as f64
+        },
+        nis_mean: if c.observations_used > 0 {
+            c.nis_sum / c.observations_used as f64
+        } else {
+            0.0
+        },
+        observations_used: c.observations_used,
+        observations_rejected: c.observations_rejected,
+        steps: run.records.len(),
+        wall_s: run.wall_s,
+    };
+    DatasetReport {
+        core,
+        aligned_landmark_rmse_m: aligned,
+        gps_rmse_m: gps_rmse,
+        scored_steps: scored.len(),
+        landmarks_unmatched: unmatched,
+    }
+}

@@ -1,0 +1,1 @@
+//! Victoria Park (placeholder).
