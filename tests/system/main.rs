@@ -1,1 +1,12 @@
-//! Multi-process tests of the kalmap process group.
+//! Multi-process tests of the kalmap process group. Each test runs its own iceoryx2 domain,
+//! reaps every child it starts and bounds its own run time. The binaries must be built first
+//! (`cargo build --workspace --bins`).
+
+mod support;
+
+mod crashes;
+mod domains;
+mod late_logger;
+mod launch;
+mod mode_switch;
+mod tracking;
