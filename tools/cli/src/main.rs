@@ -21,6 +21,8 @@ enum Command {
     Mode(commands::mode::ModeArgs),
     /// Show the nodes, topic rates and estimator state of a running group.
     Status(commands::status::StatusArgs),
+    /// Benchmarks that print figures (the pipeline through real processes).
+    Bench(commands::bench::BenchArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -37,6 +39,9 @@ fn main() -> std::process::ExitCode {
         Command::Mode(args) => commands::mode::execute(args),
         Command::Status(args) => {
             commands::status::execute(args).map(|()| std::process::ExitCode::SUCCESS)
+        }
+        Command::Bench(args) => {
+            commands::bench::execute(args).map(|()| std::process::ExitCode::SUCCESS)
         }
     };
     match result {

@@ -1,6 +1,8 @@
 //! `kalmap eval`: offline run over a dataset, scored against ground truth.
 
-use anyhow::{Context, Result, bail};
+mod dataset;
+
+use anyhow::{Context, Result};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{LandmarkMap, Mode};
 use kalmap_robot::sim::Scenario;
@@ -8,8 +10,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// The data to run on: `sim:<scenario>` (loop, open-path, figure-eight, bailey-<map>) or
-    /// `sim:<file.toml>`.
+    /// The data to run on: `sim:<scenario>` (loop, open-path, figure-eight, bailey-<map>),
+    /// `sim:<file.toml>`, `mrclam:<DatasetN dir>` or `victoria-park:<rfs_slam_processed dir>`.
     #[arg(long, default_value = "sim:loop")]
     pub dataset: String,
     /// localization, slam or prior-slam.
@@ -34,15 +36,22 @@ pub struct EvalArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// MRCLAM: which robot (1..5).
+    #[arg(long, default_value_t = 1)]
+    pub robot: u32,
+    /// prior-slam on a dataset: give priors only to these landmark ids (from `--prior`, default
+    /// the dataset's landmark ground truth).
+    #[arg(long, value_delimiter = ',')]
+    pub prior_subset: Option<Vec<u32>>,
+    /// Data association on datasets: `known` (MRCLAM barcodes; Victoria Park: not available).
+    #[arg(long, default_value = "known")]
+    pub association: String,
 }
 
 pub fn execute(args: EvalArgs) -> Result<()> {
-    let Some(_) = args.dataset.strip_prefix("sim:") else {
-        bail!(
-            "unsupported dataset {:?}: expected sim:<scenario|file.toml>",
-            args.dataset
-        );
-    };
+    if args.dataset.strip_prefix("sim:").is_none() {
+        return dataset::execute(&args);
+    }
     let scenario = Scenario::from_spec(&args.dataset)?;
     let load =
         |p: &PathBuf| LandmarkMap::load(p).with_context(|| format!("loading {}", p.display()));

@@ -1,0 +1,252 @@
+//! `kalmap bench`: figures of record, printed (not asserted).
+//!
+//! `pipeline`: an estimator process in a domain of its own, fed by this process acting as robot
+//! and sensor: a stationary robot seeing the same `--landmarks` landmarks in every scan. It
+//! measures the time from publishing a scan to receiving the estimate computed from it, and the
+//! round trip of mode switches.
+
+use anyhow::{Context, Result, bail};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2_bb_container::vector::Vector;
+use kalmap_protocol::{Association, Mode, ModeRequest, Odometry, RangeBearing, Scan, services};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub what: BenchWhat,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum BenchWhat {
+    /// Observation → estimate latency through a running estimator process, and mode switches.
+    Pipeline(PipelineArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PipelineArgs {
+    /// Landmarks seen in every scan.
+    #[arg(long, default_value_t = 15)]
+    pub landmarks: usize,
+    /// Scans to time.
+    #[arg(long, default_value_t = 2000)]
+    pub samples: usize,
+    /// Mode switches to time.
+    #[arg(long, default_value_t = 50)]
+    pub switches: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct PipelineReport {
+    landmarks: usize,
+    samples: usize,
+    latency_p50_us: f64,
+    latency_p99_us: f64,
+    latency_max_us: f64,
+    mode_switch_p50_us: f64,
+    mode_switch_p99_us: f64,
+}
+
+/// Kills and reaps the estimator and removes the domain, whatever happens.
+struct Estimator {
+    child: Child,
+    domain: String,
+}
+
+impl Drop for Estimator {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = kalmap_protocol::remove_domain_files(&self.domain);
+    }
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let index = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[index.min(sorted.len() - 1)]
+}
+
+pub fn execute(args: BenchArgs) -> Result<()> {
+    match args.what {
+        BenchWhat::Pipeline(a) => pipeline(a),
+    }
+}
+
+fn pipeline(args: PipelineArgs) -> Result<()> {
+    if args.landmarks == 0 || args.landmarks > kalmap_protocol::MAX_OBSERVATIONS {
+        bail!(
+            "--landmarks must be 1..={}",
+            kalmap_protocol::MAX_OBSERVATIONS
+        );
+    }
+    let domain = format!("bench{}", std::process::id());
+    let exe = std::env::current_exe()?.with_file_name("kalmap-estimator");
+    let child = Command::new(&exe)
+        .args(["--domain", &domain, "--dataset", "sim:loop"])
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {}", exe.display()))?;
+    let _estimator = Estimator {
+        child,
+        domain: domain.clone(),
+    };
+
+    let node = kalmap_protocol::create_node(&domain, "bench")?;
+    let odometry = services::odometry_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("odometry")?;
+    let odometry_events = services::odometry_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("odometry events")?;
+    let scans = services::scan_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("scans")?;
+    let scan_events = services::scan_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("scan events")?;
+    let estimates = services::estimate_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("estimates")?;
+    let estimate_listener = services::estimate_events(&node)?
+        .listener_builder()
+        .create()
+        .context("estimate events")?;
+    let estimate_service = services::estimate_service(&node)?;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    use iceoryx2::prelude::PortFactory;
+    while estimate_service.dynamic_config().number_of_publishers() == 0 {
+        if Instant::now() > deadline {
+            bail!("the estimator did not start");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = odometry.update_connections();
+    let _ = scans.update_connections();
+
+    let epoch = 1_767_225_600_000_000_000u64;
+    let period = 100_000_000u64;
+    let mut latencies = Vec::with_capacity(args.samples);
+    let warmup = 20;
+    for k in 0..(args.samples + warmup) as u64 {
+        let stamp_ns = epoch + k * period;
+        odometry.send_copy(Odometry {
+            stamp_ns,
+            seq: k,
+            ..Odometry::default()
+        })?;
+        let _ = odometry_events.notify();
+        let mut scan = Scan {
+            stamp_ns,
+            seq: k,
+            ..Scan::default()
+        };
+        for i in 0..args.landmarks {
+            let bearing = -1.4 + 2.8 * i as f64 / args.landmarks.max(2) as f64;
+            let wobble = 1e-3 * ((k * 7 + i as u64) % 11) as f64; // small, varying residuals
+            let _ = scan.observations.push(RangeBearing {
+                landmark_id: i as u32 + 1,
+                range_m: 5.0 + wobble,
+                bearing_rad: bearing,
+                ..RangeBearing::default()
+            });
+        }
+        let sent = Instant::now();
+        scans.send_copy(scan)?;
+        let _ = scan_events.notify();
+        let wait_until = sent + Duration::from_secs(2);
+        'wait: loop {
+            while let Some(e) = estimates.receive()? {
+                if e.stamp_ns == stamp_ns {
+                    if k >= warmup as u64 {
+                        latencies.push(sent.elapsed().as_secs_f64() * 1e6);
+                    }
+                    break 'wait;
+                }
+            }
+            let now = Instant::now();
+            if now > wait_until {
+                bail!("no estimate for the scan at {stamp_ns}");
+            }
+            estimate_listener.timed_wait(|_| {}, wait_until - now)?;
+        }
+    }
+
+    let client = services::mode_service(&node)?
+        .client_builder()
+        .create()
+        .context("mode client")?;
+    let request_events = services::mode_request_events(&node)?
+        .notifier_builder()
+        .create()?;
+    let reply_events = services::mode_reply_events(&node)?
+        .listener_builder()
+        .create()?;
+    let mut switches = Vec::with_capacity(args.switches);
+    for i in 0..args.switches {
+        let mode = if i % 2 == 0 {
+            Mode::Localization
+        } else {
+            Mode::Slam
+        };
+        let started = Instant::now();
+        let pending = client.send_copy(ModeRequest::new(i as u64, mode, Association::Keep))?;
+        let _ = request_events.notify();
+        loop {
+            if let Some(reply) = pending.receive()? {
+                if !reply.is_accepted() {
+                    bail!(
+                        "mode switch refused: {}",
+                        kalmap_protocol::static_str(&reply.reason)
+                    );
+                }
+                switches.push(started.elapsed().as_secs_f64() * 1e6);
+                break;
+            }
+            if started.elapsed() > Duration::from_secs(2) {
+                bail!("no answer to mode request {i}");
+            }
+            reply_events.timed_wait(|_| {}, Duration::from_millis(10))?;
+        }
+    }
+    latencies.sort_by(f64::total_cmp);
+    switches.sort_by(f64::total_cmp);
+    let report = PipelineReport {
+        landmarks: args.landmarks,
+        samples: latencies.len(),
+        latency_p50_us: percentile(&latencies, 0.5),
+        latency_p99_us: percentile(&latencies, 0.99),
+        latency_max_us: latencies.last().copied().unwrap_or(f64::NAN),
+        mode_switch_p50_us: percentile(&switches, 0.5),
+        mode_switch_p99_us: percentile(&switches, 0.99),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "pipeline, {} landmarks per scan, {} scans: observation → estimate p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+            report.landmarks,
+            report.samples,
+            report.latency_p50_us,
+            report.latency_p99_us,
+            report.latency_max_us
+        );
+        println!(
+            "mode switch round trip: p50 {:.1} µs, p99 {:.1} µs",
+            report.mode_switch_p50_us, report.mode_switch_p99_us
+        );
+    }
+    Ok(())
+}

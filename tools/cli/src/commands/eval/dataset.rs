@@ -1,0 +1,107 @@
+//! `kalmap eval --dataset mrclam:<DIR> | victoria-park:<DIR>`.
+
+use super::EvalArgs;
+use anyhow::{Context, Result, bail};
+use kalmap_cli::dataset::{self, DatasetReport, DatasetRun, mrclam, victoria_park};
+use kalmap_ekf::{LandmarkMap, Mode};
+use std::path::{Path, PathBuf};
+
+fn load_map(path: &Path) -> Result<LandmarkMap> {
+    LandmarkMap::load(path).with_context(|| format!("loading {}", path.display()))
+}
+
+pub fn execute(args: &EvalArgs) -> Result<()> {
+    if args.association != "known" {
+        bail!(
+            "--association {:?} is not supported: only known association",
+            args.association
+        );
+    }
+    let (report, run) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
+        run_mrclam(args, Path::new(dir))?
+    } else if let Some(dir) = args.dataset.strip_prefix("victoria-park:") {
+        if args.mode != Mode::Slam {
+            bail!("victoria-park has no landmark map or priors: only --mode slam");
+        }
+        let config = victoria_park::VictoriaConfig::default();
+        let data = victoria_park::load(Path::new(dir), &config)
+            .with_context(|| format!("reading {dir}"))?;
+        let setup = victoria_park::setup(&data, &config);
+        let run = dataset::run(&data.spec, setup)?;
+        (dataset::report::score(&data.spec, &run), run)
+    } else {
+        bail!(
+            "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR> or victoria-park:<DIR>",
+            args.dataset
+        );
+    };
+    write_outputs(args, &run)?;
+    print_report(args, &report)
+}
+
+fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun)> {
+    let config = mrclam::MrclamConfig::default();
+    let data = mrclam::load(dir, args.robot, &config)
+        .with_context(|| format!("reading robot {} of {}", args.robot, dir.display()))?;
+    let map = args.map.as_deref().map(load_map).transpose()?;
+    let mut prior = args.prior.as_deref().map(load_map).transpose()?;
+    if let Some(ids) = &args.prior_subset {
+        let mut subset = prior.unwrap_or_else(|| data.run.landmarks.clone());
+        if let Some(missing) = ids.iter().find(|id| subset.get(**id).is_none()) {
+            bail!("--prior-subset: landmark {missing} has no prior");
+        }
+        subset.retain_ids(ids);
+        prior = Some(subset);
+    }
+    let setup = mrclam::setup(&data, &config, args.mode, map, prior);
+    let run = dataset::run(&data.spec, setup)?;
+    Ok((dataset::report::score(&data.spec, &run), run))
+}
+
+fn write_outputs(args: &EvalArgs, run: &DatasetRun) -> Result<()> {
+    let write = |path: &PathBuf, text: String| {
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+    };
+    if let Some(path) = &args.trajectory_out {
+        write(path, run.trajectory_tum())?;
+    }
+    if let Some(path) = &args.map_out {
+        run.estimator.ekf().current_map().save(path)?;
+    }
+    Ok(())
+}
+
+fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
+    if args.json {
+        println!("{}", serde_json::to_string(r)?);
+        return Ok(());
+    }
+    let c = &r.core;
+    println!(
+        "dataset {} robot {} mode {}",
+        args.dataset, args.robot, args.mode
+    );
+    println!(
+        "  position RMSE      {:.4} m over {} scored steps",
+        c.position_rmse_m, r.scored_steps
+    );
+    println!("  heading RMSE       {:.4} rad", c.heading_rmse_rad);
+    println!("  final position err {:.4} m", c.final_position_error_m);
+    if let Some(v) = c.landmark_rmse_m {
+        println!(
+            "  landmark RMSE      {v:.4} m over {} landmarks",
+            c.landmarks_mapped
+        );
+    }
+    if let Some(v) = r.aligned_landmark_rmse_m {
+        println!("  aligned lm RMSE    {v:.4} m");
+    }
+    if let Some(v) = r.gps_rmse_m {
+        println!("  GPS RMSE           {v:.4} m");
+    }
+    println!(
+        "  NEES mean {:.3}  NIS mean {:.3}  used {} rejected {}  steps {}  {:.3} s",
+        c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
+    );
+    Ok(())
+}
