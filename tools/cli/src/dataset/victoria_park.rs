@@ -5,7 +5,9 @@ use kalmap_datasets::DatasetError;
 use std::path::Path;
 
 #[derive(Debug, Clone, Copy, Default)]
-pub struct VictoriaConfig;
+pub struct VictoriaConfig {
+    pub unused: (),
+}
 
 pub struct VictoriaData {
     pub spec: DatasetSpec,

@@ -80,7 +80,7 @@ pub fn parse_measurements(text: &str, path: &Path) -> Result<Vec<MeasurementRow>
             range_m: rows.number(&row, 2, "range")?,
             bearing_rad: wrap_angle(rows.number(&row, 3, "bearing")?),
         };
-        if !(m.range_m > 0.0) {
+        if m.range_m <= 0.0 {
             return Err(rows.error(row.line, format!("range {} m is not positive", m.range_m)));
         }
         if let Some(last) = out.last()
