@@ -6,6 +6,7 @@
 //! `(x, y, θ)`. nalgebra matrices are column-major; anything leaving the process is row-major.
 
 pub mod angle;
+pub mod association;
 pub mod chi2;
 pub mod filter;
 pub mod map;

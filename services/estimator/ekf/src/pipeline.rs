@@ -6,7 +6,8 @@
 //! itself. Inputs older than the last processed stamp are refused (the process reorders within
 //! a window before calling this).
 
-use crate::filter::{Ekf, Observation, UpdateOutcome};
+use crate::association::Fate;
+use crate::filter::{Ekf, Observation};
 use nalgebra::Vector2;
 
 /// One input of the estimator.
@@ -101,7 +102,7 @@ impl Estimator {
     }
 
     /// Processes one input; returns the outcome of each observation of a scan.
-    pub fn process(&mut self, input: &Input) -> Result<Vec<UpdateOutcome>, OutOfOrder> {
+    pub fn process(&mut self, input: &Input) -> Result<Vec<Fate>, OutOfOrder> {
         self.advance_to(input.stamp_ns())?;
         self.inputs_processed += 1;
         Ok(match input {

@@ -123,6 +123,25 @@ impl EkfState {
         n
     }
 
+    /// Removes landmark `id` (its rows and columns); later slots move up. O(N²).
+    pub(crate) fn remove_landmark(&mut self, id: u32) -> bool {
+        let Some(slot) = self.slot_of.remove(&id) else {
+            return false;
+        };
+        let i = POSE_DIM + 2 * slot;
+        let mean = std::mem::replace(&mut self.mean, DVector::zeros(0));
+        self.mean = mean.remove_rows(i, 2);
+        let cov = std::mem::replace(&mut self.cov, DMatrix::zeros(0, 0));
+        self.cov = cov.remove_columns(i, 2).remove_rows(i, 2);
+        self.ids.remove(slot);
+        for s in self.slot_of.values_mut() {
+            if *s > slot {
+                *s -= 1;
+            }
+        }
+        true
+    }
+
     /// Drops every landmark, keeping the pose mean and covariance.
     pub(crate) fn truncate_to_pose(&mut self) {
         let mean = std::mem::replace(&mut self.mean, DVector::zeros(0));

@@ -16,7 +16,13 @@ mod update;
 
 pub use mode::{Mode, ModeChange, ModeError};
 pub use update::UpdateOutcome;
+pub(crate) use update::innovation;
 
+/// The id of an observation whose landmark is not known (ids hidden, clutter).
+pub const UNKNOWN_ID: u32 = u32::MAX;
+
+use crate::association::provisional::Provisional;
+use crate::association::{AssociationConfig, AssociationMethod, FIRST_CREATED_ID};
 use crate::chi2;
 use crate::map::LandmarkMap;
 use crate::motion::MotionModel;
@@ -68,6 +74,10 @@ pub struct Counters {
     pub priors_fused: u64,
     /// Sum of the NIS of used observations (for the mean).
     pub nis_sum: f64,
+    /// nn / jcbb: observations between the gates, dropped.
+    pub observations_ambiguous: u64,
+    /// Tentative landmarks removed for lack of confirmation.
+    pub landmarks_removed: u64,
 }
 
 /// One observation handed to the filter with its (known) association.
@@ -80,16 +90,21 @@ pub struct Observation {
 /// The extended Kalman filter.
 #[derive(Debug)]
 pub struct Ekf {
-    config: FilterConfig,
+    pub(crate) config: FilterConfig,
     gate_nis: f64,
     motion: Box<dyn MotionModel>,
-    mode: Mode,
-    state: EkfState,
+    pub(crate) mode: Mode,
+    pub(crate) state: EkfState,
     /// The fixed map used in localization.
-    fixed_map: LandmarkMap,
-    counters: Counters,
+    pub(crate) fixed_map: LandmarkMap,
+    pub(crate) counters: Counters,
     /// Scratch `P Hᵀ` (N × 2), reused so updates do not allocate.
     scratch_pht: Vec<[f64; 2]>,
+    pub(crate) association: AssociationConfig,
+    /// Tentative landmarks (nn / jcbb with provisional landmarks on).
+    pub(crate) provisional: Provisional,
+    /// Id for the next landmark the filter creates itself.
+    pub(crate) next_landmark_id: u32,
 }
 
 impl Ekf {
@@ -109,7 +124,43 @@ impl Ekf {
             fixed_map: LandmarkMap::new(),
             counters: Counters::default(),
             scratch_pht: Vec::new(),
+            association: AssociationConfig::default(),
+            provisional: Provisional::default(),
+            next_landmark_id: FIRST_CREATED_ID,
         }
+    }
+
+    /// The association in use.
+    pub fn association(&self) -> &AssociationConfig {
+        &self.association
+    }
+
+    /// Changes the association (between two scans). Switching to `known` confirms every
+    /// tentative landmark.
+    pub fn set_association(&mut self, config: AssociationConfig) {
+        if config.method == AssociationMethod::Known || !config.provisional.enabled {
+            self.provisional.clear();
+        }
+        self.association = config;
+    }
+
+    /// Whether a landmark of the state is confirmed (not tentative).
+    pub fn is_confirmed(&self, id: u32) -> bool {
+        self.state.contains(id) && !self.provisional.is_tentative(id)
+    }
+
+    /// Tentative landmarks currently in the state.
+    pub fn tentative_count(&self) -> usize {
+        self.provisional.len()
+    }
+
+    /// `(id, mean, marginal covariance)` of the confirmed landmarks, in slot order.
+    pub fn confirmed_landmarks(
+        &self,
+    ) -> impl Iterator<Item = (u32, nalgebra::Vector2<f64>, Matrix2<f64>)> + '_ {
+        self.state
+            .landmarks()
+            .filter(|(id, _, _)| !self.provisional.is_tentative(*id))
     }
 
     pub fn config(&self) -> &FilterConfig {
@@ -143,7 +194,7 @@ impl Ekf {
     pub fn current_map(&self) -> LandmarkMap {
         match self.mode {
             Mode::Localization => self.fixed_map.clone(),
-            Mode::Slam | Mode::PriorSlam => mode::map_from_state(&self.state),
+            Mode::Slam | Mode::PriorSlam => mode::map_from_state(&self.state, &self.provisional),
         }
     }
 }

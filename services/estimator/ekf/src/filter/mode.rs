@@ -1,6 +1,7 @@
 //! Modes and the semantics of switching between them at run time.
 
 use super::{Ekf, UpdateOutcome};
+use crate::association::provisional::Provisional;
 use crate::map::{LandmarkMap, MapLandmark};
 use crate::state::EkfState;
 use nalgebra::Matrix2xX;
@@ -70,9 +71,12 @@ pub enum ModeError {
 }
 
 /// The state's landmarks as a map: means with their 2×2 marginals.
-pub(crate) fn map_from_state(state: &EkfState) -> LandmarkMap {
+pub(crate) fn map_from_state(state: &EkfState, provisional: &Provisional) -> LandmarkMap {
     let mut map = LandmarkMap::new();
-    for (id, position_m, cov_m2) in state.landmarks() {
+    for (id, position_m, cov_m2) in state
+        .landmarks()
+        .filter(|(id, _, _)| !provisional.is_tentative(*id))
+    {
         let cov_m2 = (cov_m2 + cov_m2.transpose()) * 0.5;
         // The marginal of a PSD matrix is PSD; if rounding says otherwise, keep the diagonal.
         let landmark = MapLandmark {
@@ -138,13 +142,14 @@ impl Ekf {
                 let frozen = match map {
                     Some(m) => m.clone(),
                     None if from_localization => self.fixed_map.clone(),
-                    None => map_from_state(&self.state),
+                    None => map_from_state(&self.state, &self.provisional),
                 };
                 if frozen.is_empty() {
                     return Err(ModeError::NoMap);
                 }
                 self.fixed_map = frozen;
                 self.state.truncate_to_pose();
+                self.provisional.clear();
             }
             Mode::Slam | Mode::PriorSlam => {
                 if from_localization {

@@ -7,6 +7,7 @@
 
 use super::{Ekf, Mode, Observation};
 use crate::angle::wrap_angle;
+use crate::association::{AssociationMethod, Fate};
 use crate::state::POSE_DIM;
 use nalgebra::{Matrix2, Matrix2x3, Matrix2xX, Vector2};
 
@@ -92,9 +93,44 @@ impl Ekf {
         outcome
     }
 
-    /// Processes a scan's observations one after the other, in order.
-    pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<UpdateOutcome> {
-        observations.iter().map(|o| self.update(o)).collect()
+    /// Associates and fuses a scan with the configured association; with provisional
+    /// landmarks on, ends the scan for the tentative ones (removing those that failed).
+    pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<Fate> {
+        let config = self.association;
+        let fates: Vec<Fate> = match config.method {
+            AssociationMethod::Known => observations
+                .iter()
+                .map(|o| {
+                    if o.landmark_id == super::UNKNOWN_ID {
+                        self.counters.observations_unknown += 1;
+                        return Fate::Unmatched;
+                    }
+                    crate::association::fate_of(self.update(o), o.landmark_id)
+                })
+                .collect(),
+            AssociationMethod::NearestNeighbor => self.associate_nn(observations, &config),
+            AssociationMethod::Jcbb => self.associate_jcbb(observations, &config),
+        };
+        self.counters.observations_ambiguous += fates
+            .iter()
+            .filter(|f| matches!(f, Fate::Ambiguous))
+            .count() as u64;
+        if config.method != AssociationMethod::Known
+            && config.provisional.enabled
+            && self.mode != Mode::Localization
+        {
+            for f in &fates {
+                if let Fate::Matched { landmark_id, .. } = f {
+                    self.provisional.matched(*landmark_id);
+                }
+            }
+            for id in self.provisional.end_scan(&config.provisional) {
+                if self.state.remove_landmark(id) {
+                    self.counters.landmarks_removed += 1;
+                }
+            }
+        }
+        fates
     }
 
     /// Undelayed initialisation from the inverse observation model, with the full

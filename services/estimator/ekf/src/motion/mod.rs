@@ -4,8 +4,10 @@
 //! constant, and returns the Jacobians with respect to the pose and the control, so the filter
 //! can propagate the covariance as `F P Fᵀ + V M Vᵀ + Q_add`.
 
+mod ackermann;
 mod velocity;
 
+pub use ackermann::{AckermannModel, AckermannNoise};
 pub use velocity::{VelocityModel, VelocityNoise};
 
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};

@@ -1,7 +1,7 @@
 //! Every analytic Jacobian against central finite differences (relative error ≤ 1e-6).
 
 use kalmap_ekf::angle::wrap_angle;
-use kalmap_ekf::motion::{MotionModel, VelocityModel};
+use kalmap_ekf::motion::{AckermannModel, AckermannNoise, MotionModel, VelocityModel};
 use kalmap_ekf::observation::{RangeBearing, RangeBearingModel};
 use nalgebra::{DMatrix, Vector2, Vector3};
 
@@ -170,6 +170,45 @@ fn observation_jacobians_match_finite_differences() {
                 "G z",
                 to_dmatrix(&init.jac_measurement),
                 numeric(&g_z, &[z.range_m, z.bearing_rad], &[]),
+            );
+        }
+    }
+}
+
+#[test]
+fn ackermann_model_jacobians_match_finite_differences() {
+    let model = AckermannModel::victoria_park(AckermannNoise::default());
+    let dt = 0.025;
+    // Straight, left and right turns, reversing, standing still with the wheel turned.
+    for &(v, alpha) in &[
+        (3.0, 0.0),
+        (2.5, 0.3),
+        (4.0, -0.45),
+        (-1.0, 0.2),
+        (0.0, 0.5),
+    ] {
+        for &phi in &[0.3, -2.9, 3.1] {
+            let pose = Vector3::new(-67.0, 41.0, phi);
+            let control = Vector2::new(v, alpha);
+            let step = model.step(&pose, &control, dt);
+            let f_pose = |x: &[f64]| {
+                let s = model.step(&Vector3::new(x[0], x[1], x[2]), &control, dt);
+                vec![s.pose[0], s.pose[1], s.pose[2]]
+            };
+            let f_control = |u: &[f64]| {
+                let s = model.step(&pose, &Vector2::new(u[0], u[1]), dt);
+                vec![s.pose[0], s.pose[1], s.pose[2]]
+            };
+            let label = format!("v={v} α={alpha} φ={phi}");
+            assert_close(
+                &format!("F {label}"),
+                to_dmatrix(&step.jac_pose),
+                numeric(&f_pose, pose.as_slice(), &[2]),
+            );
+            assert_close(
+                &format!("V {label}"),
+                to_dmatrix(&step.jac_control),
+                numeric(&f_control, control.as_slice(), &[2]),
             );
         }
     }

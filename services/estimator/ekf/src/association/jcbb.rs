@@ -1,0 +1,185 @@
+//! Joint compatibility branch and bound (Neira & Tardós 2001).
+//!
+//! Finds the hypothesis pairing the most observations of a scan with distinct landmarks such
+//! that all pairings are jointly compatible (the stacked innovation passes a χ²(2k) test with
+//! its full joint covariance); ties go to the smaller joint NIS. Each observation only tries
+//! landmarks it is individually compatible with, and the search stops after
+//! `jcbb_max_nodes` nodes, keeping the best hypothesis found so far.
+
+use super::{AssociationConfig, Candidate, Fate};
+use crate::chi2;
+use crate::filter::{Ekf, Observation};
+use nalgebra::{DMatrix, DVector, Matrix2};
+
+struct Search<'a> {
+    ekf: &'a Ekf,
+    compatible: Vec<Vec<Candidate>>,
+    joint_gates: Vec<f64>,
+    current: Vec<Option<usize>>,
+    best: Vec<Option<usize>>,
+    best_pairs: usize,
+    best_nis: f64,
+    nodes: usize,
+    max_nodes: usize,
+}
+
+impl Search<'_> {
+    /// `H_a P H_bᵀ` for two different pairings.
+    fn cross(&self, a: &Candidate, b: &Candidate) -> Matrix2<f64> {
+        let p = &self.ekf.state.cov;
+        let p_rr = p.fixed_view::<3, 3>(0, 0).into_owned();
+        let mut s = a.jac_pose * p_rr * b.jac_pose.transpose();
+        if let Some(ib) = b.index {
+            s += a.jac_pose * p.fixed_view::<3, 2>(0, ib).into_owned() * b.jac_landmark.transpose();
+        }
+        if let Some(ia) = a.index {
+            s += a.jac_landmark * p.fixed_view::<2, 3>(ia, 0).into_owned() * b.jac_pose.transpose();
+            if let Some(ib) = b.index {
+                s += a.jac_landmark
+                    * p.fixed_view::<2, 2>(ia, ib).into_owned()
+                    * b.jac_landmark.transpose();
+            }
+        }
+        s
+    }
+
+    fn pairs(&self) -> Vec<&Candidate> {
+        self.current
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.map(|k| &self.compatible[i][k]))
+            .collect()
+    }
+
+    /// Joint NIS of the current hypothesis, `None` if its covariance is not positive definite.
+    fn joint_nis(&self) -> Option<f64> {
+        let pairs = self.pairs();
+        let k = pairs.len();
+        if k == 0 {
+            return Some(0.0);
+        }
+        let mut s = DMatrix::zeros(2 * k, 2 * k);
+        let mut nu = DVector::zeros(2 * k);
+        for (a, ca) in pairs.iter().enumerate() {
+            nu.fixed_rows_mut::<2>(2 * a).copy_from(&ca.nu);
+            s.fixed_view_mut::<2, 2>(2 * a, 2 * a).copy_from(&ca.s);
+            for (b, cb) in pairs.iter().enumerate().skip(a + 1) {
+                let block = self.cross(ca, cb);
+                s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
+                s.fixed_view_mut::<2, 2>(2 * b, 2 * a)
+                    .copy_from(&block.transpose());
+            }
+        }
+        let chol = s.cholesky()?;
+        Some(nu.dot(&chol.solve(&nu)))
+    }
+
+    fn taken(&self, landmark_id: u32) -> bool {
+        self.pairs().iter().any(|c| c.landmark_id == landmark_id)
+    }
+
+    fn recurse(&mut self, i: usize, pairs: usize) {
+        self.nodes += 1;
+        if self.nodes > self.max_nodes {
+            return;
+        }
+        let m = self.compatible.len();
+        if i == m {
+            if pairs > 0 && pairs >= self.best_pairs {
+                let nis = self.joint_nis().unwrap_or(f64::INFINITY);
+                if pairs > self.best_pairs || nis < self.best_nis {
+                    self.best = self.current.clone();
+                    self.best_pairs = pairs;
+                    self.best_nis = nis;
+                }
+            }
+            return;
+        }
+        for k in 0..self.compatible[i].len() {
+            if self.taken(self.compatible[i][k].landmark_id) {
+                continue;
+            }
+            self.current[i] = Some(k);
+            let jointly = self
+                .joint_nis()
+                .is_some_and(|nis| nis < self.joint_gates[pairs + 1]);
+            if jointly {
+                self.recurse(i + 1, pairs + 1);
+            }
+            self.current[i] = None;
+        }
+        // Leave observation i unpaired, if that can still tie or beat the best.
+        if pairs + (m - i - 1) >= self.best_pairs {
+            self.recurse(i + 1, pairs);
+        }
+    }
+}
+
+impl Ekf {
+    pub(crate) fn associate_jcbb(
+        &mut self,
+        observations: &[Observation],
+        config: &AssociationConfig,
+    ) -> Vec<Fate> {
+        let (match_gate, new_gate) = (config.match_gate(), config.new_landmark_gate());
+        let all: Vec<Vec<Candidate>> = observations
+            .iter()
+            .map(|o| self.association_candidates(&o.z, &[]))
+            .collect();
+        let compatible: Vec<Vec<Candidate>> = all
+            .iter()
+            .map(|cands| {
+                let mut c: Vec<Candidate> = cands
+                    .iter()
+                    .copied()
+                    .filter(|c| c.nis < match_gate)
+                    .collect();
+                c.sort_by(|a, b| a.nis.total_cmp(&b.nis));
+                c
+            })
+            .collect();
+        let m = observations.len();
+        let joint_gates = (0..=m)
+            .map(|k| {
+                if k == 0 {
+                    0.0
+                } else {
+                    chi2::quantile(config.joint_probability, 2.0 * k as f64)
+                }
+            })
+            .collect();
+        let mut search = Search {
+            ekf: self,
+            compatible,
+            joint_gates,
+            current: vec![None; m],
+            best: vec![None; m],
+            best_pairs: 0,
+            best_nis: f64::INFINITY,
+            nodes: 0,
+            max_nodes: config.jcbb_max_nodes,
+        };
+        search.recurse(0, 0);
+        let assignment: Vec<Option<u32>> = search
+            .best
+            .iter()
+            .enumerate()
+            .map(|(i, c)| c.map(|k| search.compatible[i][k].landmark_id))
+            .collect();
+
+        let mut fates = vec![Fate::Ambiguous; m];
+        for (i, o) in observations.iter().enumerate() {
+            if let Some(id) = assignment[i] {
+                fates[i] = self.fuse_associated(id, o);
+            }
+        }
+        // Unpaired observations far from every landmark start new ones (after the updates, so
+        // they are placed from the corrected pose).
+        for (i, o) in observations.iter().enumerate() {
+            if assignment[i].is_none() && all[i].iter().all(|c| c.nis > new_gate) {
+                fates[i] = self.start_landmark(o);
+            }
+        }
+        fates
+    }
+}

@@ -1,0 +1,63 @@
+//! Maximum-likelihood (nearest neighbour) association, one observation after the other.
+
+use super::{AssociationConfig, Fate};
+use crate::filter::{Ekf, Mode, Observation};
+
+impl Ekf {
+    /// Associates and fuses a scan observation by observation; a landmark takes at most one
+    /// observation per scan.
+    pub(crate) fn associate_nn(
+        &mut self,
+        observations: &[Observation],
+        config: &AssociationConfig,
+    ) -> Vec<Fate> {
+        let (match_gate, new_gate) = (config.match_gate(), config.new_landmark_gate());
+        let mut taken: Vec<u32> = Vec::new();
+        let mut fates = Vec::with_capacity(observations.len());
+        for o in observations {
+            let candidates = self.association_candidates(&o.z, &taken);
+            let best = candidates
+                .iter()
+                .filter(|c| c.nis < match_gate)
+                .min_by(|a, b| (a.nis + a.log_det_s).total_cmp(&(b.nis + b.log_det_s)));
+            let fate = match best {
+                Some(c) => {
+                    taken.push(c.landmark_id);
+                    self.fuse_associated(c.landmark_id, o)
+                }
+                None if candidates.iter().all(|c| c.nis > new_gate) => self.start_landmark(o),
+                None => Fate::Ambiguous,
+            };
+            fates.push(fate);
+        }
+        fates
+    }
+
+    /// Fuses an observation with the landmark it was associated with.
+    pub(crate) fn fuse_associated(&mut self, landmark_id: u32, o: &Observation) -> Fate {
+        let outcome = self.update(&Observation {
+            landmark_id,
+            z: o.z,
+        });
+        super::fate_of(outcome, landmark_id)
+    }
+
+    /// A new landmark from an unassociated observation (SLAM modes); localization drops it.
+    pub(crate) fn start_landmark(&mut self, o: &Observation) -> Fate {
+        if self.mode == Mode::Localization {
+            self.counters.observations_unknown += 1;
+            return Fate::Unmatched;
+        }
+        let id = self.next_landmark_id;
+        self.next_landmark_id += 1;
+        let outcome = self.update(&Observation {
+            landmark_id: id,
+            z: o.z,
+        });
+        let fate = super::fate_of(outcome, id);
+        if matches!(fate, Fate::NewLandmark { .. }) && self.association.provisional.enabled {
+            self.provisional.add(id);
+        }
+        fate
+    }
+}
