@@ -21,6 +21,7 @@ use thiserror::Error;
 use crate::recorder::{RecordError, Recorder};
 use crate::state_json::StateJson;
 use crate::topics::{self, Topic};
+use crate::viz::{Visualizer, VizMessage};
 
 #[derive(Debug, Error)]
 pub enum CaptureError {
@@ -28,6 +29,8 @@ pub enum CaptureError {
     Protocol(#[from] ProtocolError),
     #[error(transparent)]
     Record(#[from] RecordError),
+    #[error("serializing a visualization message: {0}")]
+    Viz(#[from] serde_json::Error),
     #[error("iceoryx2 {what}: {detail}")]
     Ipc { what: &'static str, detail: String },
 }
@@ -64,11 +67,71 @@ macro_rules! stamped {
 }
 stamped!(Odometry, GroundTruth, Scan, Estimate);
 
+/// Messages the visualization channels are derived from.
+pub trait Visualize {
+    fn visualize(
+        &self,
+        _viz: &mut Visualizer,
+        _out: &mut Vec<VizMessage>,
+    ) -> Result<(), serde_json::Error> {
+        Ok(())
+    }
+}
+
+impl Visualize for Odometry {}
+impl Visualize for Scan {}
+
+impl Visualize for Estimate {
+    fn visualize(
+        &self,
+        viz: &mut Visualizer,
+        out: &mut Vec<VizMessage>,
+    ) -> Result<(), serde_json::Error> {
+        viz.on_estimate(self, out)
+    }
+}
+
+impl Visualize for GroundTruth {
+    fn visualize(
+        &self,
+        viz: &mut Visualizer,
+        out: &mut Vec<VizMessage>,
+    ) -> Result<(), serde_json::Error> {
+        viz.on_ground_truth(self, out)
+    }
+}
+
+/// Where drained samples go: the file, and the visualizer that derives more for it.
+pub struct Sink<'a> {
+    pub recorder: &'a mut Recorder,
+    pub visualizer: &'a mut Visualizer,
+    scratch: Vec<VizMessage>,
+}
+
+impl<'a> Sink<'a> {
+    pub fn new(recorder: &'a mut Recorder, visualizer: &'a mut Visualizer) -> Self {
+        Self {
+            recorder,
+            visualizer,
+            scratch: Vec::new(),
+        }
+    }
+
+    fn derive(&mut self, msg: &impl Visualize) -> Result<(), CaptureError> {
+        self.scratch.clear();
+        msg.visualize(self.visualizer, &mut self.scratch)?;
+        for m in &self.scratch {
+            self.recorder.record_viz(m)?;
+        }
+        Ok(())
+    }
+}
+
 /// One recorded topic on the iceoryx2 side.
 trait Tap {
     fn listener(&self) -> &Listener<Ipc>;
     /// Record everything queued; returns the number of messages.
-    fn drain(&self, rec: &mut Recorder) -> Result<usize, CaptureError>;
+    fn drain(&self, sink: &mut Sink) -> Result<usize, CaptureError>;
 }
 
 struct FixedTap<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static> {
@@ -79,13 +142,18 @@ struct FixedTap<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>
 
 impl<T> Tap for FixedTap<T>
 where
-    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Serialize + Stamped + 'static,
+    T: core::fmt::Debug
+        + iceoryx2::prelude::ZeroCopySend
+        + Serialize
+        + Stamped
+        + Visualize
+        + 'static,
 {
     fn listener(&self) -> &Listener<Ipc> {
         &self.listener
     }
 
-    fn drain(&self, rec: &mut Recorder) -> Result<usize, CaptureError> {
+    fn drain(&self, sink: &mut Sink) -> Result<usize, CaptureError> {
         let mut n = 0;
         while let Some(sample) = self
             .subscriber
@@ -94,7 +162,9 @@ where
         {
             let (stamp, seq) = sample.stamp_seq();
             let publisher = sample.header().publisher_id().value();
-            rec.record(&self.topic, publisher, seq, stamp, &*sample)?;
+            sink.recorder
+                .record(&self.topic, publisher, seq, stamp, &*sample)?;
+            sink.derive(&*sample)?;
             n += 1;
         }
         Ok(n)
@@ -111,7 +181,8 @@ impl Tap for StateTap {
         &self.listener
     }
 
-    fn drain(&self, rec: &mut Recorder) -> Result<usize, CaptureError> {
+    fn drain(&self, sink: &mut Sink) -> Result<usize, CaptureError> {
+        let rec = &mut *sink.recorder;
         let mut n = 0;
         while let Some(sample) = self
             .subscriber
@@ -135,7 +206,12 @@ fn fixed_tap<T>(
     buffer: usize,
 ) -> Result<Box<dyn Tap>, CaptureError>
 where
-    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Serialize + Stamped + 'static,
+    T: core::fmt::Debug
+        + iceoryx2::prelude::ZeroCopySend
+        + Serialize
+        + Stamped
+        + Visualize
+        + 'static,
 {
     let subscriber = service
         .subscriber_builder()
@@ -196,25 +272,27 @@ fn open_taps(node: &Node<Ipc>) -> Result<Vec<Box<dyn Tap>>, CaptureError> {
     Ok(taps)
 }
 
-fn drain_all(taps: &[Box<dyn Tap>], rec: &mut Recorder) -> Result<usize, CaptureError> {
+fn drain_all(taps: &[Box<dyn Tap>], sink: &mut Sink) -> Result<usize, CaptureError> {
     let mut n = 0;
     for tap in taps {
         // Notifications collapse into counts; consume them so the fd is not ready again.
         tap.listener()
             .try_wait(|_| {})
             .map_err(|e| ipc_err("listener wait")(&e))?;
-        n += tap.drain(rec)?;
+        n += tap.drain(sink)?;
     }
     Ok(n)
 }
 
-/// Record all topics of `node`'s domain into `rec` until SIGINT/SIGTERM.
+/// Record all topics of `node`'s domain into `rec` until SIGINT/SIGTERM, with the
+/// visualization channels `viz` derives from them.
 ///
 /// `poll` is the interval wakeup (history pick-up + time-based flush). `on_ready` runs once
 /// the subscribers exist (tests use it to know when publishing starts to count).
 pub fn run(
     node: &Node<Ipc>,
     rec: &mut Recorder,
+    viz: &mut Visualizer,
     poll: Duration,
     on_ready: impl FnOnce(),
 ) -> Result<StopReason, CaptureError> {
@@ -234,17 +312,18 @@ pub fn run(
         .attach_interval(poll)
         .map_err(|e| ipc_err("attach interval")(&e))?;
     let mut progress = ProgressReporter::new(node)?;
+    let mut sink = Sink::new(rec, viz);
     // Poll once right away: history that is already there arrives without an event.
-    drain_all(&taps, rec)?;
+    drain_all(&taps, &mut sink)?;
     on_ready();
-    progress.report(rec);
+    progress.report(sink.recorder);
 
     let mut failure: Option<CaptureError> = None;
     let result = waitset
         .wait_and_process(|_id| {
-            let step = drain_all(&taps, rec)
-                .and_then(|_| Ok(rec.flush_if_due()?))
-                .map(|()| progress.report(rec));
+            let step = drain_all(&taps, &mut sink)
+                .and_then(|_| Ok(sink.recorder.flush_if_due()?))
+                .map(|()| progress.report(sink.recorder));
             match step {
                 Ok(()) => CallbackProgression::Continue,
                 Err(e) => {
@@ -258,7 +337,7 @@ pub fn run(
         return Err(e);
     }
     // Whatever arrived between the signal and now is still worth keeping.
-    drain_all(&taps, rec)?;
+    drain_all(&taps, &mut sink)?;
     drop(tick);
     drop(guards);
     match result {

@@ -7,14 +7,20 @@
 //! * [`state_json`]: JSON form of the `[f64]` state slice.
 //! * [`read`]: reading a recording back (complete or truncated by `kill -9`).
 //! * [`capture`]: the iceoryx2 side (subscribers, listeners, WaitSet loop).
+//! * [`viz`]: Foxglove visualization channels derived from estimates and ground truth.
+//! * [`ellipse`]: 95 % ellipses of 2×2 covariances (scene and `kalmap plot`).
+//! * [`world`]: the true landmarks and run metadata from `--dataset sim:<scenario>`.
 
 pub mod capture;
+pub mod ellipse;
 pub mod gaps;
 pub mod read;
 pub mod recorder;
 pub mod schema;
 pub mod state_json;
 pub mod topics;
+pub mod viz;
+pub mod world;
 
 pub use read::{ReadError, Recorded, Recording, read_messages, read_recording};
 pub use recorder::{FlushPolicy, RecordError, Recorder};

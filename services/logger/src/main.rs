@@ -8,7 +8,8 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use anyhow::Context;
 use clap::Parser;
 use kalmap_logger::capture;
-use kalmap_logger::{FlushPolicy, Recorder};
+use kalmap_logger::viz::{Visualizer, VizConfig};
+use kalmap_logger::{FlushPolicy, Recorder, world};
 use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, create_node};
 use tracing_subscriber::EnvFilter;
 
@@ -23,6 +24,10 @@ use tracing_subscriber::EnvFilter;
 /// Flush policy: messages are written in zstd chunks; a chunk is closed and handed to the
 /// OS every --flush-messages messages or every --flush-ms milliseconds, whichever is first,
 /// so a `kill -9` loses at most that much (the rest is readable without a summary).
+///
+/// Visualization channels for Foxglove/Lichtblick (`/tf`, `/kalmap/viz/*`, Foxglove's
+/// well-known schemas) are derived from the estimates and ground truth; the true landmarks
+/// come from `--dataset`, the same flag the other processes take.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -42,9 +47,36 @@ struct Args {
     #[arg(long, default_value_t = 1000)]
     flush_ms: u64,
 
+    /// The world (`sim:<scenario>`, as for the other processes) for the true landmarks and
+    /// the run metadata; `none` (or recorded data) draws no true landmarks.
+    #[arg(long, default_value = "sim:loop")]
+    dataset: String,
+
+    /// The group's seed, recorded in the run metadata.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+
+    /// Extra run metadata (`KEY=VALUE`, repeatable), e.g. the mode or launch config.
+    #[arg(long = "meta", value_parser = parse_key_value)]
+    meta: Vec<(String, String)>,
+
+    /// Sim time (ms) between two map scenes on `/kalmap/viz/map`.
+    #[arg(long, default_value_t = 200)]
+    viz_scene_ms: u64,
+
+    /// Sim time (ms) between two path messages (each holds the whole decimated path).
+    #[arg(long, default_value_t = 1000)]
+    viz_path_ms: u64,
+
     /// Interval wakeup (ms) that picks up history samples and applies the time flush.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
     poll_ms: u64,
+}
+
+fn parse_key_value(s: &str) -> Result<(String, String), String> {
+    s.split_once('=')
+        .map(|(k, v)| (k.to_owned(), v.to_owned()))
+        .ok_or_else(|| format!("{s:?} is not KEY=VALUE"))
 }
 
 fn main() -> anyhow::Result<()> {
@@ -56,7 +88,9 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
 
     let node = create_node(&args.domain, "kalmap-logger").context("creating the node")?;
-    let run_meta = BTreeMap::from([
+    let world = world::load(&args.dataset, args.seed)
+        .with_context(|| format!("loading the world of {}", args.dataset))?;
+    let mut run_meta = BTreeMap::from([
         ("domain".to_owned(), args.domain.clone()),
         ("pid".to_owned(), std::process::id().to_string()),
         (
@@ -71,6 +105,14 @@ fn main() -> anyhow::Result<()> {
                 .unwrap_or_default(),
         ),
     ]);
+    run_meta.extend(world.metadata);
+    run_meta.extend(args.meta.iter().cloned());
+    let mut visualizer = Visualizer::new(VizConfig {
+        scene_period_ns: args.viz_scene_ms.saturating_mul(1_000_000),
+        path_period_ns: args.viz_path_ms.saturating_mul(1_000_000),
+        truth_landmarks: world.landmarks,
+        ..VizConfig::default()
+    });
     let policy = FlushPolicy {
         every_messages: args.flush_messages,
         every: Duration::from_millis(args.flush_ms),
@@ -79,9 +121,15 @@ fn main() -> anyhow::Result<()> {
         .with_context(|| format!("opening {}", args.out.display()))?;
 
     let out = args.out.display().to_string();
-    let reason = capture::run(&node, &mut rec, Duration::from_millis(args.poll_ms), || {
-        tracing::info!(domain = %args.domain, out = %out, "recording");
-    });
+    let reason = capture::run(
+        &node,
+        &mut rec,
+        &mut visualizer,
+        Duration::from_millis(args.poll_ms),
+        || {
+            tracing::info!(domain = %args.domain, out = %out, "recording");
+        },
+    );
     // Finish the file even when capture failed: everything recorded so far stays readable.
     let counts = rec.finish().context("finishing the MCAP file")?;
     let reason = reason.context("capture")?;

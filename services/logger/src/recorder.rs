@@ -5,6 +5,9 @@
 //! [`FlushPolicy::every`] of wall time, whichever comes first. A `kill -9` therefore loses
 //! at most the open chunk, and [`crate::read`] recovers everything before it. A clean stop
 //! writes a `kalmap.seq_gaps` metadata record, the summary and the indexes.
+//!
+//! Besides the raw topics the file has the visualization channels of [`crate::viz`]
+//! (Foxglove schemas); their messages count towards the flush policy like any other.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -20,6 +23,7 @@ use thiserror::Error;
 use crate::gaps::{SeqEvent, SeqTracker, TopicCounts};
 use crate::schema;
 use crate::topics::{self, Topic};
+use crate::viz::{self, VizMessage};
 
 /// Name of the metadata record with per-topic seq-gap counts (written at the end).
 pub const GAPS_METADATA: &str = "kalmap.seq_gaps";
@@ -70,6 +74,8 @@ pub struct Recorder {
     last_flush: Instant,
     buf: Vec<u8>,
     newest_stamp: HashMap<&'static str, u64>,
+    /// MCAP sequence per visualization channel.
+    viz_seq: HashMap<&'static str, u32>,
 }
 
 impl Recorder {
@@ -102,6 +108,11 @@ impl Recorder {
             let id = writer.add_channel(schema_id, t.channel, "json", &meta)?;
             channels.insert(t.channel, id);
         }
+        for t in viz::topics::ALL {
+            let schema_id = writer.add_schema(t.schema_name, "jsonschema", t.schema.as_bytes())?;
+            let id = writer.add_channel(schema_id, t.channel, "json", &BTreeMap::new())?;
+            channels.insert(t.channel, id);
+        }
         writer.write_metadata(&Metadata {
             name: RUN_METADATA.to_owned(),
             metadata: run,
@@ -112,6 +123,7 @@ impl Recorder {
             channels,
             seqs: SeqTracker::new(),
             newest_stamp: HashMap::new(),
+            viz_seq: HashMap::new(),
             policy,
             unflushed: 0,
             last_flush: Instant::now(),
@@ -166,6 +178,30 @@ impl Recorder {
             self.flush()?;
         }
         Ok(event)
+    }
+
+    /// Record one derived visualization message (`log_time = publish_time = stamp_ns`).
+    pub fn record_viz(&mut self, msg: &VizMessage) -> Result<(), RecordError> {
+        let channel_id = *self
+            .channels
+            .get(msg.topic.channel)
+            .ok_or_else(|| RecordError::UnknownTopic(msg.topic.channel.to_owned()))?;
+        let seq = self.viz_seq.entry(msg.topic.channel).or_insert(0);
+        *seq = seq.wrapping_add(1);
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence: *seq,
+                log_time: msg.stamp_ns,
+                publish_time: msg.stamp_ns,
+            },
+            &msg.json,
+        )?;
+        self.unflushed += 1;
+        if self.unflushed >= self.policy.every_messages {
+            self.flush()?;
+        }
+        Ok(())
     }
 
     /// The newest stamp recorded on a channel (e.g. `/kalmap/estimate`).

@@ -2,4 +2,5 @@
 //! `kalmap eval`. Seeded (ChaCha8) and deterministic; the robot and the sensor draw noise from
 //! separate streams derived from one seed, so each process can reproduce its part alone.
 
+pub mod pacing;
 pub mod sim;

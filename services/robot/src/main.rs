@@ -1,12 +1,10 @@
 //! `kalmap-robot`: drives the simulated robot and publishes its odometry and ground truth.
 
-mod pacing;
-
 use anyhow::{Context, Result};
 use clap::Parser;
 use kalmap_protocol::{GroundTruth, Odometry, services};
+use kalmap_robot::pacing::{Pacer, Rate};
 use kalmap_robot::sim::{RobotSim, Scenario};
-use pacing::{Pacer, Rate};
 use std::process::ExitCode;
 use std::time::Duration;
 

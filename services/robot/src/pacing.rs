@@ -1,11 +1,36 @@
-//! Pacing the simulation: against the wall clock (`--rate k`) or against the estimator's
-//! progress (`--rate max`).
+//! Pacing a producer of inputs (`kalmap-robot`, `kalmap replay`): against the wall clock
+//! (`--rate k`) or against the estimator's and every logger's progress (`--rate max`, lossless:
+//! the producer stays within `lead_ns` of the slowest consumer).
 
-use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::*;
-use kalmap_protocol::{Estimate, Ipc, services};
+use kalmap_protocol::{Estimate, Ipc, ProtocolError, services};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
+
+#[derive(Debug, thiserror::Error)]
+pub enum PacingError {
+    #[error("rate {0:?} is neither a positive real-time factor nor `max`")]
+    BadRate(String),
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+    #[error("iceoryx2 {what}: {detail}")]
+    Ipc { what: &'static str, detail: String },
+}
+
+type Result<T> = std::result::Result<T, PacingError>;
+
+trait Context<T> {
+    fn context(self, what: &'static str) -> Result<T>;
+}
+
+impl<T, E: core::fmt::Debug> Context<T> for std::result::Result<T, E> {
+    fn context(self, what: &'static str) -> Result<T> {
+        self.map_err(|e| PacingError::Ipc {
+            what,
+            detail: format!("{e:?}"),
+        })
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Rate {
@@ -14,14 +39,14 @@ pub enum Rate {
 }
 
 impl std::str::FromStr for Rate {
-    type Err = anyhow::Error;
+    type Err = PacingError;
     fn from_str(s: &str) -> Result<Self> {
         if s == "max" {
             return Ok(Rate::Max);
         }
         match s.parse::<f64>() {
             Ok(k) if k.is_finite() && k > 0.0 => Ok(Rate::RealTimeFactor(k)),
-            _ => bail!("rate {s:?} is neither a positive real-time factor nor `max`"),
+            _ => Err(PacingError::BadRate(s.to_owned())),
         }
     }
 }
@@ -137,6 +162,36 @@ impl Pacer {
             .min()
             .unwrap_or(u64::MAX);
         self.latest_estimate_ns.min(loggers).max(first)
+    }
+
+    /// After the last input: waits (at most `timeout`) until the estimator and every logger
+    /// have consumed up to `stamp_ns`. Returns whether they did (`false` also on a signal or
+    /// without an estimator).
+    pub fn wait_consumed(
+        &mut self,
+        node: &Node<Ipc>,
+        stamp_ns: u64,
+        timeout: Duration,
+    ) -> Result<bool> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.drain_estimates()?;
+            if self.latest_estimate_ns >= stamp_ns
+                && self.loggers.values().all(|(s, _)| *s >= stamp_ns)
+            {
+                return Ok(true);
+            }
+            if !self.estimator_present() || Instant::now() >= deadline {
+                return Ok(false);
+            }
+            let _ = self
+                .estimate_listener
+                .timed_wait(|_| {}, Duration::from_millis(5));
+            let _ = self.progress_listener.try_wait(|_| {});
+            if node.wait(Duration::ZERO).is_err() {
+                return Ok(false);
+            }
+        }
     }
 
     /// Waits until the tick at `sim_elapsed_ns` (stamped `stamp_ns`) may be sent. Returns
