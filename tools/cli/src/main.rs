@@ -23,6 +23,10 @@ enum Command {
     Status(commands::status::StatusArgs),
     /// Benchmarks that print figures (the pipeline through real processes).
     Bench(commands::bench::BenchArgs),
+    /// Republish a recording's inputs into a running group.
+    Replay(commands::replay::ReplayArgs),
+    /// Draw an SVG figure (map, or NEES/NIS) from a recording.
+    Plot(commands::plot::PlotArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -42,6 +46,12 @@ fn main() -> std::process::ExitCode {
         }
         Command::Bench(args) => {
             commands::bench::execute(args).map(|()| std::process::ExitCode::SUCCESS)
+        }
+        Command::Replay(args) => {
+            commands::replay::execute(args).map(|()| std::process::ExitCode::SUCCESS)
+        }
+        Command::Plot(args) => {
+            commands::plot::execute(args).map(|()| std::process::ExitCode::SUCCESS)
         }
     };
     match result {
