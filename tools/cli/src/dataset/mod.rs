@@ -48,6 +48,8 @@ pub struct RunSetup {
     pub map: Option<LandmarkMap>,
     /// Priors of prior-slam.
     pub prior: Option<LandmarkMap>,
+    /// Data association (default: known).
+    pub association: Option<kalmap_ekf::association::AssociationConfig>,
 }
 
 /// The estimate at one record stamp.
@@ -97,6 +99,9 @@ pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
         setup.initial_pose,
         setup.initial_pose_cov,
     );
+    if let Some(association) = setup.association {
+        ekf.set_association(association);
+    }
     let mode_error = |source| RunError::Mode { mode, source };
     match mode {
         Mode::Slam => {}

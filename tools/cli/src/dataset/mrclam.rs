@@ -24,7 +24,7 @@ impl Default for MrclamConfig {
     fn default() -> Self {
         Self {
             filter: FilterConfig {
-                range_sigma_m: 0.175,
+                range_sigma_m: 0.5,
                 bearing_sigma_rad: 0.0124,
                 gate_probability: 0.999,
                 ..FilterConfig::default()
@@ -99,5 +99,6 @@ pub fn setup(
         start_stamp_ns,
         map: Some(map.unwrap_or_else(|| data.run.landmarks.clone())),
         prior: Some(prior.unwrap_or_else(|| data.run.landmarks.clone())),
+        association: None,
     }
 }

@@ -1,25 +1,106 @@
-//! Victoria Park runs (placeholder until the reader lands).
+//! Victoria Park runs: Ackermann model, nn association (detections carry no ids), initial pose
+//! from the first GPS fixes, scored against GPS.
+//!
+//! Initial pose: the position is the GPS fix interpolated at the first control stamp; the heading
+//! is the direction from the first fix to the first fix at least `heading_baseline_m` away
+//! (the car drives straight at the start). Nothing is fitted afterwards.
 
 use super::{DatasetSpec, RunSetup};
 use kalmap_datasets::DatasetError;
+use kalmap_datasets::victoria_park::{RangeLimits, read};
+use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
+use kalmap_ekf::motion::{AckermannModel, AckermannNoise};
+use kalmap_ekf::{FilterConfig, Mode};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use std::path::Path;
 
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VictoriaConfig {
-    pub unused: (),
+    pub filter: FilterConfig,
+    pub noise: AckermannNoise,
+    pub association: AssociationConfig,
+    pub limits: RangeLimits,
+    pub initial_pose_sigma: [f64; 3],
+    pub heading_baseline_m: f64,
+}
+
+impl Default for VictoriaConfig {
+    /// Leung's RFS-SLAM noise (range variance 0.025 m² → σ 0.158 m, bearing 2.5e-5 rad² →
+    /// σ 0.005 rad) and range limits; control noise as densities over the 25 ms step.
+    fn default() -> Self {
+        Self {
+            filter: FilterConfig {
+                range_sigma_m: 0.158,
+                bearing_sigma_rad: 0.005,
+                gate_probability: 0.999,
+                ..FilterConfig::default()
+            },
+            noise: AckermannNoise::default(),
+            association: AssociationConfig::with_method(AssociationMethod::NearestNeighbor),
+            limits: RangeLimits {
+                min_m: 5.0,
+                max_m: 70.0,
+            },
+            initial_pose_sigma: [1.0, 1.0, 0.05],
+            heading_baseline_m: 5.0,
+        }
+    }
 }
 
 pub struct VictoriaData {
     pub spec: DatasetSpec,
+    pub detections: usize,
 }
 
-pub fn load(dir: &Path, _config: &VictoriaConfig) -> Result<VictoriaData, DatasetError> {
-    Err(DatasetError::Invalid {
-        path: dir.to_path_buf(),
-        reason: "not yet supported".into(),
+pub fn load(dir: &Path, config: &VictoriaConfig) -> Result<VictoriaData, DatasetError> {
+    let run = read(dir, config.limits)?;
+    Ok(VictoriaData {
+        detections: run.detections,
+        spec: DatasetSpec {
+            inputs: run.inputs,
+            record_stamps_ns: run.control_stamps_ns,
+            truth: None,
+            gps: run.gps,
+            landmark_truth: None,
+        },
     })
 }
 
-pub fn setup(_data: &VictoriaData, _config: &VictoriaConfig) -> RunSetup {
-    unimplemented!()
+/// The initial pose from the first GPS fixes (see the module doc).
+pub fn initial_pose(gps: &[(u64, Vector2<f64>)], at_ns: u64, baseline_m: f64) -> Vector3<f64> {
+    let Some(&(_, first)) = gps.first() else {
+        return Vector3::zeros();
+    };
+    let position = match gps.windows(2).find(|w| w[1].0 >= at_ns) {
+        Some(w) if w[0].0 <= at_ns => {
+            let u = (at_ns - w[0].0) as f64 / (w[1].0 - w[0].0) as f64;
+            w[0].1 + (w[1].1 - w[0].1) * u
+        }
+        _ => first,
+    };
+    let heading = gps
+        .iter()
+        .find(|(_, p)| (p - first).norm() >= baseline_m)
+        .map_or(0.0, |(_, p)| (p[1] - first[1]).atan2(p[0] - first[0]));
+    Vector3::new(position[0], position[1], heading)
+}
+
+pub fn setup(data: &VictoriaData, config: &VictoriaConfig) -> RunSetup {
+    let start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
+    let s = config.initial_pose_sigma;
+    RunSetup {
+        mode: Mode::Slam,
+        filter: config.filter,
+        motion: Box::new(AckermannModel::victoria_park(config.noise)),
+        initial_pose: initial_pose(&data.spec.gps, start_stamp_ns, config.heading_baseline_m),
+        initial_pose_cov: Matrix3::from_diagonal(&Vector3::new(
+            s[0] * s[0],
+            s[1] * s[1],
+            s[2] * s[2],
+        )),
+        start_stamp_ns,
+        map: None,
+        prior: None,
+        association: Some(config.association),
+    }
 }

@@ -11,17 +11,17 @@ fn load_map(path: &Path) -> Result<LandmarkMap> {
 }
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
-    if args.association != "known" {
-        bail!(
-            "--association {:?} is not supported: only known association",
-            args.association
-        );
-    }
     let (report, run) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
+        if args.association != "known" {
+            bail!("mrclam: only --association known (barcodes identify the landmarks)");
+        }
         run_mrclam(args, Path::new(dir))?
     } else if let Some(dir) = args.dataset.strip_prefix("victoria-park:") {
         if args.mode != Mode::Slam {
             bail!("victoria-park has no landmark map or priors: only --mode slam");
+        }
+        if args.association != "nn" && args.association != "known" {
+            bail!("victoria-park: --association nn (detections carry no ids)");
         }
         let config = victoria_park::VictoriaConfig::default();
         let data = victoria_park::load(Path::new(dir), &config)

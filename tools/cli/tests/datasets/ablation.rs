@@ -1,0 +1,83 @@
+//! What each improvement buys, on Dataset6 (all five robots). Ignored: prints the table.
+
+use crate::common::run_mrclam;
+use kalmap_cli::dataset::mrclam::MrclamConfig;
+use kalmap_datasets::mrclam::Calibration;
+use kalmap_ekf::Mode;
+
+fn row(name: &str, config: &MrclamConfig) {
+    let mut cells = Vec::new();
+    for robot in 1..=5 {
+        let loc = run_mrclam(6, robot, Mode::Localization, config, None);
+        let slam = run_mrclam(6, robot, Mode::Slam, config, None);
+        cells.push(format!(
+            "{:.3} {:.3} {:.3}",
+            loc.core.position_rmse_m,
+            slam.core.position_rmse_m,
+            slam.core.landmark_rmse_m.unwrap_or(f64::NAN)
+        ));
+    }
+    println!("{name:<28} | {}", cells.join(" | "));
+}
+
+#[test]
+#[ignore = "prints the ablation table (a few seconds in release)"]
+fn ablation_table() {
+    let base = MrclamConfig::default();
+    println!("config (loc slam lm) per robot 1..5");
+    row("defaults", &base);
+    row(
+        "no calibration",
+        &MrclamConfig {
+            calibration: Calibration::default(),
+            ..base
+        },
+    );
+    let only = |f: fn(&mut Calibration)| {
+        let mut c = Calibration::default();
+        f(&mut c);
+        MrclamConfig {
+            calibration: c,
+            ..base
+        }
+    };
+    row("lag only", &only(|c| c.control_delay_s = 0.2));
+    row(
+        "scale only",
+        &only(|c| {
+            c.v_scale = 0.93;
+            c.w_scale = 0.91
+        }),
+    );
+    row("meas delay only", &only(|c| c.measurement_delay_s = 0.05));
+    for (r, b) in [
+        (0.25, 0.0124),
+        (0.35, 0.0124),
+        (0.5, 0.0124),
+        (0.35, 0.02),
+        (0.5, 0.02),
+    ] {
+        let mut f = base.filter;
+        f.range_sigma_m = r;
+        f.bearing_sigma_rad = b;
+        row(
+            &format!("sigma r {r} b {b}"),
+            &MrclamConfig { filter: f, ..base },
+        );
+    }
+    if std::env::var_os("ABLATION_ALL").is_none() {
+        return;
+    }
+    for k in [0.25, 0.5, 2.0, 4.0] {
+        let mut n = base.noise;
+        n.v_const *= k;
+        n.v_per_v2 *= k;
+        n.v_per_w2 *= k;
+        n.w_const *= k;
+        n.w_per_w2 *= k;
+        row(
+            &format!("odometry noise x{k}"),
+            &MrclamConfig { noise: n, ..base },
+        );
+    }
+}

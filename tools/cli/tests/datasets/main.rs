@@ -1,0 +1,6 @@
+//! kalmap on the real data in `data/`: reader counts, measured accuracy bounds, and (ignored,
+//! run with `--ignored --nocapture`) the ablation table of the report.
+
+mod ablation;
+mod common;
+mod real_data;
