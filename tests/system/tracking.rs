@@ -44,6 +44,7 @@ fn group_tracks_truth_and_equals_eval_bit_for_bit() {
         seed: 1,
         prior: None,
         map: None,
+        association: Default::default(),
     };
     let offline = run(&options).expect("eval");
     assert_eq!(

@@ -1,10 +1,11 @@
 //! `kalmap eval`: run the filter in-process over a scenario and score it against the truth.
 
+use crate::association_stats::{AssociationReport, AssociationTally};
 use crate::sim_inputs::{SimInputs, TickInputs};
 use crate::tum::tum_line;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::map::LandmarkMap;
-use kalmap_ekf::{Estimator, Mode};
+use kalmap_ekf::{AssociationConfig, Estimator, Mode};
 use kalmap_robot::sim::{Scenario, World};
 use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
@@ -19,6 +20,8 @@ pub struct EvalOptions {
     pub prior: Option<LandmarkMap>,
     /// The map for localization (default: the scenario's known map).
     pub map: Option<LandmarkMap>,
+    /// Data association (default: known ids).
+    pub association: AssociationConfig,
 }
 
 /// The estimate after every input of one tick, beside the truth.
@@ -67,6 +70,9 @@ pub struct EvalReport {
     pub observations_rejected: u64,
     pub steps: usize,
     pub wall_s: f64,
+    /// Association scored against the truth (simulation), where the data has it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub association: Option<AssociationReport>,
 }
 
 /// A finished run: the report, every step, and the final filter.
@@ -101,6 +107,7 @@ pub enum EvalError {
 pub fn initial_estimator(options: &EvalOptions) -> Result<Estimator, EvalError> {
     let scenario = &options.scenario;
     let mut ekf = scenario.new_filter();
+    ekf.set_association(options.association);
     if options.mode != Mode::Slam {
         scenario.switch_filter(
             &mut ekf,
@@ -132,11 +139,16 @@ pub fn run_with(
     let world = options.scenario.world()?;
     let mut estimator = initial_estimator(options)?;
     let mut steps = Vec::new();
+    let mut tally = AssociationTally::default();
     for tick in SimInputs::new(&options.scenario, options.seed)? {
         hook(TickPhase::Before, &tick, &estimator);
         for input in &tick.inputs {
             // Simulated inputs are in stamp order by construction, so none is refused.
-            let _ = estimator.process(input);
+            if let Ok(fates) = estimator.process(input)
+                && matches!(input, kalmap_ekf::Input::Scan { .. })
+            {
+                tally.observe(&fates, &tick.scan_truth, estimator.ekf());
+            }
         }
         hook(TickPhase::After, &tick, &estimator);
         let state = estimator.ekf().state();
@@ -147,7 +159,13 @@ pub fn run_with(
             pose_cov: state.pose_cov(),
         });
     }
-    let report = score(&steps, &estimator, &world, started.elapsed().as_secs_f64());
+    let report = score(
+        &steps,
+        &estimator,
+        &world,
+        started.elapsed().as_secs_f64(),
+        &tally,
+    );
     Ok(EvalRun {
         report,
         steps,
@@ -178,7 +196,13 @@ pub fn landmark_rmse(map: &LandmarkMap, world: &World) -> Option<f64> {
     }
 }
 
-fn score(steps: &[StepRecord], estimator: &Estimator, world: &World, wall_s: f64) -> EvalReport {
+fn score(
+    steps: &[StepRecord],
+    estimator: &Estimator,
+    world: &World,
+    wall_s: f64,
+    tally: &AssociationTally,
+) -> EvalReport {
     let n = steps.len().max(1) as f64;
     let ekf = estimator.ekf();
     let c = ekf.counters();
@@ -204,7 +228,7 @@ fn score(steps: &[StepRecord], estimator: &Estimator, world: &World, wall_s: f64
             None
         },
         landmarks_mapped: if slam {
-            ekf.state().landmark_count()
+            ekf.confirmed_landmarks().count()
         } else {
             0
         },
@@ -218,5 +242,6 @@ fn score(steps: &[StepRecord], estimator: &Estimator, world: &World, wall_s: f64
         observations_rejected: c.observations_rejected,
         steps: steps.len(),
         wall_s,
+        association: Some(tally.report(ekf)),
     }
 }

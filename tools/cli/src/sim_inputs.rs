@@ -13,6 +13,9 @@ pub struct TickInputs {
     pub stamp_ns: u64,
     pub truth: Vector3<f64>,
     pub inputs: Vec<Input>,
+    /// For scoring association: the landmark behind each observation of the tick's scan
+    /// (`None` for clutter), in scan order.
+    pub scan_truth: Vec<Option<u32>>,
 }
 
 pub struct SimInputs {
@@ -38,7 +41,9 @@ impl Iterator for SimInputs {
             stamp_ns: tick.stamp_ns,
             control: tick.odometry,
         }];
+        let mut scan_truth = Vec::new();
         if let Some(scan) = self.sensor.observe(tick.stamp_ns, &tick.truth) {
+            scan_truth = scan.iter().map(|o| o.true_id).collect();
             let observations = scan
                 .iter()
                 .map(|o| Observation {
@@ -58,6 +63,7 @@ impl Iterator for SimInputs {
             stamp_ns: tick.stamp_ns,
             truth: tick.truth,
             inputs,
+            scan_truth,
         })
     }
 }

@@ -15,6 +15,7 @@ pub mod observation;
 pub mod pipeline;
 pub mod state;
 
-pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UpdateOutcome};
+pub use association::{AssociationConfig, AssociationMethod, Fate};
+pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UNKNOWN_ID, UpdateOutcome};
 pub use map::{LandmarkMap, MapLandmark};
 pub use pipeline::{Estimator, Input};

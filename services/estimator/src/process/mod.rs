@@ -32,6 +32,9 @@ pub struct Args {
     /// Mode to start in.
     #[arg(long, default_value = "slam")]
     pub mode: Mode,
+    /// Data association: known (the sensor's ids), nn or jcbb.
+    #[arg(long, default_value = "known")]
+    pub association: kalmap_ekf::AssociationMethod,
     /// Publish the full state (mean + covariance) after every N-th estimate.
     #[arg(long, default_value_t = 10)]
     pub state_every: u64,
@@ -67,6 +70,7 @@ fn instance_id() -> u64 {
 pub fn run(args: Args) -> Result<()> {
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let mut ekf = scenario.new_filter();
+    ekf.set_association(scenario.association_config(args.association));
     if args.mode != Mode::Slam {
         scenario.switch_filter(&mut ekf, args.mode, args.seed, None, None)?;
     }

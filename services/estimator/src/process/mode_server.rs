@@ -32,6 +32,14 @@ fn to_wire_mode(mode: kalmap_ekf::Mode) -> u32 {
     }
 }
 
+pub(crate) fn wire_association(method: kalmap_ekf::AssociationMethod) -> u32 {
+    match method {
+        kalmap_ekf::AssociationMethod::Known => Association::Known.as_u32(),
+        kalmap_ekf::AssociationMethod::NearestNeighbor => Association::NearestNeighbor.as_u32(),
+        kalmap_ekf::AssociationMethod::Jcbb => Association::Jcbb.as_u32(),
+    }
+}
+
 fn load(path: &str) -> Result<Option<LandmarkMap>, String> {
     if path.is_empty() {
         return Ok(None);
@@ -44,15 +52,12 @@ fn load(path: &str) -> Result<Option<LandmarkMap>, String> {
 /// Applies one request; `Err` is the refusal reason.
 fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, String> {
     let mode = request.mode().map_err(|e| e.to_string())?;
-    match request.association().map_err(|e| e.to_string())? {
-        Association::Keep | Association::Known => {}
-        other => {
-            return Err(format!(
-                "association {} is not available yet (only known)",
-                other.as_str()
-            ));
-        }
-    }
+    let association = match request.association().map_err(|e| e.to_string())? {
+        Association::Keep => None,
+        Association::Known => Some(kalmap_ekf::AssociationMethod::Known),
+        Association::NearestNeighbor => Some(kalmap_ekf::AssociationMethod::NearestNeighbor),
+        Association::Jcbb => Some(kalmap_ekf::AssociationMethod::Jcbb),
+    };
     let prior = load(&static_str(&request.prior_path))?;
     let map = load(&static_str(&request.map_path))?;
     let target = to_ekf_mode(mode);
@@ -66,6 +71,10 @@ fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, Str
             prior.as_ref(),
         )
         .map_err(|e| e.to_string())?;
+    if let Some(method) = association {
+        let config = core.scenario.association_config(method);
+        core.estimator.ekf_mut().set_association(config);
+    }
     Ok(target)
 }
 
@@ -101,7 +110,7 @@ impl ModeServer {
             let mut reply = ModeReply {
                 request_seq: request.seq,
                 previous_mode: to_wire_mode(previous),
-                association: Association::Known.as_u32(),
+                association: wire_association(core.estimator.ekf().association().method),
                 ..ModeReply::default()
             };
             match apply(core, &request) {
@@ -117,6 +126,7 @@ impl ModeServer {
                 }
             }
             reply.first_estimate_seq = core.next_estimate_seq;
+            reply.association = wire_association(core.estimator.ekf().association().method);
             if let Err(e) = active.send_copy(reply) {
                 tracing::warn!("could not answer a mode request: {e:?}");
             }

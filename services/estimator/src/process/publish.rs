@@ -79,7 +79,7 @@ impl Publisher {
         e.stamp_ns = stamp_ns;
         e.seq = seq;
         e.mode = mode_code(ekf.mode());
-        e.association = kalmap_protocol::Association::Known.as_u32();
+        e.association = super::mode_server::wire_association(ekf.association().method);
         e.flags = estimate_flags::INITIALIZED;
         e.x_m = pose[0];
         e.y_m = pose[1];
@@ -97,8 +97,9 @@ impl Publisher {
             core.reorder.dropped() + core.inputs_refused + core.estimator.inputs_refused();
         e.steps = core.estimator.inputs_processed();
         e.estimator_instance = core.instance;
-        e.landmarks_total = state.landmark_count() as u64;
-        for (id, mean, c) in state.landmarks().take(MAX_LANDMARKS) {
+        // Only confirmed landmarks are published; tentative ones are still being vetted.
+        e.landmarks_total = ekf.confirmed_landmarks().count() as u64;
+        for (id, mean, c) in ekf.confirmed_landmarks().take(MAX_LANDMARKS) {
             let lm = LandmarkEstimate {
                 landmark_id: id,
                 x_m: mean[0],
@@ -109,7 +110,7 @@ impl Publisher {
             // Capacity is MAX_LANDMARKS and we take at most that many.
             let _ = e.landmarks.push(lm);
         }
-        if state.landmark_count() > MAX_LANDMARKS {
+        if e.landmarks_total as usize > MAX_LANDMARKS {
             e.flags |= estimate_flags::LANDMARKS_TRUNCATED;
         }
         if core.joined_late {
@@ -144,7 +145,7 @@ impl Publisher {
             n_landmarks: n as u32,
             input_seq: core.last_input_seq,
             estimator_instance: core.instance,
-            association: kalmap_protocol::Association::Known.as_u32(),
+            association: super::mode_server::wire_association(ekf.association().method),
             ..StateHeader::default()
         };
         let sample = sample.write_from_fn(|i| {

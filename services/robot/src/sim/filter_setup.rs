@@ -4,7 +4,7 @@
 use super::scenario::{Scenario, ScenarioError};
 use kalmap_ekf::filter::ModeError;
 use kalmap_ekf::motion::VelocityModel;
-use kalmap_ekf::{Ekf, LandmarkMap, Mode};
+use kalmap_ekf::{AssociationConfig, AssociationMethod, Ekf, LandmarkMap, Mode};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SetupError {
@@ -24,6 +24,17 @@ impl Scenario {
             self.initial_pose(),
             self.initial_pose_cov(),
         )
+    }
+
+    /// The association settings that match this sensor: its clutter density per metre of range
+    /// and radian of bearing, and its detection probability.
+    pub fn association_config(&self, method: AssociationMethod) -> AssociationConfig {
+        let s = &self.sensor;
+        AssociationConfig {
+            clutter_density: s.clutter_per_scan / (s.max_range_m * s.fov_rad),
+            detection_probability: 1.0 - s.miss_probability,
+            ..AssociationConfig::with_method(method)
+        }
     }
 
     /// Switches `ekf` to `mode` with the scenario's defaults: localization uses `map`, else the

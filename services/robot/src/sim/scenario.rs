@@ -78,6 +78,12 @@ pub struct SensorConfig {
     pub period_s: f64,
     /// Sensor position in `base_link`.
     pub offset_m: [f64; 2],
+    /// Mean number of false detections per scan (Poisson), uniform over range and view.
+    pub clutter_per_scan: f64,
+    /// Probability that a visible landmark is not detected in a scan.
+    pub miss_probability: f64,
+    /// Report no landmark ids (unknown data association); the scan order is shuffled.
+    pub hide_ids: bool,
 }
 
 impl Default for SensorConfig {
@@ -89,6 +95,9 @@ impl Default for SensorConfig {
             bearing_sigma_rad: 0.01,
             period_s: 0.2,
             offset_m: [0.0, 0.0],
+            clutter_per_scan: 0.0,
+            miss_probability: 0.0,
+            hide_ids: false,
         }
     }
 }
@@ -230,6 +239,12 @@ impl Scenario {
             return Err(self.invalid(
                 "sensor max_range_m, fov_rad, range_sigma_m and bearing_sigma_rad must be > 0",
             ));
+        }
+        if !(s.clutter_per_scan.is_finite() && s.clutter_per_scan >= 0.0) {
+            return Err(self.invalid("sensor clutter_per_scan must be ≥ 0"));
+        }
+        if !(0.0..=1.0).contains(&s.miss_probability) {
+            return Err(self.invalid("sensor miss_probability must be in [0, 1]"));
         }
         let ratio = s.period_s / self.control_period_s;
         if !(ratio >= 1.0 - 1e-9 && (ratio - ratio.round()).abs() < 1e-6) {

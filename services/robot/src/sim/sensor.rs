@@ -4,17 +4,23 @@
 use super::rng::{Stream, stream_rng};
 use super::scenario::SensorConfig;
 use super::world::World;
+use kalmap_ekf::UNKNOWN_ID;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::observation::RangeBearingModel;
 use nalgebra::Vector3;
 use rand::RngExt;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use rand_distr::{Distribution, Poisson};
 
-/// A noisy observation with the id of the landmark that caused it.
+/// A noisy observation: the id the sensor reports, and (for scoring only) what caused it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrueObservation {
+    /// The reported id; [`kalmap_ekf::UNKNOWN_ID`] when ids are hidden or for clutter.
     pub landmark_id: u32,
+    /// The landmark that caused it; `None` for clutter.
+    pub true_id: Option<u32>,
     pub range_m: f64,
     pub bearing_rad: f64,
 }
@@ -70,13 +76,40 @@ impl SensorSim {
             let noisy_range = range + self.config.range_sigma_m * gaussian(&mut self.rng);
             let noisy_bearing =
                 wrap_angle(bearing + self.config.bearing_sigma_rad * gaussian(&mut self.rng));
-            if noisy_range > 0.0 {
+            // A miss is drawn only when misses are configured, so runs without them keep their stream.
+            let missed = self.config.miss_probability > 0.0
+                && self.rng.random::<f64>() < self.config.miss_probability;
+            if noisy_range > 0.0 && !missed {
+                let reported = if self.config.hide_ids {
+                    UNKNOWN_ID
+                } else {
+                    *id
+                };
                 scan.push(TrueObservation {
-                    landmark_id: *id,
+                    landmark_id: reported,
+                    true_id: Some(*id),
                     range_m: noisy_range,
                     bearing_rad: noisy_bearing,
                 });
             }
+        }
+        if self.config.clutter_per_scan > 0.0 {
+            let count = Poisson::new(self.config.clutter_per_scan)
+                .map_or(0.0, |p| p.sample(&mut self.rng)) as usize;
+            for _ in 0..count {
+                let range_m = self.rng.random_range(0.5..self.config.max_range_m.max(0.6));
+                let bearing_rad = self.rng.random_range(-half_fov..=half_fov);
+                scan.push(TrueObservation {
+                    landmark_id: UNKNOWN_ID,
+                    true_id: None,
+                    range_m,
+                    bearing_rad,
+                });
+            }
+        }
+        if self.config.hide_ids || self.config.clutter_per_scan > 0.0 {
+            // The order must not give away which detections are clutter.
+            scan.shuffle(&mut self.rng);
         }
         Some(scan)
     }

@@ -4,7 +4,7 @@ mod dataset;
 
 use anyhow::{Context, Result};
 use kalmap_cli::eval::{EvalOptions, run};
-use kalmap_ekf::{LandmarkMap, Mode};
+use kalmap_ekf::{AssociationMethod, LandmarkMap, Mode};
 use kalmap_robot::sim::Scenario;
 use std::path::PathBuf;
 
@@ -43,24 +43,45 @@ pub struct EvalArgs {
     /// the dataset's landmark ground truth).
     #[arg(long, value_delimiter = ',')]
     pub prior_subset: Option<Vec<u32>>,
-    /// Data association on datasets: `known` (MRCLAM barcodes; Victoria Park: not available).
+    /// Data association on datasets: MRCLAM `known` (barcodes); Victoria Park always uses `nn`
+    /// (its detections carry no ids).
     #[arg(long, default_value = "known")]
     pub association: String,
+    /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
+    #[arg(long)]
+    pub clutter: Option<f64>,
+    /// Simulation: probability a visible landmark is missed in a scan.
+    #[arg(long)]
+    pub missed: Option<f64>,
+    /// Simulation: the sensor reports no landmark ids (use with --association nn or jcbb).
+    #[arg(long)]
+    pub hide_ids: bool,
 }
 
 pub fn execute(args: EvalArgs) -> Result<()> {
     if args.dataset.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
     }
-    let scenario = Scenario::from_spec(&args.dataset)?;
+    let mut scenario = Scenario::from_spec(&args.dataset)?;
+    if let Some(c) = args.clutter {
+        scenario.sensor.clutter_per_scan = c;
+    }
+    if let Some(m) = args.missed {
+        scenario.sensor.miss_probability = m;
+    }
+    scenario.sensor.hide_ids |= args.hide_ids;
+    scenario.validate()?;
+    let method: AssociationMethod = args.association.parse()?;
     let load =
         |p: &PathBuf| LandmarkMap::load(p).with_context(|| format!("loading {}", p.display()));
+    let association = scenario.association_config(method);
     let options = EvalOptions {
         scenario,
         mode: args.mode,
         seed: args.seed,
         prior: args.prior.as_ref().map(load).transpose()?,
         map: args.map.as_ref().map(load).transpose()?,
+        association,
     };
     let result = run(&options)?;
     if let Some(path) = &args.trajectory_out {

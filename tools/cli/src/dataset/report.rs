@@ -88,6 +88,7 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
     };
     let nan_if_none = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let core = EvalReport {
+        association: None,
         position_rmse_m: nan_if_none(rms(scored.iter().map(position_error))),
         heading_rmse_rad: nan_if_none(rms(scored
             .iter()

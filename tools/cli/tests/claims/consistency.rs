@@ -19,6 +19,7 @@ fn localization_nees_stays_in_the_95_percent_band() {
             seed,
             prior: None,
             map: None,
+            association: Default::default(),
         };
         let result = run(&options).expect("run");
         assert_eq!(result.steps.len(), STEPS);

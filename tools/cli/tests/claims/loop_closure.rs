@@ -26,6 +26,7 @@ fn closing_the_loop_shrinks_every_covariance() {
             seed,
             prior: None,
             map: None,
+            association: Default::default(),
         };
         run_with(&options, |phase, tick, estimator| {
             let state = estimator.ekf().state();

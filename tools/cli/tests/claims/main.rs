@@ -1,6 +1,7 @@
 //! The estimation core's claims, measured on the simulator (issue "estimation core" §3–5).
 //! Run with `--nocapture` to see the measured figures.
 
+mod association;
 mod consistency;
 mod loop_closure;
 mod priors;

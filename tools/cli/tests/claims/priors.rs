@@ -32,6 +32,7 @@ fn priors_halve_the_error_of_slam_on_an_open_path() {
             seed,
             prior: None,
             map: None,
+            association: Default::default(),
         };
         let slam = run_with(&slam, |_, _, _| {}).expect("slam run");
         slam_final += slam.report.final_position_error_m;
@@ -46,6 +47,7 @@ fn priors_halve_the_error_of_slam_on_an_open_path() {
             seed,
             prior: None,
             map: None,
+            association: Default::default(),
         };
         let prior = run_with(&options, |phase, tick, estimator| {
             let sees_prior = tick.inputs.iter().any(|i| match i {

@@ -53,10 +53,15 @@ impl Search<'_> {
 
     /// Joint NIS of the current hypothesis, `None` if its covariance is not positive definite.
     fn joint_nis(&self) -> Option<f64> {
+        self.joint_statistics().map(|(nis, _)| nis)
+    }
+
+    /// Joint NIS and ln det S of the current hypothesis.
+    fn joint_statistics(&self) -> Option<(f64, f64)> {
         let pairs = self.pairs();
         let k = pairs.len();
         if k == 0 {
-            return Some(0.0);
+            return Some((0.0, 0.0));
         }
         let mut s = DMatrix::zeros(2 * k, 2 * k);
         let mut nu = DVector::zeros(2 * k);
@@ -71,7 +76,14 @@ impl Search<'_> {
             }
         }
         let chol = s.cholesky()?;
-        Some(nu.dot(&chol.solve(&nu)))
+        let log_det = 2.0
+            * chol
+                .l_dirty()
+                .diagonal()
+                .iter()
+                .map(|d| d.ln())
+                .sum::<f64>();
+        Some((nu.dot(&chol.solve(&nu)), log_det))
     }
 
     fn taken(&self, landmark_id: u32) -> bool {
@@ -132,7 +144,7 @@ impl Ekf {
                 let mut c: Vec<Candidate> = cands
                     .iter()
                     .copied()
-                    .filter(|c| c.nis < match_gate)
+                    .filter(|c| config.in_gate(c, match_gate))
                     .collect();
                 c.sort_by(|a, b| a.nis.total_cmp(&b.nis));
                 c
@@ -160,17 +172,84 @@ impl Ekf {
             max_nodes: config.jcbb_max_nodes,
         };
         search.recurse(0, 0);
-        let assignment: Vec<Option<u32>> = search
+        // With a clutter density, every pairing must earn its place: adding it to the rest of
+        // the hypothesis must make the whole `min_likelihood_ratio` times likelier than calling
+        // that observation clutter. A false detection riding along with good pairings (a loop
+        // "closed" by one stray point) fails this; two landmarks that agree pass.
+        let mut votes = Vec::new();
+        if config.clutter_density > 0.0 {
+            search.current = search.best.clone();
+
+            let ratio = |search: &Search| {
+                let k = search.current.iter().flatten().count();
+                search
+                    .joint_statistics()
+                    .map_or(f64::NEG_INFINITY, |(nis, log_det)| {
+                        config.log_likelihood_ratio(k, log_det, nis)
+                    })
+            };
+            loop {
+                let full = ratio(&search);
+                // The pairing with the least margin over its threshold goes first.
+                let mut weakest: Option<(usize, f64)> = None;
+                for i in 0..m {
+                    let Some(k) = search.current[i] else { continue };
+                    let reacquire = search
+                        .ekf
+                        .is_reacquisition(search.compatible[i][k].landmark_id);
+                    search.current[i] = None;
+                    let margin = full - ratio(&search) - config.ratio_threshold(reacquire);
+                    search.current[i] = Some(k);
+                    if weakest.is_none_or(|(_, g)| margin < g) {
+                        weakest = Some((i, margin));
+                    }
+                }
+                match weakest {
+                    Some((i, margin)) if margin <= 0.0 => {
+                        // A re-acquisition that would pass the ordinary threshold is a vote.
+                        if let Some(k) = search.current[i] {
+                            let id = search.compatible[i][k].landmark_id;
+                            if search.ekf.is_reacquisition(id)
+                                && margin + config.ratio_threshold(true)
+                                    - config.ratio_threshold(false)
+                                    > 0.0
+                            {
+                                votes.push(id);
+                            }
+                        }
+                        search.current[i] = None
+                    }
+                    _ => break,
+                }
+            }
+            search.best = search.current.clone();
+        }
+        let assignment: Vec<Option<(u32, f64)>> = search
             .best
             .iter()
             .enumerate()
-            .map(|(i, c)| c.map(|k| search.compatible[i][k].landmark_id))
+            .map(|(i, c)| {
+                c.map(|k| {
+                    (
+                        search.compatible[i][k].landmark_id,
+                        search.compatible[i][k].nis,
+                    )
+                })
+            })
             .collect();
+        self.reacquire_votes_this_scan.extend(votes);
 
         let mut fates = vec![Fate::Ambiguous; m];
         for (i, o) in observations.iter().enumerate() {
-            if let Some(id) = assignment[i] {
-                fates[i] = self.fuse_associated(id, o);
+            if let Some((id, nis)) = assignment[i] {
+                fates[i] = if self.provisional.is_tentative(id) {
+                    Fate::Confirming {
+                        landmark_id: id,
+                        nis,
+                    }
+                } else {
+                    self.fuse_associated(id, o)
+                };
             }
         }
         // Unpaired observations far from every landmark start new ones (after the updates, so

@@ -76,6 +76,22 @@ pub struct AssociationConfig {
     pub search_margin_m: f64,
     /// JCBB stops refining after this many search nodes (keeps a scan's cost bounded).
     pub jcbb_max_nodes: usize,
+    /// Expected false detections per unit of measurement space (per metre of range and radian
+    /// of bearing); 0 turns the test off. With it, a match (nn) or a scan's joint hypothesis
+    /// (jcbb) must also be `min_likelihood_ratio` times likelier than clutter. When the robot is
+    /// very uncertain (a loop about to close) a lone detection cannot pass, so a false one
+    /// cannot close the loop wrongly; two landmarks seen together, jointly consistent, can.
+    pub clutter_density: f64,
+    /// Probability that a landmark in view is detected (used with `clutter_density`).
+    pub detection_probability: f64,
+    /// How much likelier than clutter a match must be (with `clutter_density`).
+    pub min_likelihood_ratio: f64,
+    /// The same for a landmark not matched for `reacquire_after_scans` scans: re-acquiring a
+    /// landmark after a long absence (closing a loop) is where a false match does most harm.
+    pub reacquire_likelihood_ratio: f64,
+    pub reacquire_after_scans: u64,
+    /// Consecutive scans a re-acquisition must be seen in before it is matched.
+    pub reacquire_votes: u32,
     pub provisional: ProvisionalConfig,
 }
 
@@ -88,6 +104,12 @@ impl Default for AssociationConfig {
             joint_probability: 0.99,
             search_margin_m: 1.0,
             jcbb_max_nodes: 20_000,
+            clutter_density: 0.0,
+            detection_probability: 1.0,
+            min_likelihood_ratio: 1.0,
+            reacquire_likelihood_ratio: 10.0,
+            reacquire_after_scans: 25,
+            reacquire_votes: 3,
             provisional: ProvisionalConfig::default(),
         }
     }
@@ -108,6 +130,46 @@ impl AssociationConfig {
     pub fn new_landmark_gate(&self) -> f64 {
         chi2::quantile(self.new_landmark_probability, 2.0)
     }
+
+    /// Inside the individual χ² match gate.
+    pub fn in_gate(&self, candidate: &Candidate, match_gate: f64) -> bool {
+        !candidate.nis.is_nan() && candidate.nis < match_gate
+    }
+
+    /// With a clutter density set: whether `k` pairings with joint innovation statistics
+    /// (`log_det_s`, `nis`) are at least `min_likelihood_ratio` times likelier to be the
+    /// landmarks than clutter: `P_Dᵏ N(ν; 0, S) / densityᵏ`. Without a density, always.
+    pub fn likelier_than_clutter(
+        &self,
+        k: usize,
+        log_det_s: f64,
+        nis: f64,
+        reacquire: bool,
+    ) -> bool {
+        if self.clutter_density <= 0.0 || k == 0 {
+            return true;
+        }
+        self.log_likelihood_ratio(k, log_det_s, nis) > self.ratio_threshold(reacquire)
+    }
+
+    /// ln of the likelihood ratio a pairing must beat.
+    pub fn ratio_threshold(&self, reacquire: bool) -> f64 {
+        if reacquire {
+            self.reacquire_likelihood_ratio.ln()
+        } else {
+            self.min_likelihood_ratio.ln()
+        }
+    }
+
+    /// ln of `P_Dᵏ N(ν; 0, S) / densityᵏ` (needs a clutter density).
+    pub fn log_likelihood_ratio(&self, k: usize, log_det_s: f64, nis: f64) -> f64 {
+        let k = k as f64;
+        k * self.detection_probability.max(1e-12).ln()
+            - k * (2.0 * std::f64::consts::PI).ln()
+            - 0.5 * log_det_s
+            - 0.5 * nis
+            - k * self.clutter_density.ln()
+    }
 }
 
 /// What became of one observation of a scan.
@@ -117,6 +179,9 @@ pub enum Fate {
     Matched { landmark_id: u32, nis: f64 },
     /// Started this (tentative, unless known association) landmark.
     NewLandmark { landmark_id: u32 },
+    /// Matched a tentative landmark: counts toward its confirmation, but is not fused, so a
+    /// tentative landmark that turns out to be clutter leaves no trace in the estimate.
+    Confirming { landmark_id: u32, nis: f64 },
     /// Between the gates: could be a known landmark, or not; dropped.
     Ambiguous,
     /// Known association: outside the χ² gate.
@@ -130,9 +195,9 @@ pub enum Fate {
 impl Fate {
     pub fn landmark_id(&self) -> Option<u32> {
         match self {
-            Fate::Matched { landmark_id, .. } | Fate::NewLandmark { landmark_id } => {
-                Some(*landmark_id)
-            }
+            Fate::Matched { landmark_id, .. }
+            | Fate::NewLandmark { landmark_id }
+            | Fate::Confirming { landmark_id, .. } => Some(*landmark_id),
             _ => None,
         }
     }

@@ -16,14 +16,36 @@ impl Ekf {
         let mut fates = Vec::with_capacity(observations.len());
         for o in observations {
             let candidates = self.association_candidates(&o.z, &taken);
+            for c in &candidates {
+                let ordinary = config.likelier_than_clutter(1, c.log_det_s, c.nis, false);
+                if config.in_gate(c, match_gate) && ordinary && self.is_reacquisition(c.landmark_id)
+                {
+                    self.reacquire_votes_this_scan.push(c.landmark_id);
+                }
+            }
             let best = candidates
                 .iter()
-                .filter(|c| c.nis < match_gate)
+                .filter(|c| {
+                    config.in_gate(c, match_gate)
+                        && config.likelier_than_clutter(
+                            1,
+                            c.log_det_s,
+                            c.nis,
+                            self.is_reacquisition(c.landmark_id),
+                        )
+                })
                 .min_by(|a, b| (a.nis + a.log_det_s).total_cmp(&(b.nis + b.log_det_s)));
             let fate = match best {
                 Some(c) => {
                     taken.push(c.landmark_id);
-                    self.fuse_associated(c.landmark_id, o)
+                    if self.provisional.is_tentative(c.landmark_id) {
+                        Fate::Confirming {
+                            landmark_id: c.landmark_id,
+                            nis: c.nis,
+                        }
+                    } else {
+                        self.fuse_associated(c.landmark_id, o)
+                    }
                 }
                 None if candidates.iter().all(|c| c.nis > new_gate) => self.start_landmark(o),
                 None => Fate::Ambiguous,

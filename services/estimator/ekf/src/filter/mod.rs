@@ -105,6 +105,13 @@ pub struct Ekf {
     pub(crate) provisional: Provisional,
     /// Id for the next landmark the filter creates itself.
     pub(crate) next_landmark_id: u32,
+    /// Scans processed, and the scan at which each landmark was last matched or created.
+    pub(crate) scans_seen: u64,
+    pub(crate) last_matched_scan: std::collections::HashMap<u32, u64>,
+    /// Re-acquisition votes: consecutive scans in which a long-unseen landmark would have been
+    /// matched; enough of them in a row and it is matched like any other.
+    pub(crate) reacquire_votes: std::collections::HashMap<u32, u32>,
+    pub(crate) reacquire_votes_this_scan: Vec<u32>,
 }
 
 impl Ekf {
@@ -127,6 +134,10 @@ impl Ekf {
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
             next_landmark_id: FIRST_CREATED_ID,
+            scans_seen: 0,
+            last_matched_scan: std::collections::HashMap::new(),
+            reacquire_votes: std::collections::HashMap::new(),
+            reacquire_votes_this_scan: Vec::new(),
         }
     }
 
@@ -142,6 +153,14 @@ impl Ekf {
             self.provisional.clear();
         }
         self.association = config;
+    }
+
+    /// Whether matching `id` now would re-acquire it after a long absence.
+    pub(crate) fn is_reacquisition(&self, id: u32) -> bool {
+        let last = self.last_matched_scan.get(&id).copied().unwrap_or(0);
+        let votes = self.reacquire_votes.get(&id).copied().unwrap_or(0);
+        self.scans_seen.saturating_sub(last) > self.association.reacquire_after_scans
+            && votes < self.association.reacquire_votes
     }
 
     /// Whether a landmark of the state is confirmed (not tentative).

@@ -97,6 +97,7 @@ impl Ekf {
     /// landmarks on, ends the scan for the tentative ones (removing those that failed).
     pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<Fate> {
         let config = self.association;
+        self.reacquire_votes_this_scan.clear();
         let fates: Vec<Fate> = match config.method {
             AssociationMethod::Known => observations
                 .iter()
@@ -111,6 +112,18 @@ impl Ekf {
             AssociationMethod::NearestNeighbor => self.associate_nn(observations, &config),
             AssociationMethod::Jcbb => self.associate_jcbb(observations, &config),
         };
+        self.scans_seen += 1;
+        // Votes count only in consecutive scans.
+        let voted = std::mem::take(&mut self.reacquire_votes_this_scan);
+        self.reacquire_votes.retain(|id, _| voted.contains(id));
+        for id in voted {
+            *self.reacquire_votes.entry(id).or_default() += 1;
+        }
+        for f in &fates {
+            if let Some(id) = f.landmark_id() {
+                self.last_matched_scan.insert(id, self.scans_seen);
+            }
+        }
         self.counters.observations_ambiguous += fates
             .iter()
             .filter(|f| matches!(f, Fate::Ambiguous))
@@ -120,7 +133,8 @@ impl Ekf {
             && self.mode != Mode::Localization
         {
             for f in &fates {
-                if let Fate::Matched { landmark_id, .. } = f {
+                if let Fate::Matched { landmark_id, .. } | Fate::Confirming { landmark_id, .. } = f
+                {
                     self.provisional.matched(*landmark_id);
                 }
             }

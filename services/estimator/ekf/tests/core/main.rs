@@ -1,5 +1,6 @@
 //! The estimation core's tests, in one binary (one link step; nalgebra's layout).
 
+mod association;
 mod common;
 mod dense_reference;
 mod jacobians;
