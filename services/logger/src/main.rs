@@ -22,8 +22,9 @@ use tracing_subscriber::EnvFilter;
 /// metadata, summary, indexes) and it exits 0.
 ///
 /// Flush policy: messages are written in zstd chunks; a chunk is closed and handed to the
-/// OS every --flush-messages messages or every --flush-ms milliseconds, whichever is first,
-/// so a `kill -9` loses at most that much (the rest is readable without a summary).
+/// OS every --flush-messages messages, every --flush-ms milliseconds or every --flush-bytes
+/// bytes, whichever is first, so a `kill -9` loses at most that much (the rest is readable
+/// without a summary).
 ///
 /// Visualization channels for Foxglove/Lichtblick (`/tf`, `/kalmap/viz/*`, Foxglove's
 /// well-known schemas) are derived from the estimates and ground truth; the true landmarks
@@ -67,6 +68,10 @@ struct Args {
     /// Sim time (ms) between two path messages (each holds the whole decimated path).
     #[arg(long, default_value_t = 1000)]
     viz_path_ms: u64,
+
+    /// Close a chunk after this many bytes of uncompressed messages.
+    #[arg(long, default_value_t = mcap::WriteOptions::DEFAULT_CHUNK_SIZE)]
+    flush_bytes: u64,
 
     /// Interval wakeup (ms) that picks up history samples and applies the time flush.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
@@ -116,6 +121,7 @@ fn main() -> anyhow::Result<()> {
     let policy = FlushPolicy {
         every_messages: args.flush_messages,
         every: Duration::from_millis(args.flush_ms),
+        chunk_bytes: args.flush_bytes,
     };
     let mut rec = Recorder::create(&args.out, policy, run_meta)
         .with_context(|| format!("opening {}", args.out.display()))?;

@@ -1,9 +1,10 @@
 //! The MCAP side of the logger: channels, JSON messages, flush policy, final metadata.
 //!
 //! Flush policy: messages go into zstd-compressed chunks; a chunk is closed and written to
-//! the OS (`Writer::flush`) after [`FlushPolicy::every_messages`] messages or
-//! [`FlushPolicy::every`] of wall time, whichever comes first. A `kill -9` therefore loses
-//! at most the open chunk, and [`crate::read`] recovers everything before it. A clean stop
+//! the OS (`Writer::flush`) after [`FlushPolicy::every_messages`] messages,
+//! [`FlushPolicy::every`] of wall time, or [`FlushPolicy::chunk_bytes`] of uncompressed
+//! data, whichever comes first. A `kill -9` therefore loses at most the open chunk (fewer
+//! than `every_messages` messages), and [`crate::read`] recovers everything before it. A clean stop
 //! writes a `kalmap.seq_gaps` metadata record, the summary and the indexes.
 //!
 //! Besides the raw topics the file has the visualization channels of [`crate::viz`]
@@ -35,6 +36,8 @@ pub const RUN_METADATA: &str = "kalmap.run";
 pub struct FlushPolicy {
     pub every_messages: u64,
     pub every: Duration,
+    /// Uncompressed bytes after which the MCAP writer closes a chunk by itself.
+    pub chunk_bytes: u64,
 }
 
 impl Default for FlushPolicy {
@@ -42,6 +45,7 @@ impl Default for FlushPolicy {
         Self {
             every_messages: 500,
             every: Duration::from_secs(1),
+            chunk_bytes: mcap::WriteOptions::DEFAULT_CHUNK_SIZE,
         }
     }
 }
@@ -98,6 +102,7 @@ impl Recorder {
             .profile("")
             .library(concat!("kalmap-logger/", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(policy.chunk_bytes))
             .create(BufWriter::new(file))?;
         let mut channels = HashMap::new();
         for t in topics::ALL {
