@@ -90,3 +90,29 @@ fn closing_the_loop_shrinks_every_covariance() {
     eprintln!("worst loop-closure drop over 10 seeds: {worst_drop:.1}x");
     assert!(worst_drop >= 5.0, "loop closure drop only {worst_drop:.1}x");
 }
+
+#[test]
+fn the_example_scenario_file_loads_and_runs() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/scenarios/example.toml"
+    );
+    let scenario = Scenario::from_spec(&format!("sim:{path}")).expect("example scenario parses");
+    assert_eq!(scenario.world().expect("world").landmarks.len(), 9);
+    let options = EvalOptions {
+        scenario,
+        mode: Mode::PriorSlam,
+        seed: 3,
+        prior: None,
+        map: None,
+        association: Default::default(),
+    };
+    let run = kalmap_cli::eval::run(&options).expect("runs");
+    assert_eq!(run.report.landmarks_mapped, 9);
+    // A smoke bound: a diverged filter is metres off; this run measures about 1 m.
+    assert!(
+        run.report.position_rmse_m < 3.0,
+        "tracks: {}",
+        run.report.position_rmse_m
+    );
+}

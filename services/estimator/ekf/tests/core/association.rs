@@ -26,7 +26,7 @@ fn landmarks_behind_the_robot_associate_across_the_wrap() {
                 .map(|l| {
                     let z = sensor.predict(&robot, l).expect("visible").z;
                     // Tiny alternating noise so the bearings straddle ±π from scan to scan.
-                    let wobble = if k % 2 == 0 { 1e-3 } else { -1e-3 };
+                    let wobble = if k.is_multiple_of(2) { 1e-3 } else { -1e-3 };
                     RangeBearing {
                         range_m: z[0] + wobble,
                         bearing_rad: kalmap_ekf::angle::wrap_angle(z[1] + wobble),
