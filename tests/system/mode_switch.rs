@@ -92,7 +92,9 @@ fn switches_land_exactly_at_the_acknowledged_estimate() {
     }
     // No seq missing on any topic, from the first message the logger saw.
     let mut seqs: BTreeMap<&str, Vec<u64>> = BTreeMap::new();
-    for m in &recording.messages {
+    // Raw topics only: the visualization channels (`/tf`, `/kalmap/viz/*`) carry no seq.
+    let raw = |t: &str| t.starts_with("/kalmap/") && !t.starts_with("/kalmap/viz/");
+    for m in recording.messages.iter().filter(|m| raw(&m.topic)) {
         seqs.entry(m.topic.as_str())
             .or_default()
             .push(m.value["seq"].as_u64().expect("seq"));
