@@ -25,6 +25,7 @@ fn estimate_count(domain: &Domain) -> impl FnMut() -> u64 {
 
 #[test]
 fn peers_survive_kill_9_of_the_logger_and_the_estimator() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("crash");
     let mut group = start_group(
         &domain,

@@ -8,6 +8,7 @@ use std::time::Duration;
 
 #[test]
 fn two_domains_do_not_cross_talk() {
+    let _serial = super::support::exclusive();
     let (a, b) = (Domain::new("doma"), Domain::new("domb"));
     let mut group_a = start_group(
         &a,

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 #[test]
 fn late_logger_gets_the_current_estimate_and_two_loggers_record() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("late");
     let mut group = start_group(
         &domain,

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 #[test]
 fn ctrl_c_stops_the_group_and_leaves_no_files() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("lch");
     let recording = domain.path("launch.mcap");
     let config = domain.path("group.toml");

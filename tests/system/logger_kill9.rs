@@ -14,6 +14,7 @@ const FLUSH_MESSAGES: usize = 300;
 
 #[test]
 fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("k9");
     let every = FLUSH_MESSAGES.to_string();
     let (mut logger, _estimator, _sensor, _robot, path) = start(

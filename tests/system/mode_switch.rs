@@ -26,6 +26,7 @@ fn switch(domain: &Domain, mode: &str) -> serde_json::Value {
 
 #[test]
 fn switches_land_exactly_at_the_acknowledged_estimate() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("mod");
     let mut group = start_group(
         &domain,

@@ -19,6 +19,7 @@ fn vendored_schema(file_topic: &viz::VizTopic) -> jsonschema::Validator {
 
 #[test]
 fn viz_channels_validate_raw_channels_decode_and_plot_counts() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("rec");
     let path = record(&domain, "sim:loop", "slam");
     let bytes = std::fs::read(&path).expect("recording");

@@ -23,6 +23,7 @@ fn bits(e: &Estimate) -> Vec<u64> {
 
 #[test]
 fn replay_into_a_live_estimator_reproduces_the_recorded_estimates() {
+    let _serial = super::support::exclusive();
     let recorded_domain = Domain::new("rpa");
     let original = record(&recorded_domain, "sim:loop", "slam");
     let expected: Vec<Estimate> = topic(&read(&original), "/kalmap/estimate");

@@ -9,6 +9,16 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
+static EXCLUSIVE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Multi-process tests run one at a time: each starts a whole process group, and several at
+/// once on a 2-core machine starve each other (a starved logger is a failure of the machine,
+/// not of the code under test).
+pub fn exclusive() -> std::sync::MutexGuard<'static, ()> {
+    EXCLUSIVE
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
 
 /// Where cargo put the binaries: next to this test binary's `deps/` directory.
 pub fn bin(name: &str) -> PathBuf {

@@ -15,6 +15,7 @@ const POSITION_BOUND_M: f64 = 2.5;
 
 #[test]
 fn group_tracks_truth_and_equals_eval_bit_for_bit() {
+    let _serial = super::support::exclusive();
     let domain = Domain::new("trk");
     let mut group = start_group(&domain, &GroupSpec::default());
     assert!(

@@ -68,7 +68,9 @@ pub struct Pacer {
 }
 
 /// How long the estimator may show no progress before the robot stops waiting for it.
-const STALL: Duration = Duration::from_secs(2);
+/// Long enough to ride out a loaded machine (a slow logger), short enough that a dead
+/// consumer only pauses a `--rate max` run.
+const STALL: Duration = Duration::from_secs(10);
 
 impl Pacer {
     pub fn new(node: &Node<Ipc>, rate: Rate, lead_ns: u64) -> Result<Self> {
