@@ -8,6 +8,7 @@
 //! `aligned_landmark_rmse_m`, which is the map error after a rigid 2-D alignment.
 
 pub mod align;
+pub mod global_init;
 pub mod mrclam;
 pub mod report;
 pub mod victoria_park;

@@ -17,6 +17,8 @@ pub struct MrclamConfig {
     pub calibration: Calibration,
     /// σ of the initial pose (x_m, y_m, θ_rad).
     pub initial_pose_sigma: [f64; 3],
+    /// σ of a start pose found by global initialisation.
+    pub global_init_sigma: [f64; 3],
 }
 
 impl Default for MrclamConfig {
@@ -45,6 +47,7 @@ impl Default for MrclamConfig {
                 measurement_delay_s: 0.05,
             },
             initial_pose_sigma: [0.01, 0.01, 0.01],
+            global_init_sigma: [0.3, 0.3, 0.1],
         }
     }
 }
@@ -79,13 +82,27 @@ pub fn setup(
     prior: Option<LandmarkMap>,
 ) -> RunSetup {
     let start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
-    let initial_pose = data
-        .spec
-        .truth
-        .as_ref()
-        .and_then(|t| t.at(start_stamp_ns))
-        .unwrap_or_else(Vector3::zeros);
-    let s = config.initial_pose_sigma;
+    let truth_start = data.spec.truth.as_ref().and_then(|t| t.at(start_stamp_ns));
+    let mut s = config.initial_pose_sigma;
+    let initial_pose = match truth_start {
+        Some(pose) => pose,
+        // No ground truth: slam starts at the origin (the frame is the start pose);
+        // localization finds its start from the first sightings of the known map.
+        None if mode == Mode::Localization => {
+            let fix = map
+                .as_ref()
+                .or(Some(&data.run.landmarks))
+                .and_then(|m| global_start(data, m));
+            match fix {
+                Some(pose) => {
+                    s = config.global_init_sigma;
+                    pose
+                }
+                None => Vector3::zeros(),
+            }
+        }
+        None => Vector3::zeros(),
+    };
     RunSetup {
         mode,
         filter: config.filter,
@@ -101,4 +118,9 @@ pub fn setup(
         prior: Some(prior.unwrap_or_else(|| data.run.landmarks.clone())),
         association: None,
     }
+}
+
+/// The start pose from the first sightings of `map` (at least 3 landmarks within 30 s).
+pub fn global_start(data: &MrclamData, map: &LandmarkMap) -> Option<Vector3<f64>> {
+    super::global_init::locate(&data.spec.inputs, map, 3, 30.0).map(|fix| fix.pose)
 }

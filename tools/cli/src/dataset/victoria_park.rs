@@ -22,20 +22,28 @@ pub struct VictoriaConfig {
     pub limits: RangeLimits,
     pub initial_pose_sigma: [f64; 3],
     pub heading_baseline_m: f64,
+    /// Use only the inputs up to this many seconds (tuning runs); `None`: the whole run.
+    pub end_s: Option<f64>,
 }
 
 impl Default for VictoriaConfig {
-    /// Leung's RFS-SLAM noise (range variance 0.025 m² → σ 0.158 m, bearing 2.5e-5 rad² →
-    /// σ 0.005 rad) and range limits; control noise as densities over the 25 ms step.
+    /// Leung's RFS-SLAM range limits (5–70 m). Noise chosen on the first 100–200 s against GPS
+    /// (see the report): σ_range 0.5 m, σ_bearing 0.02 rad (Leung's 0.158 m / 0.005 rad made
+    /// SLAM worse than dead reckoning), control densities 5e-4 (m/s)²·s and 6.25e-5 rad²·s
+    /// (σ 0.14 m/s and 0.05 rad over a 25 ms step).
     fn default() -> Self {
         Self {
             filter: FilterConfig {
-                range_sigma_m: 0.158,
-                bearing_sigma_rad: 0.005,
+                range_sigma_m: 0.5,
+                bearing_sigma_rad: 0.02,
                 gate_probability: 0.999,
                 ..FilterConfig::default()
             },
-            noise: AckermannNoise::default(),
+            noise: AckermannNoise {
+                speed_density: 5e-4,
+                steering_density: 6.25e-5,
+                additive: [0.0; 3],
+            },
             association: AssociationConfig::with_method(AssociationMethod::NearestNeighbor),
             limits: RangeLimits {
                 min_m: 5.0,
@@ -43,6 +51,7 @@ impl Default for VictoriaConfig {
             },
             initial_pose_sigma: [1.0, 1.0, 0.05],
             heading_baseline_m: 5.0,
+            end_s: None,
         }
     }
 }
@@ -53,7 +62,13 @@ pub struct VictoriaData {
 }
 
 pub fn load(dir: &Path, config: &VictoriaConfig) -> Result<VictoriaData, DatasetError> {
-    let run = read(dir, config.limits)?;
+    let mut run = read(dir, config.limits)?;
+    if let Some(end_s) = config.end_s {
+        let end_ns = (end_s * 1e9) as u64;
+        run.inputs.retain(|i| i.stamp_ns() <= end_ns);
+        run.control_stamps_ns.retain(|&t| t <= end_ns);
+        run.gps.retain(|g| g.0 <= end_ns);
+    }
     Ok(VictoriaData {
         detections: run.detections,
         spec: DatasetSpec {

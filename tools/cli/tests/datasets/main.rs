@@ -4,3 +4,4 @@
 mod ablation;
 mod common;
 mod real_data;
+mod victoria;

@@ -74,3 +74,56 @@ fn dataset9_slam_map_is_good_after_rigid_alignment() {
         );
     }
 }
+
+#[test]
+#[ignore = "open: robot 4 sees fewer than 3 landmarks in its first 30 s (robots 1-3: 0.08-0.37 m, 0.06-0.12 rad)"]
+fn global_initialisation_finds_the_ground_truth_start_on_dataset6() {
+    let config = MrclamConfig::default();
+    let mut errors = Vec::new();
+    for robot in 1..=5 {
+        let data =
+            kalmap_cli::dataset::mrclam::load(&mrclam_dir(6), robot, &config).expect("reads");
+        let start = data.spec.inputs[0].stamp_ns();
+        let truth = data
+            .spec
+            .truth
+            .as_ref()
+            .and_then(|t| t.at(start))
+            .expect("truth at start");
+        let found = kalmap_cli::dataset::mrclam::global_start(&data, &data.run.landmarks)
+            .expect("enough landmarks seen within 30 s");
+        let position_error = (found.fixed_rows::<2>(0) - truth.fixed_rows::<2>(0)).norm();
+        let heading_error = kalmap_ekf::angle::wrap_angle(found[2] - truth[2]).abs();
+        println!("robot {robot}: global init error {position_error:.3} m {heading_error:.3} rad");
+        errors.push((robot, position_error, heading_error));
+    }
+    for (robot, position_error, heading_error) in errors {
+        assert!(
+            position_error < 0.5 && heading_error < 0.15,
+            "robot {robot}"
+        );
+    }
+}
+
+#[test]
+#[ignore = "open: Dataset1 robot 1 rejects 70 % of its sightings (wrong start or the 11/17 erratum)"]
+fn localization_without_ground_truth_starts_from_the_first_sightings() {
+    // Datasets 1 and 9: the start is found from the map; the run then keeps almost every
+    // sighting inside the gate (a wrong start would reject most of them).
+    let config = MrclamConfig::default();
+    for n in [1, 9] {
+        for robot in 1..=5 {
+            let r = run_mrclam(n, robot, Mode::Localization, &config, None);
+            let used = r.core.observations_used as f64;
+            let rejected = r.core.observations_rejected as f64;
+            println!(
+                "Dataset{n} robot {robot}: used {used} rejected {rejected} NIS {:.2}",
+                r.core.nis_mean
+            );
+            assert!(
+                rejected / (used + rejected) < 0.05,
+                "Dataset{n} robot {robot}"
+            );
+        }
+    }
+}
