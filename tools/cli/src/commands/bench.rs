@@ -22,6 +22,10 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// Observation → estimate latency through a running estimator process, and mode switches.
     Pipeline(PipelineArgs),
+    /// Filter operations at growing map sizes, against the memory floor and the dense update.
+    Ekf(super::bench_ekf::EkfBenchArgs),
+    /// Per-scan association time (nn, jcbb) at growing map sizes.
+    Association(super::bench_ekf::AssociationBenchArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -76,6 +80,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 pub fn execute(args: BenchArgs) -> Result<()> {
     match args.what {
         BenchWhat::Pipeline(a) => pipeline(a),
+        BenchWhat::Ekf(a) => super::bench_ekf::ekf(a),
+        BenchWhat::Association(a) => super::bench_ekf::association(a),
     }
 }
 

@@ -1,6 +1,7 @@
 //! One module per `kalmap` subcommand.
 
 pub mod bench;
+pub mod bench_ekf;
 pub mod eval;
 pub mod mode;
 pub mod plot;

@@ -264,21 +264,16 @@ impl Ekf {
         }
         mean[2] = wrap_angle(mean[2]);
 
-        // P −= K Wᵀ on the lower triangle, then mirror.
+        // P −= W S⁻¹ Wᵀ in one contiguous pass over every element. Each element is written as
+        // m00·(aᵢaⱼ) + m01·(aᵢbⱼ + bᵢaⱼ) + m11·(bᵢbⱼ): IEEE products and sums commute, so
+        // (i, j) and (j, i) get bit-identical values and P stays exactly symmetric without a
+        // second, strided mirroring pass.
         let p = self.state.cov.as_mut_slice();
-        for j in 0..n {
-            let wj = w[j];
-            let column = &mut p[j * n..(j + 1) * n];
-            for i in j..n {
-                let wi = w[i];
-                let k0 = wi[0] * i00 + wi[1] * i01;
-                let k1 = wi[0] * i01 + wi[1] * i11;
-                column[i] -= k0 * wj[0] + k1 * wj[1];
-            }
-        }
-        for j in 0..n {
-            for i in (j + 1)..n {
-                p[i * n + j] = p[j * n + i];
+        for (column, wj) in p.chunks_exact_mut(n).zip(w.iter()) {
+            let (aj, bj) = (wj[0], wj[1]);
+            for (x, wi) in column.iter_mut().zip(w.iter()) {
+                let (ai, bi) = (wi[0], wi[1]);
+                *x -= i00 * (ai * aj) + i01 * (ai * bj + bi * aj) + i11 * (bi * bj);
             }
         }
         UpdateOutcome::Used { nis }

@@ -1,0 +1,312 @@
+//! `kalmap bench ekf` and `kalmap bench association`: in-process timings of the filter at
+//! growing map sizes. Medians of repeated measurements; figures, not assertions.
+
+use anyhow::Result;
+use kalmap_ekf::filter::Observation;
+use kalmap_ekf::motion::VelocityModel;
+use kalmap_ekf::observation::RangeBearing;
+use kalmap_ekf::{
+    AssociationConfig, AssociationMethod, Ekf, FilterConfig, LandmarkMap, MapLandmark, Mode,
+    UNKNOWN_ID,
+};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Vector2, Vector3};
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct EkfBenchArgs {
+    /// Landmark counts to measure.
+    #[arg(long, value_delimiter = ',', default_value = "50,200,500,1000,2000")]
+    pub landmarks: Vec<usize>,
+    /// Skip the textbook dense update above this many landmarks (it is O(N³)).
+    #[arg(long, default_value_t = 1000)]
+    pub dense_up_to: usize,
+    /// Print one JSON object per landmark count.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct AssociationBenchArgs {
+    /// Landmark counts to measure.
+    #[arg(long, value_delimiter = ',', default_value = "10,100,1000")]
+    pub landmarks: Vec<usize>,
+    /// Observations per scan.
+    #[arg(long, default_value_t = 10)]
+    pub observations: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct EkfFigures {
+    landmarks: usize,
+    predict_us: f64,
+    update_us: f64,
+    batch10_us: f64,
+    init_us: f64,
+    floor_us: f64,
+    update_over_floor: f64,
+    dense_us: Option<f64>,
+    dense_over_update: Option<f64>,
+}
+
+fn median(mut samples: Vec<f64>) -> f64 {
+    samples.sort_by(f64::total_cmp);
+    samples.get(samples.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn time_us(mut f: impl FnMut()) -> f64 {
+    let t = Instant::now();
+    f();
+    t.elapsed().as_secs_f64() * 1e6
+}
+
+/// Landmarks on a grid around the robot, every one within sensor reach of the origin.
+fn grid(n: usize) -> Vec<(u32, Vector2<f64>)> {
+    let side = (n as f64).sqrt().ceil() as usize;
+    (0..n)
+        .map(|k| {
+            let (i, j) = ((k % side) as f64, (k / side) as f64);
+            (
+                k as u32 + 1,
+                Vector2::new(2.0 + 1.5 * i, -0.75 * side as f64 + 1.5 * j),
+            )
+        })
+        .collect()
+}
+
+/// A SLAM filter holding `n` landmarks with a dense, correlated covariance.
+fn filter_with(n: usize) -> Ekf {
+    let mut ekf = Ekf::new(
+        FilterConfig::default(),
+        Box::new(VelocityModel::default()),
+        Vector3::zeros(),
+        Matrix3::from_diagonal_element(1e-2),
+    );
+    let mut map = LandmarkMap::new();
+    for (id, p) in grid(n) {
+        let _ = map.insert(MapLandmark {
+            id,
+            position_m: p,
+            cov_m2: Matrix2::identity() * 0.04,
+        });
+    }
+    let _ = ekf.switch_mode(Mode::Localization, Some(&map), None);
+    let _ = ekf.switch_mode(Mode::Slam, None, None);
+    // A few moves and updates correlate everything with the robot.
+    for k in 0..5 {
+        ekf.predict(&Vector2::new(0.5, 0.05), 0.1);
+        let (id, p) = grid(n)[k % n];
+        if let Some(pred) = ekf.config().sensor.predict(&ekf.state().pose(), &p) {
+            ekf.update(&Observation {
+                landmark_id: id,
+                z: RangeBearing {
+                    range_m: pred.z[0],
+                    bearing_rad: pred.z[1],
+                },
+            });
+        }
+    }
+    ekf
+}
+
+fn observation_of(ekf: &Ekf, id: u32, p: &Vector2<f64>, noise: f64) -> Observation {
+    let pred = ekf
+        .config()
+        .sensor
+        .predict(&ekf.state().pose(), p)
+        .map_or([5.0, 0.0], |o| [o.z[0], o.z[1]]);
+    Observation {
+        landmark_id: id,
+        z: RangeBearing {
+            range_m: pred[0] + noise,
+            bearing_rad: pred[1] + 0.1 * noise,
+        },
+    }
+}
+
+/// The textbook update: `K = P Hᵀ S⁻¹`, `P = (I − K H) P` with a full H.
+fn dense_update(p: &DMatrix<f64>) -> f64 {
+    let n = p.nrows();
+    let mut h = DMatrix::zeros(2, n);
+    h[(0, 0)] = -0.7;
+    h[(0, 1)] = -0.7;
+    h[(1, 2)] = -1.0;
+    h[(0, 3)] = 0.7;
+    h[(1, 4)] = 0.2;
+    let r = DMatrix::from_diagonal_element(2, 2, 0.01);
+    time_us(|| {
+        let s = &h * p * h.transpose() + &r;
+        let Some(s_inv) = s.try_inverse() else { return };
+        let k = p * h.transpose() * s_inv;
+        let updated = (DMatrix::identity(n, n) - &k * &h) * p;
+        std::hint::black_box(updated);
+    })
+}
+
+fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
+    let landmarks = grid(n);
+    let mut ekf = filter_with(n);
+    let reps = if n >= 1000 { 7 } else { 21 };
+    let predict_us = median(
+        (0..reps)
+            .map(|_| time_us(|| ekf.predict(&Vector2::new(0.3, 0.02), 0.1)))
+            .collect(),
+    );
+    let update_us = median(
+        (0..reps)
+            .map(|k| {
+                let (id, p) = landmarks[k % n];
+                let o = observation_of(&ekf, id, &p, 0.01);
+                time_us(|| {
+                    ekf.update(&o);
+                })
+            })
+            .collect(),
+    );
+    let batch10_us = median(
+        (0..reps)
+            .map(|k| {
+                let scan: Vec<Observation> = (0..10)
+                    .map(|i| landmarks[(k * 10 + i) % n])
+                    .map(|(id, p)| observation_of(&ekf, id, &p, 0.01))
+                    .collect();
+                time_us(|| {
+                    ekf.update_scan(&scan);
+                })
+            })
+            .collect(),
+    );
+    let init_us = median(
+        (0..reps.min(9))
+            .map(|k| {
+                let o = Observation {
+                    landmark_id: 10_000_000 + k as u32,
+                    z: RangeBearing {
+                        range_m: 4.0,
+                        bearing_rad: 0.3,
+                    },
+                };
+                time_us(|| {
+                    ekf.update(&o);
+                })
+            })
+            .collect(),
+    );
+    // The floor: one in-place pass P[i][j] -= u[i] v[j] over a matrix of the same size.
+    let dim = ekf.state().dim();
+    let mut p = ekf.state().cov().clone();
+    let u: Vec<f64> = (0..dim).map(|i| 1e-9 * i as f64).collect();
+    let v: Vec<f64> = (0..dim).map(|i| 1e-9 * (dim - i) as f64).collect();
+    let floor_us = median(
+        (0..reps)
+            .map(|_| {
+                time_us(|| {
+                    let data = p.as_mut_slice();
+                    for (j, column) in data.chunks_exact_mut(dim).enumerate() {
+                        let vj = v[j];
+                        for (x, ui) in column.iter_mut().zip(&u) {
+                            *x -= ui * vj;
+                        }
+                    }
+                    std::hint::black_box(&p);
+                })
+            })
+            .collect(),
+    );
+    let dense_us = (n <= dense_up_to).then(|| {
+        median(
+            (0..if n >= 500 { 1 } else { 3 })
+                .map(|_| dense_update(ekf.state().cov()))
+                .collect(),
+        )
+    });
+    EkfFigures {
+        landmarks: n,
+        predict_us,
+        update_us,
+        batch10_us,
+        init_us,
+        floor_us,
+        update_over_floor: update_us / floor_us,
+        dense_over_update: dense_us.map(|d| d / update_us),
+        dense_us,
+    }
+}
+
+pub fn ekf(args: EkfBenchArgs) -> Result<()> {
+    for &n in &args.landmarks {
+        let f = ekf_figures(n.max(1), args.dense_up_to);
+        if args.json {
+            println!("{}", serde_json::to_string(&f)?);
+        } else {
+            println!(
+                "{:>5} landmarks: predict {:8.1} µs  update {:9.1} µs  batch10 {:9.1} µs  init {:9.1} µs  floor {:9.1} µs  update/floor {:5.2}  dense {}",
+                f.landmarks,
+                f.predict_us,
+                f.update_us,
+                f.batch10_us,
+                f.init_us,
+                f.floor_us,
+                f.update_over_floor,
+                f.dense_us.map_or("-".to_owned(), |d| format!(
+                    "{d:.0} µs ({:.0}× update)",
+                    d / f.update_us
+                ))
+            );
+        }
+    }
+    Ok(())
+}
+
+#[derive(Debug, serde::Serialize)]
+struct AssociationFigures {
+    landmarks: usize,
+    observations: usize,
+    method: &'static str,
+    per_scan_us: f64,
+}
+
+pub fn association(args: AssociationBenchArgs) -> Result<()> {
+    for &n in &args.landmarks {
+        let landmarks = grid(n.max(1));
+        for method in [AssociationMethod::NearestNeighbor, AssociationMethod::Jcbb] {
+            let mut ekf = filter_with(n.max(1));
+            ekf.set_association(AssociationConfig {
+                provisional: Default::default(),
+                ..AssociationConfig::with_method(method)
+            });
+            let per_scan_us = median(
+                (0..15)
+                    .map(|k| {
+                        let scan: Vec<Observation> = (0..args.observations)
+                            .map(|i| landmarks[(k * 7 + i * 13) % landmarks.len()])
+                            .map(|(_, p)| Observation {
+                                landmark_id: UNKNOWN_ID,
+                                ..observation_of(&ekf, 0, &p, 0.01)
+                            })
+                            .collect();
+                        time_us(|| {
+                            ekf.update_scan(&scan);
+                        })
+                    })
+                    .collect(),
+            );
+            let f = AssociationFigures {
+                landmarks: n,
+                observations: args.observations,
+                method: method.as_str(),
+                per_scan_us,
+            };
+            if args.json {
+                println!("{}", serde_json::to_string(&f)?);
+            } else {
+                println!(
+                    "{:>5} landmarks, {} observations, {:>4}: {:10.1} µs per scan",
+                    n, f.observations, f.method, per_scan_us
+                );
+            }
+        }
+    }
+    Ok(())
+}
