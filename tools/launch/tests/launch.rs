@@ -8,11 +8,19 @@ struct Launcher {
     child: Option<Child>,
     _dir: tempfile::TempDir,
     log: PathBuf,
+    // One launcher at a time: the tests time signals against children's shells, which a
+    // loaded 2-core machine delays unpredictably when several groups run at once.
+    _serial: std::sync::MutexGuard<'static, ()>,
 }
+
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 impl Launcher {
     /// Write `toml` (with `@LOG@` replaced by a log file path) and start the launcher.
     fn start(toml: &str, extra: &[&str]) -> Self {
+        let serial = SERIAL
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         let dir = tempfile::tempdir().expect("tempdir");
         let log = dir.path().join("events.log");
         let cfg = dir.path().join("launch.toml");
@@ -29,6 +37,7 @@ impl Launcher {
             child: Some(child),
             _dir: dir,
             log,
+            _serial: serial,
         }
     }
 
@@ -115,17 +124,20 @@ fn sigint_stops_in_reverse_order_and_exits_130() {
     );
     let mut l = Launcher::start(&toml, &[]);
     l.wait_for(":start", 3);
-    let starts: Vec<_> = l
+    // The launcher spawns in file order, but each child reports its own start whenever its
+    // shell gets to run, so on a loaded machine only the set is certain.
+    let mut starts: Vec<_> = l
         .events()
         .into_iter()
         .filter(|e| e.contains(":start"))
         .collect();
+    starts.sort();
     assert_eq!(
         starts,
         [
-            "logger:start:tdom",
-            "estimator:start:tdom",
-            "robot:start:tdom"
+            "estimator:start:tdom".to_owned(),
+            "logger:start:tdom".to_owned(),
+            "robot:start:tdom".to_owned()
         ]
     );
     l.signal(libc::SIGINT);
@@ -253,8 +265,12 @@ fn missing_binary_of_required_process_fails() {
     let mut l = Launcher::start(&toml, &[]);
     let st = l.wait(Duration::from_secs(10));
     assert_eq!(st.code(), Some(1));
+    // The logger is stopped: it logs the SIGINT, or it was interrupted before its shell had
+    // installed the trap (then it never logged its start either).
+    let events = l.events();
     assert!(
-        l.events().contains(&"logger:int".to_owned()),
-        "started ones are stopped"
+        events.contains(&"logger:int".to_owned())
+            || !events.iter().any(|e| e.starts_with("logger:start")),
+        "started ones are stopped: {events:?}"
     );
 }

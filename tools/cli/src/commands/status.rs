@@ -31,7 +31,8 @@ struct NodeCounts {
 struct EstimatorStatus {
     mode: String,
     estimator_instance: u64,
-    started_fresh: bool,
+    /// This estimator started while the group was running (a restart) and began at the
+    /// ground-truth pose; `estimator_instance` changes with every start.
     joined_late: bool,
     estimate_seq: u64,
     stamp_ns: u64,
@@ -125,7 +126,6 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             |m| m.as_str().to_owned(),
         ),
         estimator_instance: e.estimator_instance,
-        started_fresh: true,
         joined_late: e.has_flag(estimate_flags::JOINED_LATE),
         estimate_seq: e.seq,
         stamp_ns: e.stamp_ns,
