@@ -11,6 +11,7 @@ use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{CallbackProgression, Node, WaitSetBuilder};
 use iceoryx2::waitset::WaitSetRunResult;
 use kalmap_protocol::services::{self, qos};
@@ -383,6 +384,8 @@ impl ProgressReporter {
     fn report(&mut self, rec: &Recorder) {
         let stamp_ns = rec.newest_stamp(topics::ESTIMATE_CHANNEL).unwrap_or(0);
         if self.last_reported == Some(stamp_ns) {
+            // Still hand the last report (history) to producers that subscribed since.
+            let _ = self.publisher.update_connections();
             return;
         }
         let progress = kalmap_protocol::Progress {

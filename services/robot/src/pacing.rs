@@ -61,6 +61,7 @@ pub struct Pacer {
     scan_service: services::PubSub<kalmap_protocol::Scan>,
     latest_estimate_ns: u64,
     first_stamp_ns: Option<u64>,
+    progress_service: services::PubSub<kalmap_protocol::Progress>,
     progress: iceoryx2::port::subscriber::Subscriber<Ipc, kalmap_protocol::Progress, ()>,
     progress_listener: iceoryx2::port::listener::Listener<Ipc>,
     /// Per logger: newest recorded estimate stamp and when it last reported.
@@ -91,6 +92,7 @@ impl Pacer {
             scan_service: services::scan_service(node)?,
             latest_estimate_ns: 0,
             first_stamp_ns: None,
+            progress_service: services::progress_service(node)?,
             progress: services::progress_service(node)?
                 .subscriber_builder()
                 .create()
@@ -115,13 +117,25 @@ impl Pacer {
     pub fn wait_for_peers(&mut self, node: &Node<Ipc>, timeout: Duration) -> Result<bool> {
         let deadline = Instant::now() + timeout;
         loop {
+            self.drain_estimates()?;
+            // At --rate max every logger must have been heard from before the first tick, or
+            // the robot could finish the run before a logger's first progress report.
+            let loggers_ready = self.rate != Rate::Max
+                || self.loggers.len()
+                    >= self
+                        .progress_service
+                        .dynamic_config()
+                        .number_of_publishers();
             let ready = self.estimator_present()
-                && self.scan_service.dynamic_config().number_of_publishers() > 0;
+                && self.scan_service.dynamic_config().number_of_publishers() > 0
+                && loggers_ready;
             if ready {
                 return Ok(true);
             }
             if Instant::now() >= deadline {
-                tracing::warn!("estimator or sensor not up after {timeout:?}; driving anyway");
+                tracing::warn!(
+                    "estimator, sensor or a logger not up after {timeout:?}; driving anyway"
+                );
                 return Ok(true);
             }
             if node.wait(Duration::from_millis(10)).is_err() {
