@@ -1,27 +1,12 @@
 //! `kill -9` of the logger and of the estimator: the other processes never block or exit, a
 //! new logger records, a new estimator starts fresh (and says so) and tracks again.
 
-use super::support::{Domain, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until};
+use super::support::{
+    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until,
+};
 use kalmap_protocol::{Estimate, GroundTruth, estimate_flags};
 use std::collections::HashMap;
 use std::time::Duration;
-
-fn estimate_count(domain: &Domain) -> impl FnMut() -> u64 {
-    let node = kalmap_protocol::create_node(&domain.name, "probe").expect("node");
-    let subscriber = kalmap_protocol::services::estimate_service(&node)
-        .expect("service")
-        .subscriber_builder()
-        .create()
-        .expect("subscriber");
-    let mut seen = 0u64;
-    move || {
-        let _keep = &node;
-        while let Ok(Some(_)) = subscriber.receive() {
-            seen += 1;
-        }
-        seen
-    }
-}
 
 #[test]
 fn peers_survive_kill_9_of_the_logger_and_the_estimator() {
@@ -34,7 +19,8 @@ fn peers_survive_kill_9_of_the_logger_and_the_estimator() {
             ..GroupSpec::default()
         },
     );
-    let mut count = estimate_count(&domain);
+    let mut probe = EstimateProbe::new(&domain);
+    let mut count = || probe.poll().count;
     wait_until("estimates", Duration::from_secs(20), || count() >= 30);
 
     // The logger dies; nobody notices.

@@ -1,7 +1,9 @@
 //! A logger started late receives the current estimate within one update; two loggers record
 //! at the same time.
 
-use super::support::{Domain, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until};
+use super::support::{
+    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until,
+};
 use kalmap_protocol::Estimate;
 use std::time::Duration;
 
@@ -16,23 +18,11 @@ fn late_logger_gets_the_current_estimate_and_two_loggers_record() {
             ..GroupSpec::default()
         },
     );
-    let probe = kalmap_protocol::create_node(&domain.name, "probe").expect("node");
-    let estimates = kalmap_protocol::services::estimate_service(&probe)
-        .expect("service")
-        .subscriber_builder()
-        .create()
-        .expect("subscriber");
-    let mut latest = 0u64;
-    let drain = |latest: &mut u64| {
-        while let Ok(Some(e)) = estimates.receive() {
-            *latest = (*latest).max(e.seq);
-        }
-    };
+    let mut probe = EstimateProbe::new(&domain);
     wait_until("a few estimates", Duration::from_secs(20), || {
-        drain(&mut latest);
-        latest >= 5
+        probe.poll().latest_seq >= 5
     });
-    let before = latest;
+    let before = probe.latest_seq;
     let late_file = domain.path("late.mcap");
     let mut late = Proc::spawn(
         &domain,
@@ -43,8 +33,7 @@ fn late_logger_gets_the_current_estimate_and_two_loggers_record() {
     wait_until("the late logger", Duration::from_secs(10), || {
         loggers_up(&domain) >= 2
     });
-    drain(&mut latest);
-    let at_ready = latest;
+    let at_ready = probe.poll().latest_seq;
     std::thread::sleep(Duration::from_millis(800));
     assert!(
         late.stop(Duration::from_secs(10)).success(),

@@ -2,7 +2,9 @@
 //! acknowledged, the recorded estimates change mode exactly at the acknowledged `seq`, and no
 //! `seq` is missing on any topic.
 
-use super::support::{Domain, GroupSpec, Proc, read, start_group, topic, wait_until};
+use super::support::{
+    Domain, EstimateProbe, GroupSpec, Proc, read, start_group, topic, wait_until,
+};
 use kalmap_protocol::{Estimate, Mode};
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -35,20 +37,11 @@ fn switches_land_exactly_at_the_acknowledged_estimate() {
             ..GroupSpec::default()
         },
     );
-    let probe = kalmap_protocol::create_node(&domain.name, "probe").expect("node");
-    let estimates = kalmap_protocol::services::estimate_service(&probe)
-        .expect("service")
-        .subscriber_builder()
-        .create()
-        .expect("subscriber");
-    let mut latest = 0u64;
+    let mut probe = EstimateProbe::new(&domain);
     let mut wait_for_estimates = |count: u64| {
-        let target = latest + count;
+        let target = probe.poll().latest_seq + count;
         wait_until("estimates", Duration::from_secs(20), || {
-            while let Ok(Some(e)) = estimates.receive() {
-                latest = latest.max(e.seq);
-            }
-            latest >= target
+            probe.poll().latest_seq >= target
         });
     };
     let mut acks = Vec::new();

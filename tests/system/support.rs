@@ -305,3 +305,38 @@ pub fn topic<T: serde::de::DeserializeOwned>(recording: &Recording, topic: &str)
         })
         .collect()
 }
+
+/// Watches a domain's estimates from the test process: how many arrived, and the newest seq.
+pub struct EstimateProbe {
+    _node: iceoryx2::prelude::Node<kalmap_protocol::Ipc>,
+    subscriber:
+        iceoryx2::port::subscriber::Subscriber<kalmap_protocol::Ipc, kalmap_protocol::Estimate, ()>,
+    pub count: u64,
+    pub latest_seq: u64,
+}
+
+impl EstimateProbe {
+    pub fn new(domain: &Domain) -> Self {
+        let node = kalmap_protocol::create_node(&domain.name, "probe").expect("node");
+        let subscriber = kalmap_protocol::services::estimate_service(&node)
+            .expect("service")
+            .subscriber_builder()
+            .create()
+            .expect("subscriber");
+        Self {
+            _node: node,
+            subscriber,
+            count: 0,
+            latest_seq: 0,
+        }
+    }
+
+    /// Takes everything that arrived since the last call.
+    pub fn poll(&mut self) -> &mut Self {
+        while let Ok(Some(e)) = self.subscriber.receive() {
+            self.count += 1;
+            self.latest_seq = self.latest_seq.max(e.seq);
+        }
+        self
+    }
+}

@@ -105,18 +105,13 @@ pub enum EvalError {
 
 /// A filter set up for the scenario and mode, before any input.
 pub fn initial_estimator(options: &EvalOptions) -> Result<Estimator, EvalError> {
-    let scenario = &options.scenario;
-    let mut ekf = scenario.new_filter();
-    ekf.set_association(options.association);
-    if options.mode != Mode::Slam {
-        scenario.switch_filter(
-            &mut ekf,
-            options.mode,
-            options.seed,
-            options.map.as_ref(),
-            options.prior.as_ref(),
-        )?;
-    }
+    let ekf = options.scenario.filter_for(
+        options.mode,
+        options.seed,
+        options.association,
+        options.map.as_ref(),
+        options.prior.as_ref(),
+    )?;
     Ok(Estimator::new(ekf))
 }
 

@@ -4,7 +4,7 @@ use super::Core;
 use super::reorder::Stream;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{Estimator, Input, Mode};
+use kalmap_ekf::{Estimator, Input};
 use kalmap_protocol::{GroundTruth, Ipc, Odometry, Scan};
 use nalgebra::{Vector2, Vector3};
 use std::time::Instant;
@@ -99,11 +99,12 @@ pub fn initialise(
     }
     let mut scenario = core.scenario.clone();
     scenario.initial_pose = [gt.x_m, gt.y_m, gt.theta_rad];
-    let mode = core.estimator.ekf().mode();
-    let mut ekf = scenario.new_filter();
-    if mode != Mode::Slam {
-        scenario.switch_filter(&mut ekf, mode, core.seed, None, None)?;
-    }
+    // Same mode and association as the filter it replaces.
+    let (mode, association) = (
+        core.estimator.ekf().mode(),
+        *core.estimator.ekf().association(),
+    );
+    let ekf = scenario.filter_for(mode, core.seed, association, None, None)?;
     core.estimator = Estimator::new(ekf);
     core.estimator.start_clock_at(gt.stamp_ns);
     let dropped = core.reorder.drop_before(gt.stamp_ns);

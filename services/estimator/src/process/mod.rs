@@ -7,6 +7,7 @@ mod convert;
 mod mode_server;
 mod publish;
 mod reorder;
+mod wire;
 
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
@@ -69,11 +70,8 @@ fn instance_id() -> u64 {
 
 pub fn run(args: Args) -> Result<()> {
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
-    let mut ekf = scenario.new_filter();
-    ekf.set_association(scenario.association_config(args.association));
-    if args.mode != Mode::Slam {
-        scenario.switch_filter(&mut ekf, args.mode, args.seed, None, None)?;
-    }
+    let association = scenario.association_config(args.association);
+    let ekf = scenario.filter_for(args.mode, args.seed, association, None, None)?;
     let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()

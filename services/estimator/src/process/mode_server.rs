@@ -3,41 +3,17 @@
 //! first estimate published in the new mode. Requests are served between two inputs, so no
 //! input is lost across a switch.
 
-use super::Core;
+use super::{Core, wire};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::LandmarkMap;
 use kalmap_protocol::services;
-use kalmap_protocol::{Association, Ipc, ModeReply, ModeRequest, static_str};
+use kalmap_protocol::{Ipc, ModeReply, ModeRequest, static_str};
 
 pub struct ModeServer {
     server: iceoryx2::port::server::Server<Ipc, ModeRequest, (), ModeReply, ()>,
     listener: iceoryx2::port::listener::Listener<Ipc>,
     reply_notifier: iceoryx2::port::notifier::Notifier<Ipc>,
-}
-
-pub(crate) fn to_ekf_mode(mode: kalmap_protocol::Mode) -> kalmap_ekf::Mode {
-    match mode {
-        kalmap_protocol::Mode::Localization => kalmap_ekf::Mode::Localization,
-        kalmap_protocol::Mode::Slam => kalmap_ekf::Mode::Slam,
-        kalmap_protocol::Mode::PriorSlam => kalmap_ekf::Mode::PriorSlam,
-    }
-}
-
-fn to_wire_mode(mode: kalmap_ekf::Mode) -> u32 {
-    match mode {
-        kalmap_ekf::Mode::Localization => kalmap_protocol::Mode::Localization.as_u32(),
-        kalmap_ekf::Mode::Slam => kalmap_protocol::Mode::Slam.as_u32(),
-        kalmap_ekf::Mode::PriorSlam => kalmap_protocol::Mode::PriorSlam.as_u32(),
-    }
-}
-
-pub(crate) fn wire_association(method: kalmap_ekf::AssociationMethod) -> u32 {
-    match method {
-        kalmap_ekf::AssociationMethod::Known => Association::Known.as_u32(),
-        kalmap_ekf::AssociationMethod::NearestNeighbor => Association::NearestNeighbor.as_u32(),
-        kalmap_ekf::AssociationMethod::Jcbb => Association::Jcbb.as_u32(),
-    }
 }
 
 fn load(path: &str) -> Result<Option<LandmarkMap>, String> {
@@ -52,15 +28,10 @@ fn load(path: &str) -> Result<Option<LandmarkMap>, String> {
 /// Applies one request; `Err` is the refusal reason.
 fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, String> {
     let mode = request.mode().map_err(|e| e.to_string())?;
-    let association = match request.association().map_err(|e| e.to_string())? {
-        Association::Keep => None,
-        Association::Known => Some(kalmap_ekf::AssociationMethod::Known),
-        Association::NearestNeighbor => Some(kalmap_ekf::AssociationMethod::NearestNeighbor),
-        Association::Jcbb => Some(kalmap_ekf::AssociationMethod::Jcbb),
-    };
+    let association = wire::ekf_association(request.association().map_err(|e| e.to_string())?);
     let prior = load(&static_str(&request.prior_path))?;
     let map = load(&static_str(&request.map_path))?;
-    let target = to_ekf_mode(mode);
+    let target = wire::ekf_mode(mode);
     let scenario = core.scenario.clone();
     scenario
         .switch_filter(
@@ -109,24 +80,23 @@ impl ModeServer {
             let previous = core.estimator.ekf().mode();
             let mut reply = ModeReply {
                 request_seq: request.seq,
-                previous_mode: to_wire_mode(previous),
-                association: wire_association(core.estimator.ekf().association().method),
+                previous_mode: wire::mode_code(previous),
                 ..ModeReply::default()
             };
             match apply(core, &request) {
                 Ok(current) => {
                     reply.accepted = 1;
-                    reply.new_mode = to_wire_mode(current);
+                    reply.new_mode = wire::mode_code(current);
                     tracing::info!(from = %previous, to = %current, first_estimate_seq = core.next_estimate_seq, "mode switched");
                 }
                 Err(reason) => {
-                    reply.new_mode = to_wire_mode(previous);
+                    reply.new_mode = wire::mode_code(previous);
                     reply.set_reason(&reason);
                     tracing::warn!(%reason, "mode request refused");
                 }
             }
             reply.first_estimate_seq = core.next_estimate_seq;
-            reply.association = wire_association(core.estimator.ekf().association().method);
+            reply.association = wire::association_code(core.estimator.ekf().association().method);
             if let Err(e) = active.send_copy(reply) {
                 tracing::warn!("could not answer a mode request: {e:?}");
             }

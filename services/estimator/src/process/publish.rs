@@ -4,7 +4,7 @@
 //! `placement_default`, the state slice element by element, so nothing large is built on the
 //! stack or copied. Covariances are written row-major.
 
-use super::Core;
+use super::{Core, wire};
 use anyhow::{Context, Result};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
@@ -23,14 +23,6 @@ pub struct Publisher {
     state_every: u64,
     /// The state topic counts its own messages (seq is per publisher).
     state_seq: u64,
-}
-
-fn mode_code(mode: kalmap_ekf::Mode) -> u32 {
-    match mode {
-        kalmap_ekf::Mode::Localization => kalmap_protocol::Mode::Localization.as_u32(),
-        kalmap_ekf::Mode::Slam => kalmap_protocol::Mode::Slam.as_u32(),
-        kalmap_ekf::Mode::PriorSlam => kalmap_protocol::Mode::PriorSlam.as_u32(),
-    }
 }
 
 impl Publisher {
@@ -78,8 +70,8 @@ impl Publisher {
         let cov = state.pose_cov();
         e.stamp_ns = stamp_ns;
         e.seq = seq;
-        e.mode = mode_code(ekf.mode());
-        e.association = super::mode_server::wire_association(ekf.association().method);
+        e.mode = wire::mode_code(ekf.mode());
+        e.association = wire::association_code(ekf.association().method);
         e.flags = estimate_flags::INITIALIZED;
         e.x_m = pose[0];
         e.y_m = pose[1];
@@ -141,11 +133,11 @@ impl Publisher {
         *sample.user_header_mut() = StateHeader {
             stamp_ns,
             seq,
-            mode: mode_code(ekf.mode()),
+            mode: wire::mode_code(ekf.mode()),
             n_landmarks: n as u32,
             input_seq: core.last_input_seq,
             estimator_instance: core.instance,
-            association: super::mode_server::wire_association(ekf.association().method),
+            association: wire::association_code(ekf.association().method),
             ..StateHeader::default()
         };
         let sample = sample.write_from_fn(|i| {

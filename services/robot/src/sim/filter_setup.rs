@@ -26,6 +26,24 @@ impl Scenario {
         )
     }
 
+    /// A filter set up to start in `mode` with `association`: the one constructor `kalmap
+    /// eval`, the estimator process and a restarted estimator all use, so they start alike.
+    pub fn filter_for(
+        &self,
+        mode: Mode,
+        seed: u64,
+        association: AssociationConfig,
+        map: Option<&LandmarkMap>,
+        prior: Option<&LandmarkMap>,
+    ) -> Result<Ekf, SetupError> {
+        let mut ekf = self.new_filter();
+        ekf.set_association(association);
+        if mode != Mode::Slam {
+            self.switch_filter(&mut ekf, mode, seed, map, prior)?;
+        }
+        Ok(ekf)
+    }
+
     /// The association settings that match this sensor: its clutter density per metre of range
     /// and radian of bearing, and its detection probability.
     pub fn association_config(&self, method: AssociationMethod) -> AssociationConfig {
