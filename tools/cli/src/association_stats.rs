@@ -54,6 +54,11 @@ impl AssociationTally {
             .unwrap_or(Some(landmark_id))
     }
 
+    /// The true landmark whose observation created `landmark_id` (`None`: clutter).
+    pub fn owner_of(&self, landmark_id: u32) -> Option<u32> {
+        self.owner(landmark_id)
+    }
+
     fn exists_for(&self, ekf: &Ekf, truth: u32, except: Option<u32>) -> bool {
         ekf.state()
             .landmark_ids()

@@ -4,5 +4,6 @@
 pub mod association_stats;
 pub mod dataset;
 pub mod eval;
+pub mod hidden_ids;
 pub mod sim_inputs;
 pub mod tum;

@@ -15,7 +15,7 @@ pub mod victoria_park;
 
 use kalmap_datasets::interp::PoseTrack;
 use kalmap_ekf::motion::MotionModel;
-use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
+use kalmap_ekf::{Ekf, Estimator, Fate, FilterConfig, Input, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use std::time::Instant;
 
@@ -123,20 +123,31 @@ pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
 /// Runs every input through the estimator, recording the estimate at the record stamps.
 /// Inputs before the start stamp are skipped (the initial pose holds from there).
 pub fn run(spec: &DatasetSpec, setup: RunSetup) -> Result<DatasetRun, RunError> {
+    run_with(spec, setup, |_, _, _| {})
+}
+
+/// [`run`], calling `after_input(index into spec.inputs, fates, estimator)` after each input.
+pub fn run_with(
+    spec: &DatasetSpec,
+    setup: RunSetup,
+    mut after_input: impl FnMut(usize, &[Fate], &Estimator),
+) -> Result<DatasetRun, RunError> {
     let started = Instant::now();
     let start_ns = setup.start_stamp_ns;
     let mut estimator = initial_estimator(setup)?;
     let mut records = Vec::with_capacity(spec.record_stamps_ns.len());
     let mut next_record = spec.record_stamps_ns.partition_point(|&s| s < start_ns);
-    let inputs: Vec<&Input> = spec
+    let inputs: Vec<(usize, &Input)> = spec
         .inputs
         .iter()
-        .filter(|i| i.stamp_ns() >= start_ns)
+        .enumerate()
+        .filter(|(_, i)| i.stamp_ns() >= start_ns)
         .collect();
-    for (k, input) in inputs.iter().enumerate() {
-        estimator.process(input)?;
+    for (k, (index, input)) in inputs.iter().enumerate() {
+        let fates = estimator.process(input)?;
+        after_input(*index, &fates, &estimator);
         let stamp = input.stamp_ns();
-        let last_at_stamp = inputs.get(k + 1).is_none_or(|n| n.stamp_ns() > stamp);
+        let last_at_stamp = inputs.get(k + 1).is_none_or(|(_, n)| n.stamp_ns() > stamp);
         if !last_at_stamp {
             continue;
         }

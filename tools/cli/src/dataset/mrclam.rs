@@ -5,7 +5,7 @@ use super::{DatasetSpec, RunSetup};
 use kalmap_datasets::DatasetError;
 use kalmap_datasets::mrclam::{Calibration, MrclamRun, read_robot};
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
-use kalmap_ekf::{FilterConfig, LandmarkMap, Mode};
+use kalmap_ekf::{AssociationConfig, AssociationMethod, FilterConfig, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
@@ -123,4 +123,10 @@ pub fn setup(
 /// The start pose from the first sightings of `map` (at least 3 landmarks within 30 s).
 pub fn global_start(data: &MrclamData, map: &LandmarkMap) -> Option<Vector3<f64>> {
     super::global_init::locate(&data.spec.inputs, map, 3, 30.0).map(|fix| fix.pose)
+}
+
+/// Association with the barcodes hidden: the defaults (3-of-5 provisional landmarks), no
+/// clutter model (MRCLAM's false sightings are bursts on real landmarks, not clutter).
+pub fn association_config(method: AssociationMethod) -> AssociationConfig {
+    AssociationConfig::with_method(method)
 }

@@ -3,5 +3,6 @@
 
 mod ablation;
 mod common;
+mod hidden_barcodes;
 mod real_data;
 mod victoria;

@@ -3,7 +3,8 @@
 use super::EvalArgs;
 use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun, mrclam, victoria_park};
-use kalmap_ekf::{LandmarkMap, Mode};
+use kalmap_cli::hidden_ids;
+use kalmap_ekf::{AssociationMethod, LandmarkMap, Mode};
 use std::path::{Path, PathBuf};
 
 fn load_map(path: &Path) -> Result<LandmarkMap> {
@@ -12,9 +13,6 @@ fn load_map(path: &Path) -> Result<LandmarkMap> {
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
     let (report, run) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
-        if args.association != "known" {
-            bail!("mrclam: only --association known (barcodes identify the landmarks)");
-        }
         run_mrclam(args, Path::new(dir))?
     } else if let Some(dir) = args.dataset.strip_prefix("victoria-park:") {
         if args.mode != Mode::Slam {
@@ -53,9 +51,23 @@ fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun)
         subset.retain_ids(ids);
         prior = Some(subset);
     }
-    let setup = mrclam::setup(&data, &config, args.mode, map, prior);
-    let run = dataset::run(&data.spec, setup)?;
-    Ok((dataset::report::score(&data.spec, &run), run))
+    let mut setup = mrclam::setup(&data, &config, args.mode, map, prior);
+    let method: AssociationMethod = args.association.parse()?;
+    if method == AssociationMethod::Known {
+        let run = dataset::run(&data.spec, setup)?;
+        return Ok((dataset::report::score(&data.spec, &run), run));
+    }
+    // Barcodes hidden: the filter associates; the barcodes only score it.
+    setup.association = Some(mrclam::association_config(method));
+    let hidden = hidden_ids::hide(&data.spec);
+    let scored = hidden_ids::run(&hidden, setup)?;
+    let mut report = dataset::report::score(&hidden.spec, &scored.run);
+    report.core.association = Some(scored.association);
+    report.core.landmark_rmse_m = scored.landmark_rmse_m;
+    report.core.landmarks_mapped = scored.landmarks_mapped;
+    report.aligned_landmark_rmse_m = scored.aligned_landmark_rmse_m;
+    report.landmarks_unmatched = scored.association.spurious_landmarks;
+    Ok((report, scored.run))
 }
 
 fn write_outputs(args: &EvalArgs, run: &DatasetRun) -> Result<()> {
