@@ -65,6 +65,18 @@ fn ablation_table() {
             &MrclamConfig { filter: f, ..base },
         );
     }
+    // Iterated updates and the time-stamp jitter term of R (off in the defaults: see README).
+    for (iterations, stamp_sigma_s) in
+        [(2, 0.0), (5, 0.0), (10, 0.0), (1, 0.05), (1, 0.1), (5, 0.1)]
+    {
+        let mut f = base.filter;
+        f.update_iterations = iterations;
+        f.stamp_sigma_s = stamp_sigma_s;
+        row(
+            &format!("iekf {iterations} stamp σ {stamp_sigma_s} s"),
+            &MrclamConfig { filter: f, ..base },
+        );
+    }
     if std::env::var_os("ABLATION_ALL").is_none() {
         return;
     }

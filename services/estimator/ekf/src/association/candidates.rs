@@ -30,7 +30,7 @@ impl Ekf {
         let pose = state.pose();
         let p = &state.cov;
         let sensor = self.config.sensor;
-        let r = self.config.measurement_cov();
+        let r = self.measurement_cov();
         let guess = sensor.initialise(&pose, z).position;
         // Conservative radius: 3σ of robot position, of heading times range, of the measurement.
         let robot_sigma =

@@ -10,6 +10,7 @@
 //!
 //! Mode switches are described on [`Ekf::switch_mode`].
 
+pub mod iterated;
 mod mode;
 mod predict;
 mod update;
@@ -38,6 +39,12 @@ pub struct FilterConfig {
     /// Probability mass inside the χ²(2) innovation gate; observations outside are rejected.
     pub gate_probability: f64,
     pub sensor: RangeBearingModel,
+    /// σ of a measurement's time stamp, seconds: while the robot turns at ω, a stamp error
+    /// of σₜ is a bearing error of ω·σₜ, so R's bearing variance gains (ω σₜ)². 0: off.
+    pub stamp_sigma_s: f64,
+    /// Gauss–Newton iterations of a known-association update (1: the plain EKF; see
+    /// [`iterated`]).
+    pub update_iterations: u32,
 }
 
 impl Default for FilterConfig {
@@ -47,6 +54,8 @@ impl Default for FilterConfig {
             bearing_sigma_rad: 0.01,
             gate_probability: 0.999,
             sensor: RangeBearingModel::default(),
+            update_iterations: 1,
+            stamp_sigma_s: 0.0,
         }
     }
 }
@@ -112,6 +121,8 @@ pub struct Ekf {
     /// matched; enough of them in a row and it is matched like any other.
     pub(crate) reacquire_votes: std::collections::HashMap<u32, u32>,
     pub(crate) reacquire_votes_this_scan: Vec<u32>,
+    /// Heading rate of the last prediction (for the time-stamp jitter term of R).
+    pub(crate) heading_rate_radps: f64,
 }
 
 impl Ekf {
@@ -138,7 +149,16 @@ impl Ekf {
             last_matched_scan: std::collections::HashMap::new(),
             reacquire_votes: std::collections::HashMap::new(),
             reacquire_votes_this_scan: Vec::new(),
+            heading_rate_radps: 0.0,
         }
+    }
+
+    /// R for an observation now: the sensor's noise plus the bearing error a time-stamp
+    /// error makes while turning.
+    pub(crate) fn measurement_cov(&self) -> Matrix2<f64> {
+        let mut r = self.config.measurement_cov();
+        r[(1, 1)] += (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
+        r
     }
 
     /// The association in use.

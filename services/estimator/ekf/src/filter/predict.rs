@@ -31,6 +31,7 @@ impl Ekf {
                 cov[(j, r)] = moved[r];
             }
         }
+        self.heading_rate_radps = crate::angle::wrap_angle(step.pose[2] - pose[2]) / dt_s;
         self.state.mean.fixed_rows_mut::<3>(0).copy_from(&step.pose);
         self.counters.predictions += 1;
     }

@@ -5,6 +5,7 @@
 //! The lower triangle is computed and mirrored, so P stays exactly symmetric. With the optimal
 //! gain this equals the Joseph form `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic.
 
+use super::iterated::Target;
 use super::{Ekf, Mode, Observation};
 use crate::angle::wrap_angle;
 use crate::association::{AssociationMethod, Fate};
@@ -43,11 +44,16 @@ impl Ekf {
             return UpdateOutcome::Degenerate;
         }
         let pose = self.state.pose();
-        let r = self.config.measurement_cov();
+        let r = self.measurement_cov();
         let id = observation.landmark_id;
         let outcome = match self.mode {
             Mode::Localization => match self.fixed_map.get(id).copied() {
                 None => UpdateOutcome::UnknownLandmark,
+                Some(landmark) if self.config.update_iterations > 1 => self.iterated_update(
+                    &z,
+                    Target::Fixed(landmark.position_m, landmark.cov_m2),
+                    &r,
+                ),
                 Some(landmark) => match self.config.sensor.predict(&pose, &landmark.position_m) {
                     Some(pred) => {
                         let hl = pred.jac_landmark;
@@ -64,6 +70,9 @@ impl Ekf {
                 },
             },
             Mode::Slam | Mode::PriorSlam => match self.state.landmark_index(id) {
+                Some(index) if self.config.update_iterations > 1 => {
+                    self.iterated_update(&z, Target::State(index), &r)
+                }
                 Some(index) => {
                     let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
                     match self.config.sensor.predict(&pose, &landmark) {
@@ -91,6 +100,31 @@ impl Ekf {
             UpdateOutcome::UnknownLandmark => self.counters.observations_unknown += 1,
         }
         outcome
+    }
+
+    /// The iterated update of one observation (see [`super::iterated`]), gated on the prior
+    /// linearisation's NIS, which is also what it reports.
+    fn iterated_update(
+        &mut self,
+        z: &Vector2<f64>,
+        target: Target,
+        r: &Matrix2<f64>,
+    ) -> UpdateOutcome {
+        let iterations = self.config.update_iterations;
+        let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
+            return UpdateOutcome::Degenerate;
+        };
+        if lin.prior_nis.is_nan() || lin.prior_nis > self.gate_nis {
+            return UpdateOutcome::Rejected { nis: lin.prior_nis };
+        }
+        let landmark = match target {
+            Target::State(index) => Some((index, lin.jac_landmark)),
+            Target::Fixed(..) => None,
+        };
+        match self.kalman_update(Some(lin.jac_pose), landmark, lin.nu, lin.r, false) {
+            UpdateOutcome::Used { .. } => UpdateOutcome::Used { nis: lin.prior_nis },
+            other => other,
+        }
     }
 
     /// Associates and fuses a scan with the configured association; with provisional
@@ -159,8 +193,7 @@ impl Ekf {
         let gr = init.jac_pose;
         let gz = init.jac_measurement;
         let p_rr = self.state.pose_cov();
-        let cov_ll =
-            gr * p_rr * gr.transpose() + gz * self.config.measurement_cov() * gz.transpose();
+        let cov_ll = gr * p_rr * gr.transpose() + gz * self.measurement_cov() * gz.transpose();
         let mut cross = Matrix2xX::zeros(n);
         let cov = &self.state.cov;
         for j in 0..n {

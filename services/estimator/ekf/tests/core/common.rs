@@ -36,6 +36,8 @@ pub fn config() -> FilterConfig {
         bearing_sigma_rad: 0.01,
         gate_probability: 0.999,
         sensor: RangeBearingModel::new([0.2, 0.05]),
+        update_iterations: 1,
+        stamp_sigma_s: 0.0,
     }
 }
 

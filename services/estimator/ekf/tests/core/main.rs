@@ -3,6 +3,7 @@
 mod association;
 mod common;
 mod dense_reference;
+mod iterated;
 mod jacobians;
 mod long_run;
 mod modes;
