@@ -1,14 +1,14 @@
 //! `kill -9` of the logger mid-run. Flush policy: a chunk is closed and written after
 //! `--flush-messages` messages (or `--flush-ms` of wall time, or `--flush-bytes`). With the
-//! time and size limits out of reach,
-//! the file must hold exactly the messages of the closed chunks: a whole number of
-//! `--flush-messages` (so at most one chunk, `--flush-messages` messages, is lost), and they
-//! are a gap-free prefix of every topic.
+//! time and size limits out of reach, the file must hold exactly the messages of the closed
+//! chunks: a whole number of `--flush-messages`, a gap-free prefix of every topic, and fewer
+//! than `--flush-messages` short of what the logger had received (its progress reports say
+//! how many; the robot is paused first so that number is final when the logger dies).
 
 use super::recording_group::start;
 use super::support::{Domain, read, wait_until};
 use std::collections::BTreeMap;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 const FLUSH_MESSAGES: usize = 300;
 
@@ -17,7 +17,7 @@ fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
     let _serial = super::support::exclusive();
     let domain = Domain::new("k9");
     let every = FLUSH_MESSAGES.to_string();
-    let (mut logger, _estimator, _sensor, _robot, path) = start(
+    let (mut logger, _estimator, _sensor, robot, path) = start(
         &domain,
         "sim:loop",
         "slam",
@@ -30,11 +30,16 @@ fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
             "4000000000",
         ],
     );
-    // Let a few chunks be written, then kill it mid-run.
+    let mut progress = ProgressProbe::new(&domain);
+    // Let a few chunks be written, then pause the producers until the logger has taken
+    // everything, and kill it mid-run.
     wait_until("a few chunks on disk", Duration::from_secs(60), || {
         std::fs::metadata(&path).map_or(0, |m| m.len()) > 400_000
     });
+    robot.signal(libc::SIGSTOP);
+    let received = progress.settled(Duration::from_millis(1500), Duration::from_secs(20));
     logger.kill9();
+    robot.signal(libc::SIGCONT);
 
     let recording = read(&path);
     assert!(!recording.complete, "no summary after kill -9");
@@ -49,6 +54,12 @@ fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
         n % FLUSH_MESSAGES,
         0,
         "whole chunks, nothing of a chunk lost"
+    );
+    let lost = received - n as u64;
+    eprintln!("the logger had received {received}: {lost} lost with the open chunk");
+    assert!(
+        received >= n as u64 && lost < FLUSH_MESSAGES as u64,
+        "received {received}, recovered {n}: at most the open chunk may be lost"
     );
     // A prefix of every raw topic: seqs contiguous from the first one recorded.
     let mut seqs: BTreeMap<&str, Vec<u64>> = BTreeMap::new();
@@ -67,4 +78,51 @@ fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
         );
     }
     assert!(seqs.contains_key("/kalmap/estimate"));
+}
+
+/// The logger's progress reports: how many messages it has recorded.
+struct ProgressProbe {
+    _node: iceoryx2::prelude::Node<kalmap_protocol::Ipc>,
+    subscriber:
+        iceoryx2::port::subscriber::Subscriber<kalmap_protocol::Ipc, kalmap_protocol::Progress, ()>,
+    written: u64,
+}
+
+impl ProgressProbe {
+    fn new(domain: &Domain) -> Self {
+        let node = kalmap_protocol::create_node(&domain.name, "progress-probe").expect("node");
+        let subscriber = kalmap_protocol::services::progress_service(&node)
+            .expect("service")
+            .subscriber_builder()
+            .create()
+            .expect("subscriber");
+        Self {
+            _node: node,
+            subscriber,
+            written: 0,
+        }
+    }
+
+    fn poll(&mut self) -> u64 {
+        while let Ok(Some(p)) = self.subscriber.receive() {
+            self.written = self.written.max(p.messages_written);
+        }
+        self.written
+    }
+
+    /// The count once it has not changed for `quiet` (panics after `timeout`).
+    fn settled(&mut self, quiet: Duration, timeout: Duration) -> u64 {
+        let started = Instant::now();
+        let (mut last, mut since) = (self.poll(), Instant::now());
+        while started.elapsed() < timeout {
+            std::thread::sleep(Duration::from_millis(50));
+            let now = self.poll();
+            if now != last {
+                (last, since) = (now, Instant::now());
+            } else if since.elapsed() >= quiet && now > 0 {
+                return now;
+            }
+        }
+        panic!("the logger's progress did not settle in {timeout:?} (last {last})");
+    }
 }

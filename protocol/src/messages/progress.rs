@@ -13,6 +13,8 @@ pub struct Progress {
     pub seq: u64,
     /// Random per consumer process, so several loggers are told apart.
     pub consumer_id: u64,
+    /// Messages the consumer has recorded so far (flushed to disk or not), every channel.
+    pub messages_written: u64,
 }
 
-const _: () = assert!(size_of::<Progress>() == 24);
+const _: () = assert!(size_of::<Progress>() == 32);

@@ -358,7 +358,8 @@ struct ProgressReporter {
     notifier: iceoryx2::port::notifier::Notifier<Ipc>,
     consumer_id: u64,
     seq: u64,
-    last_reported: Option<u64>,
+    /// (estimate stamp, messages written) of the last report.
+    last_reported: Option<(u64, u64)>,
 }
 
 impl ProgressReporter {
@@ -383,7 +384,8 @@ impl ProgressReporter {
 
     fn report(&mut self, rec: &Recorder) {
         let stamp_ns = rec.newest_stamp(topics::ESTIMATE_CHANNEL).unwrap_or(0);
-        if self.last_reported == Some(stamp_ns) {
+        let messages_written = rec.messages_written();
+        if self.last_reported == Some((stamp_ns, messages_written)) {
             // Still hand the last report (history) to producers that subscribed since.
             let _ = self.publisher.update_connections();
             return;
@@ -392,10 +394,11 @@ impl ProgressReporter {
             stamp_ns,
             seq: self.seq,
             consumer_id: self.consumer_id,
+            messages_written,
         };
         if self.publisher.send_copy(progress).is_ok() {
             self.seq += 1;
-            self.last_reported = Some(stamp_ns);
+            self.last_reported = Some((stamp_ns, messages_written));
             let _ = self.notifier.notify();
         }
     }

@@ -75,6 +75,8 @@ pub struct Recorder {
     seqs: SeqTracker,
     policy: FlushPolicy,
     unflushed: u64,
+    /// Messages handed to the writer so far (every channel).
+    written: u64,
     last_flush: Instant,
     buf: Vec<u8>,
     newest_stamp: HashMap<&'static str, u64>,
@@ -131,6 +133,7 @@ impl Recorder {
             viz_seq: HashMap::new(),
             policy,
             unflushed: 0,
+            written: 0,
             last_flush: Instant::now(),
             buf: Vec::with_capacity(64 * 1024),
         })
@@ -179,6 +182,7 @@ impl Recorder {
             SeqEvent::InOrder => {}
         }
         self.unflushed += 1;
+        self.written += 1;
         if self.unflushed >= self.policy.every_messages {
             self.flush()?;
         }
@@ -203,10 +207,16 @@ impl Recorder {
             &msg.json,
         )?;
         self.unflushed += 1;
+        self.written += 1;
         if self.unflushed >= self.policy.every_messages {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// Messages recorded so far, flushed or not (every channel).
+    pub fn messages_written(&self) -> u64 {
+        self.written
     }
 
     /// The newest stamp recorded on a channel (e.g. `/kalmap/estimate`).
