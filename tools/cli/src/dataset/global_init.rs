@@ -1,11 +1,12 @@
 //! Global initialisation for localization without a known start (MRCLAM Datasets 1 and 9):
 //! the pose that best explains the first sightings of the known map.
 //!
-//! Take the inputs from the start until the sightings cover `min_landmarks` distinct landmarks
-//! (within `max_window_s`). Dead-reckon the controls from the window start, giving each sighting
-//! `i` a relative pose `(d_i, δθ_i)`. For a start heading θ each sighting then implies a start
-//! position `p_i(θ) = l_i − R(θ) d_i − r_i u(θ + δθ_i + β_i)`; the heading is the one (searched on a
+//! Take the inputs from the first sighting of a map landmark until the sightings cover
+//! `min_landmarks` distinct landmarks and [`MIN_SIGHTINGS`] sightings (within `max_window_s`).
+//! Dead-reckon the controls from that first sighting, giving each sighting `i` a relative pose
+//! `(d_i, δθ_i)`. For a heading θ at the first sighting each sighting then implies a position `p_i(θ) = l_i − R(θ) d_i − r_i u(θ + δθ_i + β_i)`; the heading is the one (searched on a
 //! 0.5° grid, then refined) minimising the spread of the `p_i`, the position is their mean.
+//! The sighted landmarks must also span [`MIN_EXTENT_M`] (one cluster is ambiguous).
 //! Outlier sightings are trimmed once (residual > 3× the median) before the final fit.
 
 use kalmap_ekf::angle::wrap_angle;
@@ -21,6 +22,24 @@ pub struct GlobalFix {
     /// RMS spread of the implied start positions, m.
     pub spread_m: f64,
     pub sightings: usize,
+}
+
+/// The sighted landmarks must span at least this much (largest pairwise distance): a few
+/// landmarks close together fix the heading poorly, and a layout that repeats (MRCLAM's clusters
+/// of two or three landmarks 0.18 m apart) fits two different poses equally well.
+const MIN_EXTENT_M: f64 = 1.0;
+
+/// Enough sightings that a few outliers are trimmed rather than fitted.
+const MIN_SIGHTINGS: usize = 20;
+
+fn extent_m(sightings: &[Sighting]) -> f64 {
+    let mut extent: f64 = 0.0;
+    for a in sightings {
+        for b in sightings {
+            extent = extent.max((a.landmark - b.landmark).norm());
+        }
+    }
+    extent
 }
 
 struct Sighting {
@@ -77,31 +96,75 @@ fn best_heading(sightings: &[&Sighting]) -> f64 {
     wrap_angle(theta)
 }
 
-/// The start pose from the first sightings, or `None` if they never cover `min_landmarks`.
+/// The pose at the first sighting of a map landmark from which the sightings of the following
+/// `max_window_s` cover `min_landmarks` (and [`MIN_EXTENT_M`]); `None` if no sighting does.
+/// Dead reckoning starts at that sighting, so time spent seeing nothing costs nothing, and a
+/// window that fails moves on to the next sighting at least a second later.
 pub fn locate(
     inputs: &[Input],
     map: &LandmarkMap,
     min_landmarks: usize,
     max_window_s: f64,
 ) -> Option<GlobalFix> {
-    let start_ns = inputs.first()?.stamp_ns();
+    let mut control = Vector2::zeros();
+    let mut last_tried_ns: Option<u64> = None;
+    for (k, input) in inputs.iter().enumerate() {
+        match input {
+            Input::Control { control: c, .. } => control = *c,
+            Input::Scan {
+                stamp_ns,
+                observations,
+            } => {
+                let sees_map = observations
+                    .iter()
+                    .any(|o| map.get(o.landmark_id).is_some());
+                let tried_recently =
+                    last_tried_ns.is_some_and(|t| stamp_ns.saturating_sub(t) < 1_000_000_000);
+                if sees_map && !tried_recently {
+                    last_tried_ns = Some(*stamp_ns);
+                    let fix = locate_from(&inputs[k..], control, map, min_landmarks, max_window_s);
+                    if fix.is_some() {
+                        return fix;
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+/// [`locate`] with the window anchored at the first sighting of `inputs`; `control` is the one
+/// in effect when `inputs` begin.
+fn locate_from(
+    inputs: &[Input],
+    mut control: Vector2<f64>,
+    map: &LandmarkMap,
+    min_landmarks: usize,
+    max_window_s: f64,
+) -> Option<GlobalFix> {
     let model = VelocityModel::default();
     let mut rel = Vector3::zeros();
-    let (mut last_ns, mut control) = (start_ns, Vector2::zeros());
+    // Stamp of the first sighting (the fix's stamp) and of the last dead-reckoning step.
+    let mut anchor: Option<(u64, u64)> = None;
     let mut sightings = Vec::new();
     let mut ids = std::collections::BTreeSet::new();
     for input in inputs {
         let t = input.stamp_ns();
-        if (t - start_ns) as f64 * 1e-9 > max_window_s {
-            break;
+        if let Some((start_ns, last_ns)) = anchor.as_mut() {
+            if (t - *start_ns) as f64 * 1e-9 > max_window_s {
+                break;
+            }
+            rel = model
+                .step(&rel, &control, (t - *last_ns) as f64 * 1e-9)
+                .pose;
+            *last_ns = t;
         }
-        rel = model.step(&rel, &control, (t - last_ns) as f64 * 1e-9).pose;
-        last_ns = t;
         match input {
             Input::Control { control: c, .. } => control = *c,
             Input::Scan { observations, .. } => {
                 for o in observations {
                     if let Some(l) = map.get(o.landmark_id) {
+                        anchor.get_or_insert((t, t));
                         ids.insert(o.landmark_id);
                         sightings.push(Sighting {
                             landmark: l.position_m,
@@ -113,11 +176,14 @@ pub fn locate(
                 }
             }
         }
-        if ids.len() >= min_landmarks && sightings.len() >= 2 * min_landmarks {
+        if ids.len() >= min_landmarks
+            && sightings.len() >= MIN_SIGHTINGS
+            && extent_m(&sightings) >= MIN_EXTENT_M
+        {
             break;
         }
     }
-    if ids.len() < min_landmarks {
+    if ids.len() < min_landmarks || extent_m(&sightings) < MIN_EXTENT_M {
         return None;
     }
     let all: Vec<&Sighting> = sightings.iter().collect();
@@ -139,7 +205,7 @@ pub fn locate(
     let theta = best_heading(&kept);
     let (position, spread_m) = fit(&kept, theta);
     Some(GlobalFix {
-        stamp_ns: start_ns,
+        stamp_ns: anchor?.0,
         pose: Vector3::new(position[0], position[1], theta),
         spread_m,
         sightings: kept.len(),

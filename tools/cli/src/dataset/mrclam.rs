@@ -1,6 +1,7 @@
 //! MRCLAM runs: the documented defaults (tuned once on Dataset6, used for every dataset) and
 //! the setup of a run.
 
+use super::global_init::GlobalFix;
 use super::{DatasetSpec, RunSetup};
 use kalmap_datasets::DatasetError;
 use kalmap_datasets::mrclam::{Calibration, MrclamRun, read_robot};
@@ -81,22 +82,24 @@ pub fn setup(
     map: Option<LandmarkMap>,
     prior: Option<LandmarkMap>,
 ) -> RunSetup {
-    let start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
+    let mut start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
     let truth_start = data.spec.truth.as_ref().and_then(|t| t.at(start_stamp_ns));
     let mut s = config.initial_pose_sigma;
     let initial_pose = match truth_start {
         Some(pose) => pose,
         // No ground truth: slam starts at the origin (the frame is the start pose);
-        // localization finds its start from the first sightings of the known map.
+        // localization finds its pose from the first sightings of the known map, and starts
+        // at the first of them.
         None if mode == Mode::Localization => {
             let fix = map
                 .as_ref()
                 .or(Some(&data.run.landmarks))
                 .and_then(|m| global_start(data, m));
             match fix {
-                Some(pose) => {
+                Some(fix) => {
                     s = config.global_init_sigma;
-                    pose
+                    start_stamp_ns = fix.stamp_ns;
+                    fix.pose
                 }
                 None => Vector3::zeros(),
             }
@@ -120,9 +123,10 @@ pub fn setup(
     }
 }
 
-/// The start pose from the first sightings of `map` (at least 3 landmarks within 30 s).
-pub fn global_start(data: &MrclamData, map: &LandmarkMap) -> Option<Vector3<f64>> {
-    super::global_init::locate(&data.spec.inputs, map, 3, 30.0).map(|fix| fix.pose)
+/// The pose at the first sighting of `map`, from at least 4 distinct landmarks within 60 s of
+/// it (3 is ambiguous on MRCLAM: pairs of landmarks 0.18 m apart repeat across the arena).
+pub fn global_start(data: &MrclamData, map: &LandmarkMap) -> Option<GlobalFix> {
+    super::global_init::locate(&data.spec.inputs, map, 4, 60.0)
 }
 
 /// Association with the barcodes hidden: the defaults (3-of-5 provisional landmarks), no
