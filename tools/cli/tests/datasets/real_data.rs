@@ -86,13 +86,6 @@ fn localization_from_global_initialisation_meets_the_targets_on_every_dataset6_r
     let config = MrclamConfig::default();
     for robot in 1..=5 {
         let data = mrclam::load(&mrclam_dir(6), robot, &config).expect("reads");
-        let start = data.spec.inputs[0].stamp_ns();
-        let truth = data
-            .spec
-            .truth
-            .as_ref()
-            .and_then(|t| t.at(start))
-            .expect("truth");
         let mut blind = mrclam::MrclamData {
             run: data.run.clone(),
             spec: data.spec.clone(),
