@@ -1,6 +1,7 @@
 //! `kalmap eval`: offline run over a dataset, scored against ground truth.
 
 mod dataset;
+mod figure;
 
 use anyhow::{Context, Result};
 use kalmap_cli::eval::{EvalOptions, run};
@@ -43,8 +44,12 @@ pub struct EvalArgs {
     /// the dataset's landmark ground truth).
     #[arg(long, value_delimiter = ',')]
     pub prior_subset: Option<Vec<u32>>,
-    /// Data association on datasets: MRCLAM `known` (barcodes); Victoria Park always uses `nn`
-    /// (its detections carry no ids).
+    /// Datasets: write the map figure (estimated path with the robot's 95 % ellipses, final map
+    /// with 95 % ellipses, ground truth or GPS, true landmarks) as SVG.
+    #[arg(long)]
+    pub figure_out: Option<PathBuf>,
+    /// Data association: MRCLAM `known` (barcodes) or `nn`/`jcbb` with the barcodes hidden
+    /// (scored against them); Victoria Park `nn` (its detections carry no ids).
     #[arg(long, default_value = "known")]
     pub association: String,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.

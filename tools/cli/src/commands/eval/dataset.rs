@@ -2,7 +2,7 @@
 
 use super::EvalArgs;
 use anyhow::{Context, Result, bail};
-use kalmap_cli::dataset::{self, DatasetReport, DatasetRun, mrclam, victoria_park};
+use kalmap_cli::dataset::{self, DatasetReport, DatasetRun, DatasetSpec, mrclam, victoria_park};
 use kalmap_cli::hidden_ids;
 use kalmap_ekf::{AssociationMethod, LandmarkMap, Mode};
 use std::path::{Path, PathBuf};
@@ -12,7 +12,7 @@ fn load_map(path: &Path) -> Result<LandmarkMap> {
 }
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
-    let (report, run) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
+    let (report, run, spec) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
         run_mrclam(args, Path::new(dir))?
     } else if let Some(dir) = args.dataset.strip_prefix("victoria-park:") {
         if args.mode != Mode::Slam {
@@ -26,7 +26,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
             .with_context(|| format!("reading {dir}"))?;
         let setup = victoria_park::setup(&data, &config);
         let run = dataset::run(&data.spec, setup)?;
-        (dataset::report::score(&data.spec, &run), run)
+        (dataset::report::score(&data.spec, &run), run, data.spec)
     } else {
         bail!(
             "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR> or victoria-park:<DIR>",
@@ -34,10 +34,14 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         );
     };
     write_outputs(args, &run)?;
+    if let Some(out) = &args.figure_out {
+        let title = format!("{} ({}, {})", args.dataset, args.mode, args.association);
+        super::figure::draw(&spec, &run, out, &title)?;
+    }
     print_report(args, &report)
 }
 
-fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun)> {
+fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun, DatasetSpec)> {
     let config = mrclam::MrclamConfig::default();
     let data = mrclam::load(dir, args.robot, &config)
         .with_context(|| format!("reading robot {} of {}", args.robot, dir.display()))?;
@@ -55,7 +59,7 @@ fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun)
     let method: AssociationMethod = args.association.parse()?;
     if method == AssociationMethod::Known {
         let run = dataset::run(&data.spec, setup)?;
-        return Ok((dataset::report::score(&data.spec, &run), run));
+        return Ok((dataset::report::score(&data.spec, &run), run, data.spec));
     }
     // Barcodes hidden: the filter associates; the barcodes only score it.
     setup.association = Some(mrclam::association_config(method));
@@ -67,7 +71,7 @@ fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun)
     report.core.landmarks_mapped = scored.landmarks_mapped;
     report.aligned_landmark_rmse_m = scored.aligned_landmark_rmse_m;
     report.landmarks_unmatched = scored.association.spurious_landmarks;
-    Ok((report, scored.run))
+    Ok((report, scored.run, hidden.spec))
 }
 
 fn write_outputs(args: &EvalArgs, run: &DatasetRun) -> Result<()> {

@@ -55,6 +55,8 @@ pub struct RunData {
     pub true_landmarks: Vec<[f64; 2]>,
     pub dataset: Option<String>,
     pub seed: Option<u64>,
+    /// Legend of `truth` (default "true trajectory"; e.g. "GPS").
+    pub truth_label: Option<String>,
 }
 
 /// A progress bar on stderr, hidden when stderr is not a terminal.

@@ -141,7 +141,7 @@ pub fn draw(data: &RunData, out: &Path, every: usize, title: &str) -> Result<()>
             data.truth.iter().map(|t| (t.x_m, t.y_m)),
             TRUTH.stroke_width(2),
         ))?
-        .label("true trajectory")
+        .label(data.truth_label.as_deref().unwrap_or("true trajectory"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], TRUTH.stroke_width(2)));
     chart
         .draw_series(LineSeries::new(
