@@ -21,6 +21,18 @@ pub enum ProtocolError {
         pattern: &'static str,
         detail: String,
     },
+    /// A service exists with a different message layout: the peer that created it was built
+    /// against another version of this protocol.
+    #[error(
+        "service {service:?} carries {theirs}, but this process expects {ours}: \
+         a peer was built against a different message layout (rebuild every kalmap binary \
+         from the same source, or remove the stale domain)"
+    )]
+    IncompatibleLayout {
+        service: String,
+        ours: String,
+        theirs: String,
+    },
     /// Removing domain files failed.
     #[error("removing domain files: {0}")]
     Io(#[from] std::io::Error),

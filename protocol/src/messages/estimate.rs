@@ -4,7 +4,7 @@ use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use iceoryx2_bb_container::vector::StaticVec;
 use serde::{Deserialize, Serialize};
 
-use crate::{Association, Mode, ProtocolError};
+use crate::{Association, HealthReport, Mode, ProtocolError, RejectionCounts};
 
 /// Capacity of [`Estimate::landmarks`]. A bigger map sets
 /// [`estimate_flags::LANDMARKS_TRUNCATED`]; `landmarks_total` still counts all of them.
@@ -80,12 +80,19 @@ pub struct Estimate {
     pub estimator_instance: u64,
     /// Number of landmarks in the filter (may exceed `landmarks.len()`).
     pub landmarks_total: u64,
+    // --- Input validation and health (issue 8) ---
+    /// Refused inputs, observations and mode requests, per reason, since the start.
+    pub rejected: RejectionCounts,
+    /// Windowed NIS test over the innovations: ok, degraded or lost.
+    pub health: HealthReport,
+    // --- end of validation and health ---
     pub landmarks: StaticVec<LandmarkEstimate, MAX_LANDMARKS>,
 }
 
-// 184 B of scalars + 2048 * 56 B + 8 B vector length.
-const _: () = assert!(size_of::<Estimate>() == 184 + MAX_LANDMARKS * 56 + 8);
-const _: () = assert!(size_of::<Estimate>() == 114_880);
+// 184 B of scalars + the validation/health block + 2048 * 56 B + 8 B vector length.
+const VALIDATION_HEALTH_BYTES: usize = size_of::<RejectionCounts>() + size_of::<HealthReport>();
+const _: () = assert!(size_of::<Estimate>() == 184 + VALIDATION_HEALTH_BYTES + MAX_LANDMARKS * 56 + 8);
+const _: () = assert!(size_of::<Estimate>() == 114_880 + 136 + 56);
 
 impl Estimate {
     /// The decoded mode.

@@ -16,17 +16,21 @@
 
 pub mod estimate;
 pub mod ground_truth;
+pub mod health;
 pub mod mode_service;
 pub mod odometry;
 pub mod progress;
+pub mod rejection;
 pub mod scan;
 pub mod state;
 
 pub use estimate::{Estimate, LandmarkEstimate, MAX_LANDMARKS, estimate_flags};
 pub use ground_truth::GroundTruth;
+pub use health::{Health, HealthReport};
 pub use mode_service::{ModeReply, ModeRequest, PATH_CAPACITY, REASON_CAPACITY, static_str};
 pub use odometry::Odometry;
 pub use progress::Progress;
+pub use rejection::{Rejection, RejectionCounts};
 pub use scan::{MAX_OBSERVATIONS, RangeBearing, Scan, UNKNOWN_LANDMARK};
 pub use state::{StateHeader, state_dim, state_len, state_n_landmarks};
 

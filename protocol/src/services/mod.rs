@@ -9,6 +9,7 @@
 //! [`names::MODE`] (client → estimator: "request pending") and [`names::MODE_REPLY`]
 //! (estimator → clients: "response sent").
 
+pub mod layout;
 pub mod qos;
 pub mod retry;
 
@@ -21,8 +22,10 @@ use iceoryx2::service::port_factory::{event, publish_subscribe, request_response
 use crate::{
     Estimate, GroundTruth, Ipc, ModeReply, ModeRequest, Odometry, ProtocolError, Scan, StateHeader,
 };
+use iceoryx2::service::static_config::message_type_details::TypeVariant;
+use layout::{LayoutMismatch, expected};
 use qos::PubSubQos;
-use retry::with_retry;
+use retry::{Transient, with_retry};
 
 /// Service names (also the MCAP topic names with a leading `/`).
 pub mod names {
@@ -71,14 +74,48 @@ where
         .enable_safe_overflow(true)
 }
 
+/// [`with_retry`], and on a layout mismatch the error from `mismatch` (naming both layouts).
+fn checked<T, E: Transient + LayoutMismatch + core::fmt::Debug>(
+    node: &Node<Ipc>,
+    name: &str,
+    pattern: &'static str,
+    mismatch: impl FnOnce() -> ProtocolError,
+    mut attempt: impl FnMut() -> Result<T, E>,
+) -> Result<T, ProtocolError> {
+    let mut incompatible = false;
+    let result = with_retry(node, name, pattern, || {
+        let r = attempt();
+        incompatible = r.as_ref().err().is_some_and(|e| e.is_layout_mismatch());
+        r
+    });
+    match result {
+        Err(_) if incompatible => Err(mismatch()),
+        other => other,
+    }
+}
+
+/// Our side of a pub-sub service's layout, in the form [`layout`] reports the other side.
+fn pubsub_layout<P: ZeroCopySend, H: ZeroCopySend>(variant: TypeVariant) -> String {
+    format!(
+        "payload {}, user header {}",
+        expected::<P>(variant),
+        expected::<H>(TypeVariant::FixedSize)
+    )
+}
+
 fn fixed<T>(node: &Node<Ipc>, name: &str, q: &PubSubQos) -> Result<PubSub<T>, ProtocolError>
 where
     T: core::fmt::Debug + ZeroCopySend,
 {
     let sn = service_name(name)?;
-    with_retry(node, name, "publish-subscribe", || {
-        apply(node.service_builder(&sn).publish_subscribe::<T>(), q).open_or_create()
-    })
+    let ours = || pubsub_layout::<T, ()>(TypeVariant::FixedSize);
+    checked(
+        node,
+        name,
+        "publish-subscribe",
+        || layout::pubsub_mismatch(node, name, ours()),
+        || apply(node.service_builder(&sn).publish_subscribe::<T>(), q).open_or_create(),
+    )
 }
 
 /// `kalmap/odometry` ([`qos::INPUT_QOS`]).
@@ -108,29 +145,49 @@ pub fn estimate_service(node: &Node<Ipc>) -> Result<PubSub<Estimate>, ProtocolEr
 pub fn state_service(node: &Node<Ipc>) -> Result<PubSub<[f64], StateHeader>, ProtocolError> {
     let sn = service_name(names::STATE)?;
     let q = &qos::STATE_QOS;
-    with_retry(node, names::STATE, "publish-subscribe", || {
-        apply(
-            node.service_builder(&sn)
-                .publish_subscribe::<[f64]>()
-                .user_header::<StateHeader>(),
-            q,
-        )
-        .open_or_create()
-    })
+    let ours = || pubsub_layout::<f64, StateHeader>(TypeVariant::Dynamic);
+    checked(
+        node,
+        names::STATE,
+        "publish-subscribe",
+        || layout::pubsub_mismatch(node, names::STATE, ours()),
+        || {
+            apply(
+                node.service_builder(&sn)
+                    .publish_subscribe::<[f64]>()
+                    .user_header::<StateHeader>(),
+                q,
+            )
+            .open_or_create()
+        },
+    )
 }
 
 /// `kalmap/mode` request-response (estimator = server, tools = clients).
 pub fn mode_service(node: &Node<Ipc>) -> Result<ModeService, ProtocolError> {
     let sn = service_name(names::MODE)?;
-    with_retry(node, names::MODE, "request-response", || {
-        node.service_builder(&sn)
-            .request_response::<ModeRequest, ModeReply>()
-            .max_servers(qos::MODE_MAX_SERVERS)
-            .max_clients(qos::MODE_MAX_CLIENTS)
-            .max_active_requests_per_client(qos::MODE_MAX_ACTIVE_REQUESTS_PER_CLIENT)
-            .max_response_buffer_size(qos::MODE_RESPONSE_BUFFER)
-            .open_or_create()
-    })
+    let ours = || {
+        format!(
+            "request {}; response {}",
+            pubsub_layout::<ModeRequest, ()>(TypeVariant::FixedSize),
+            pubsub_layout::<ModeReply, ()>(TypeVariant::FixedSize)
+        )
+    };
+    checked(
+        node,
+        names::MODE,
+        "request-response",
+        || layout::request_response_mismatch(node, names::MODE, ours()),
+        || {
+            node.service_builder(&sn)
+                .request_response::<ModeRequest, ModeReply>()
+                .max_servers(qos::MODE_MAX_SERVERS)
+                .max_clients(qos::MODE_MAX_CLIENTS)
+                .max_active_requests_per_client(qos::MODE_MAX_ACTIVE_REQUESTS_PER_CLIENT)
+                .max_response_buffer_size(qos::MODE_RESPONSE_BUFFER)
+                .open_or_create()
+        },
+    )
 }
 
 /// The event service named `name` (pair of a pub-sub or request-response service).

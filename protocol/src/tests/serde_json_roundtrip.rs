@@ -110,6 +110,22 @@ fn estimate() {
         steps: 16,
         estimator_instance: 0xdead_beef_cafe_f00d,
         landmarks_total: 2,
+        rejected: RejectionCounts {
+            non_finite: 3,
+            too_many_observations: u64::MAX,
+            ..RejectionCounts::default()
+        },
+        health: HealthReport {
+            state: Health::Degraded.as_u32(),
+            window_observations: 40,
+            nis_sum: F[5],
+            dof: 80,
+            _pad: 0,
+            degraded_above: F[1],
+            lost_above: F[3],
+            since_accepted_s: F[0],
+            lost_after_s: 5.0,
+        },
         landmarks: StaticVec::new(),
     });
     for id in 0..2 {
