@@ -9,6 +9,7 @@ pub mod angle;
 pub mod association;
 pub mod chi2;
 pub mod filter;
+pub mod health;
 pub mod map;
 pub mod motion;
 pub mod observation;
@@ -17,5 +18,6 @@ pub mod state;
 
 pub use association::{AssociationConfig, AssociationMethod, Fate};
 pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UNKNOWN_ID, UpdateOutcome};
+pub use health::{Health, HealthConfig, HealthMonitor, HealthStatus};
 pub use map::{LandmarkMap, MapLandmark};
 pub use pipeline::{Estimator, Input};

@@ -8,6 +8,7 @@
 
 use crate::association::Fate;
 use crate::filter::{Ekf, Observation};
+use crate::health::{HealthConfig, HealthMonitor, HealthStatus};
 use nalgebra::Vector2;
 
 /// One input of the estimator.
@@ -48,6 +49,8 @@ pub struct Estimator {
     control: Vector2<f64>,
     inputs_processed: u64,
     inputs_refused: u64,
+    /// Windowed NIS test over every scan's innovations.
+    health: HealthMonitor,
 }
 
 impl Estimator {
@@ -58,7 +61,18 @@ impl Estimator {
             control: Vector2::zeros(),
             inputs_processed: 0,
             inputs_refused: 0,
+            health: HealthMonitor::default(),
         }
+    }
+
+    /// Replaces the health test's window and thresholds (and forgets its window).
+    pub fn set_health_config(&mut self, config: HealthConfig) {
+        self.health = HealthMonitor::new(config);
+    }
+
+    /// The health test's verdict after the last scan.
+    pub fn health(&self) -> HealthStatus {
+        self.health.status()
     }
 
     pub fn ekf(&self) -> &Ekf {
@@ -110,7 +124,14 @@ impl Estimator {
                 self.control = *control;
                 Vec::new()
             }
-            Input::Scan { observations, .. } => self.ekf.update_scan(observations),
+            Input::Scan {
+                stamp_ns,
+                observations,
+            } => {
+                let fates = self.ekf.update_scan(observations);
+                self.health.observe_scan(*stamp_ns, &fates);
+                fates
+            }
         })
     }
 }
