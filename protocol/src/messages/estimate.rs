@@ -91,7 +91,8 @@ pub struct Estimate {
 
 // 184 B of scalars + the validation/health block + 2048 * 56 B + 8 B vector length.
 const VALIDATION_HEALTH_BYTES: usize = size_of::<RejectionCounts>() + size_of::<HealthReport>();
-const _: () = assert!(size_of::<Estimate>() == 184 + VALIDATION_HEALTH_BYTES + MAX_LANDMARKS * 56 + 8);
+const _: () =
+    assert!(size_of::<Estimate>() == 184 + VALIDATION_HEALTH_BYTES + MAX_LANDMARKS * 56 + 8);
 const _: () = assert!(size_of::<Estimate>() == 114_880 + 136 + 56);
 
 impl Estimate {

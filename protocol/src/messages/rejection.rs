@@ -133,6 +133,9 @@ mod tests {
         }
         let n = Rejection::ALL.len() as u64;
         assert_eq!(c.total(), n * (n + 1) / 2);
-        assert_eq!(json.as_object().map(|m| m.len()), Some(Rejection::ALL.len()));
+        assert_eq!(
+            json.as_object().map(|m| m.len()),
+            Some(Rejection::ALL.len())
+        );
     }
 }

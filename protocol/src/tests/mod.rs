@@ -1,3 +1,3 @@
 mod ipc;
-mod serde_json_roundtrip;
 mod layout;
+mod serde_json_roundtrip;

@@ -4,8 +4,10 @@
 //! innovations, so the sum over the last `W` innovations is χ²(2W). The test compares that
 //! sum with two quantiles of χ²(2n) (`n ≤ W` innovations in the window):
 //!
-//! * `ok` up to the `degraded_probability` quantile (0.999: a consistent filter leaves it
-//!   about once per thousand independent windows, so a healthy run stays `ok`);
+//! * `ok` up to the `degraded_probability` quantile (1 − 1e-4: a consistent filter leaves it
+//!   about once per 10 000 independent windows; a 150 s simulated run holds about 75 of them,
+//!   so fewer than 1 % of healthy runs see a false `degraded`. At 0.999 it was 8 % of runs in
+//!   a 12-seed survey, as χ² predicts, which is too many to call the flag trustworthy);
 //! * `degraded` above it: the innovations are larger than the covariance claims (an
 //!   over-confident filter, noise worse than configured, a few wrong associations);
 //! * `lost` above the `lost_probability` quantile (1 − 1e-12, where consistency is not in
@@ -42,7 +44,7 @@ impl Default for HealthConfig {
     fn default() -> Self {
         Self {
             window: 50,
-            degraded_probability: 0.999,
+            degraded_probability: 1.0 - 1e-4,
             lost_probability: 1.0 - 1e-12,
             lost_after_s: 5.0,
             lost_after_offered: 10,
@@ -114,7 +116,10 @@ impl Default for HealthMonitor {
 impl HealthMonitor {
     /// Panics on a window of 0 or probabilities outside (0, 1) (configuration, not input).
     pub fn new(config: HealthConfig) -> Self {
-        assert!(config.window > 0, "the health window needs at least one innovation");
+        assert!(
+            config.window > 0,
+            "the health window needs at least one innovation"
+        );
         let thresholds = (1..=config.window)
             .map(|n| {
                 let dof = f64::from(DOF_PER_INNOVATION) * n as f64;
@@ -175,7 +180,10 @@ impl HealthMonitor {
             0 => (f64::INFINITY, f64::INFINITY),
             n => self.thresholds[n - 1],
         };
-        let since_ns = match (self.last_scan_ns, self.last_accepted_ns.or(self.first_scan_ns)) {
+        let since_ns = match (
+            self.last_scan_ns,
+            self.last_accepted_ns.or(self.first_scan_ns),
+        ) {
             (Some(now), Some(then)) => now.saturating_sub(then),
             _ => 0,
         };
@@ -222,8 +230,8 @@ mod tests {
         let s = m.status();
         assert_eq!((s.window_observations, s.dof), (50, 100));
         assert!((s.nis_sum - 100.0).abs() < 1e-12);
-        // χ²(100): 0.999 quantile 149.449 (tables).
-        assert!((s.degraded_above - 149.449).abs() < 1e-2, "{s:?}");
+        // χ²(100): 0.9999 quantile 161.3 (tables).
+        assert!((s.degraded_above - 161.3).abs() < 0.1, "{s:?}");
         assert!((chi2::cdf(s.lost_above, 100.0) - (1.0 - 1e-12)).abs() < 1e-13);
         assert_eq!(s.health, Health::Ok);
     }
@@ -258,7 +266,10 @@ mod tests {
         let mut m = HealthMonitor::default();
         m.observe_scan(0, &[matched(1.0)]);
         for k in 1..=4 {
-            m.observe_scan(k * SECOND, &[Fate::Unmatched, Fate::Ambiguous, Fate::Unmatched]);
+            m.observe_scan(
+                k * SECOND,
+                &[Fate::Unmatched, Fate::Ambiguous, Fate::Unmatched],
+            );
         }
         assert_eq!(m.status().health, Health::Ok, "4 s is not yet too long");
         m.observe_scan(5 * SECOND, &[Fate::Unmatched]);

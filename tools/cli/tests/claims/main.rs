@@ -3,5 +3,6 @@
 
 mod association;
 mod consistency;
+mod health;
 mod loop_closure;
 mod priors;
