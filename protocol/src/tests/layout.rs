@@ -46,9 +46,8 @@ fn a_stale_publish_subscribe_peer_is_named_with_both_layouts() {
             .create()
             .expect("the stale peer creates the service");
         let node = create_node(dom.name(), "estimator").expect("node");
-        let err = services::odometry_service(&node)
-            .err()
-            .expect("opening with another layout must fail");
+        let err =
+            services::odometry_service(&node).expect_err("opening with another layout must fail");
         let text = err.to_string();
         eprintln!("{text}");
         assert!(
@@ -82,9 +81,7 @@ fn a_stale_request_response_peer_is_named_with_both_layouts() {
             .create()
             .expect("the stale peer creates the service");
         let node = create_node(dom.name(), "cli").expect("node");
-        let err = services::mode_service(&node)
-            .err()
-            .expect("opening with another layout must fail");
+        let err = services::mode_service(&node).expect_err("opening with another layout must fail");
         let text = err.to_string();
         assert!(text.contains("\"kalmap/mode\""), "{text}");
         assert!(

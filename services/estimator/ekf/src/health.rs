@@ -176,8 +176,9 @@ impl HealthMonitor {
     pub fn status(&self) -> HealthStatus {
         let n = self.window.len();
         let nis_sum: f64 = self.window.iter().sum();
+        // An empty window has nothing to judge: sum 0 is not above thresholds of 0.
         let (degraded_above, lost_above) = match n {
-            0 => (f64::INFINITY, f64::INFINITY),
+            0 => (0.0, 0.0),
             n => self.thresholds[n - 1],
         };
         let since_ns = match (

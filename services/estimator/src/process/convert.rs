@@ -1,76 +1,179 @@
 //! Protocol messages into filter inputs, with validation, and the filter's first pose.
+//!
+//! Every message is checked before it may reach the filter; a refusal is counted per
+//! [`Rejection`] reason. Odometry and scans are refused whole for bad message-level fields;
+//! a scan's observations are checked one by one: a bad one is dropped with its reason and the
+//! rest of the scan is used.
 
 use super::Core;
-use super::reorder::Stream;
+use super::limits::InputLimits;
+use super::reorder::{DropReason, Stream};
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{Estimator, Input};
-use kalmap_protocol::{GroundTruth, Ipc, Odometry, Scan};
+use kalmap_ekf::{AssociationMethod, Ekf, Estimator, Input, Mode, UNKNOWN_ID};
+use kalmap_protocol::{GroundTruth, Ipc, MotionModel, Odometry, Rejection, Scan};
 use nalgebra::{Vector2, Vector3};
+use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Odometry into the reorder buffer; non-finite values are refused.
-pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) {
-    if !(odometry.v_mps.is_finite() && odometry.omega_radps.is_finite()) {
-        core.inputs_refused += 1;
-        tracing::warn!(
-            seq = odometry.seq,
-            "refused odometry with a non-finite control"
-        );
-        return;
-    }
-    let input = Input::Control {
-        stamp_ns: odometry.stamp_ns,
-        control: Vector2::new(odometry.v_mps, odometry.omega_radps),
-    };
-    if let Err(reason) = core
-        .reorder
-        .push(Stream::Odometry, odometry.seq, input, now)
+/// Odometry as a filter input, or why not.
+pub fn validate_odometry(odometry: &Odometry, limits: &InputLimits) -> Result<Input, Rejection> {
+    let o = odometry;
+    if ![o.v_mps, o.omega_radps, o.steer_rad]
+        .iter()
+        .all(|v| v.is_finite())
     {
-        tracing::warn!(
-            seq = odometry.seq,
-            stamp_ns = odometry.stamp_ns,
-            ?reason,
-            "dropped odometry"
-        );
+        return Err(Rejection::NonFinite);
+    }
+    // The estimator's filter uses the unicycle model (v, ω).
+    if !matches!(o.motion_model(), Ok(MotionModel::Unicycle)) {
+        return Err(Rejection::MotionModelMismatch);
+    }
+    if o.v_mps.abs() > limits.max_speed_mps || o.omega_radps.abs() > limits.max_yaw_rate_radps {
+        return Err(Rejection::ControlOutOfLimits);
+    }
+    Ok(Input::Control {
+        stamp_ns: o.stamp_ns,
+        control: Vector2::new(o.v_mps, o.omega_radps),
+    })
+}
+
+/// One observation as the filter takes it, or why not. With known association an
+/// observation needs an id, and in localization one the fixed map has.
+pub fn validate_observation(
+    o: &kalmap_protocol::RangeBearing,
+    limits: &InputLimits,
+    ekf: &Ekf,
+) -> Result<Observation, Rejection> {
+    if !(o.range_m.is_finite() && o.bearing_rad.is_finite()) {
+        return Err(Rejection::NonFinite);
+    }
+    if o.range_m < 0.0 {
+        return Err(Rejection::RangeNegative);
+    }
+    if o.range_m == 0.0 || o.range_m > limits.max_range_m {
+        return Err(Rejection::RangeOutOfLimits);
+    }
+    if !(o.bearing_rad > -PI && o.bearing_rad <= PI) {
+        return Err(Rejection::BearingOutOfRange);
+    }
+    let known = ekf.association().method == AssociationMethod::Known;
+    if known && !o.has_id() {
+        return Err(Rejection::MissingLandmarkId);
+    }
+    if known && ekf.mode() == Mode::Localization && ekf.fixed_map().get(o.landmark_id).is_none() {
+        return Err(Rejection::UnknownLandmarkId);
+    }
+    let landmark_id = if o.has_id() {
+        o.landmark_id
+    } else {
+        UNKNOWN_ID
+    };
+    Ok(Observation {
+        landmark_id,
+        z: RangeBearing {
+            range_m: o.range_m,
+            bearing_rad: o.bearing_rad,
+        },
+    })
+}
+
+/// A scan checked as a whole and observation by observation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedScan {
+    pub input: Input,
+    /// The reason for each observation left out.
+    pub dropped: Vec<Rejection>,
+}
+
+/// A scan as a filter input with the observations that passed, or why the whole scan is
+/// refused.
+pub fn validate_scan(
+    scan: &Scan,
+    limits: &InputLimits,
+    ekf: &Ekf,
+) -> Result<CheckedScan, Rejection> {
+    if scan.observations.len() > limits.max_observations {
+        return Err(Rejection::TooManyObservations);
+    }
+    let mut observations = Vec::with_capacity(scan.observations.len());
+    let mut dropped = Vec::new();
+    for o in scan.observations.iter() {
+        match validate_observation(o, limits, ekf) {
+            Ok(obs) => observations.push(obs),
+            Err(reason) => dropped.push(reason),
+        }
+    }
+    Ok(CheckedScan {
+        input: Input::Scan {
+            stamp_ns: scan.stamp_ns,
+            observations,
+        },
+        dropped,
+    })
+}
+
+fn reorder_reason(reason: DropReason) -> Rejection {
+    match reason {
+        DropReason::TooLate => Rejection::StampTooOld,
+        DropReason::DuplicateSeq => Rejection::DuplicateSeq,
     }
 }
 
-/// A scan into the reorder buffer; observations without an id or with bad numbers are left out
-/// (the filter counts what it is given; association without ids is a later feature).
-pub fn queue_scan(core: &mut Core, scan: &Scan, now: Instant) {
-    let observations: Vec<Observation> = scan
-        .observations
-        .iter()
-        .filter(|o| o.has_id() && o.range_m.is_finite() && o.bearing_rad.is_finite())
-        .map(|o| Observation {
-            landmark_id: o.landmark_id,
-            z: RangeBearing {
-                range_m: o.range_m,
-                bearing_rad: o.bearing_rad,
-            },
-        })
-        .collect();
-    let refused = scan.observations.len() - observations.len();
-    if refused > 0 {
-        core.inputs_refused += refused as u64;
-        tracing::warn!(
-            seq = scan.seq,
-            refused,
-            "left out observations without an id or with non-finite values"
-        );
-    }
-    let input = Input::Scan {
-        stamp_ns: scan.stamp_ns,
-        observations,
+/// Validates odometry and queues it for the filter; returns whether it was queued.
+pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) -> bool {
+    let seq = odometry.seq;
+    let input = match validate_odometry(odometry, &core.limits) {
+        Ok(input) => input,
+        Err(reason) => {
+            core.rejections
+                .refuse_message(reason, "odometry", seq, &format!("{odometry:?}"));
+            return false;
+        }
     };
-    if let Err(reason) = core.reorder.push(Stream::Scan, scan.seq, input, now) {
-        tracing::warn!(
-            seq = scan.seq,
-            stamp_ns = scan.stamp_ns,
-            ?reason,
-            "dropped a scan"
-        );
+    match core.reorder.push(Stream::Odometry, seq, input, now) {
+        Ok(()) => true,
+        Err(reason) => {
+            let detail = format!("stamp {} ns", odometry.stamp_ns);
+            core.rejections
+                .refuse_message(reorder_reason(reason), "odometry", seq, &detail);
+            false
+        }
+    }
+}
+
+/// Validates a scan and queues what passes for the filter; returns whether it was queued.
+pub fn queue_scan(core: &mut Core, scan: &Scan, now: Instant) -> bool {
+    let checked = match validate_scan(scan, &core.limits, core.estimator.ekf()) {
+        Ok(checked) => checked,
+        Err(reason) => {
+            let detail = format!("{} observations", scan.observations.len());
+            core.rejections
+                .refuse_message(reason, "scan", scan.seq, &detail);
+            return false;
+        }
+    };
+    match core
+        .reorder
+        .push(Stream::Scan, scan.seq, checked.input, now)
+    {
+        Ok(()) => {
+            for reason in checked.dropped {
+                core.rejections.refuse(
+                    reason,
+                    "observation",
+                    scan.seq,
+                    "dropped, rest of scan used",
+                );
+            }
+            true
+        }
+        Err(reason) => {
+            let detail = format!("stamp {} ns", scan.stamp_ns);
+            core.rejections
+                .refuse_message(reorder_reason(reason), "scan", scan.seq, &detail);
+            false
+        }
     }
 }
 

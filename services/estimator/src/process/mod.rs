@@ -4,8 +4,12 @@
 //! its housekeeping interval wakes it.
 
 mod convert;
+#[cfg(test)]
+mod fuzz;
+mod limits;
 mod mode_server;
 mod publish;
+mod rejections;
 mod reorder;
 mod wire;
 
@@ -42,6 +46,8 @@ pub struct Args {
     /// Wall-clock time a silent input stream may hold the other back, in ms.
     #[arg(long, default_value_t = 500)]
     pub stall_timeout_ms: u64,
+    #[command(flatten)]
+    pub limits: limits::InputLimits,
 }
 
 /// Everything the loop mutates.
@@ -58,7 +64,9 @@ pub(crate) struct Core {
     /// The first input came after the scenario's start: the filter was placed on the truth.
     pub joined_late: bool,
     pub initialised: bool,
-    pub inputs_refused: u64,
+    /// What inputs may be, and what was refused.
+    pub limits: limits::InputLimits,
+    pub rejections: rejections::Rejections,
 }
 
 fn instance_id() -> u64 {
@@ -69,6 +77,7 @@ fn instance_id() -> u64 {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    args.limits.check()?;
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let association = scenario.association_config(args.association);
     let ekf = scenario.filter_for(args.mode, args.seed, association, None, None)?;
@@ -106,7 +115,8 @@ pub fn run(args: Args) -> Result<()> {
         last_input_seq: 0,
         joined_late: false,
         initialised: false,
-        inputs_refused: 0,
+        limits: args.limits,
+        rejections: rejections::Rejections::default(),
     };
     tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
 
@@ -197,7 +207,10 @@ impl Ports {
             };
             let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
             if let Err(e) = core.estimator.process(&input) {
-                tracing::warn!("dropped an input: {e}");
+                // Cannot happen after the reorder buffer; counted like any late input.
+                let reason = kalmap_protocol::Rejection::StampTooOld;
+                core.rejections
+                    .refuse_message(reason, "input", seq, &e.to_string());
                 continue;
             }
             core.last_input_seq = seq;

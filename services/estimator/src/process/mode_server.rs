@@ -7,8 +7,9 @@ use super::{Core, wire};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::LandmarkMap;
+use kalmap_ekf::map::MapError;
 use kalmap_protocol::services;
-use kalmap_protocol::{Ipc, ModeReply, ModeRequest, static_str};
+use kalmap_protocol::{Ipc, ModeReply, ModeRequest, Rejection, static_str};
 
 pub struct ModeServer {
     server: iceoryx2::port::server::Server<Ipc, ModeRequest, (), ModeReply, ()>,
@@ -16,19 +17,40 @@ pub struct ModeServer {
     reply_notifier: iceoryx2::port::notifier::Notifier<Ipc>,
 }
 
-fn load(path: &str) -> Result<Option<LandmarkMap>, String> {
+/// Why a request was refused: the counted reason and the words for the reply.
+pub type Refusal = (Rejection, String);
+
+fn load(path: &str) -> Result<Option<LandmarkMap>, Refusal> {
     if path.is_empty() {
         return Ok(None);
     }
     LandmarkMap::load(std::path::Path::new(path))
         .map(Some)
-        .map_err(|e| e.to_string())
+        .map_err(|e| {
+            let reason = match &e {
+                MapError::Io { .. } => Rejection::UnreadableFile,
+                MapError::NotPsd { .. } => Rejection::NonPsdCovariance,
+                // The map reader names the line; a covariance failure reads like NotPsd.
+                MapError::Malformed { reason, .. }
+                    if reason.contains("not positive semi-definite") =>
+                {
+                    Rejection::NonPsdCovariance
+                }
+                MapError::Malformed { .. } => Rejection::MalformedFile,
+            };
+            (reason, e.to_string())
+        })
 }
 
-/// Applies one request; `Err` is the refusal reason.
-fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, String> {
-    let mode = request.mode().map_err(|e| e.to_string())?;
-    let association = wire::ekf_association(request.association().map_err(|e| e.to_string())?);
+/// Applies one request; `Err` is the refusal.
+pub fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, Refusal> {
+    let mode = request
+        .mode()
+        .map_err(|e| (Rejection::UnknownMode, e.to_string()))?;
+    let association = request
+        .association()
+        .map_err(|e| (Rejection::UnknownAssociation, e.to_string()))?;
+    let association = wire::ekf_association(association);
     let prior = load(&static_str(&request.prior_path))?;
     let map = load(&static_str(&request.map_path))?;
     let target = wire::ekf_mode(mode);
@@ -41,7 +63,7 @@ fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, Str
             map.as_ref(),
             prior.as_ref(),
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| (Rejection::ModeNotApplicable, e.to_string()))?;
     if let Some(method) = association {
         let config = core.scenario.association_config(method);
         core.estimator.ekf_mut().set_association(config);
@@ -89,10 +111,11 @@ impl ModeServer {
                     reply.new_mode = wire::mode_code(current);
                     tracing::info!(from = %previous, to = %current, first_estimate_seq = core.next_estimate_seq, "mode switched");
                 }
-                Err(reason) => {
+                Err((reason, words)) => {
                     reply.new_mode = wire::mode_code(previous);
-                    reply.set_reason(&reason);
-                    tracing::warn!(%reason, "mode request refused");
+                    reply.set_reason(&format!("{reason}: {words}"));
+                    core.rejections
+                        .refuse(reason, "mode request", request.seq, &words);
                 }
             }
             reply.first_estimate_seq = core.next_estimate_seq;

@@ -12,8 +12,30 @@ use iceoryx2_bb_container::vector::Vector;
 use kalmap_ekf::state::POSE_DIM;
 use kalmap_protocol::services::{self, qos};
 use kalmap_protocol::{
-    Estimate, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader, estimate_flags, state_len,
+    Estimate, Health, HealthReport, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader,
+    estimate_flags, state_len,
 };
+
+/// The filter's health verdict in its wire form.
+pub fn health_report(h: &kalmap_ekf::HealthStatus) -> HealthReport {
+    let state = match h.health {
+        kalmap_ekf::Health::Ok => Health::Ok,
+        kalmap_ekf::Health::Degraded => Health::Degraded,
+        kalmap_ekf::Health::Lost => Health::Lost,
+    };
+    HealthReport {
+        state: state.as_u32(),
+        window_observations: h.window_observations as u32,
+        // JSON has no infinity: a gated-out innovation with an infinite NIS is sent as MAX.
+        nis_sum: h.nis_sum.min(f64::MAX),
+        dof: h.dof,
+        _pad: 0,
+        degraded_above: h.degraded_above,
+        lost_above: h.lost_above,
+        since_accepted_s: h.since_accepted_s,
+        lost_after_s: h.lost_after_s,
+    }
+}
 
 pub struct Publisher {
     estimate: iceoryx2::port::publisher::Publisher<Ipc, Estimate, ()>,
@@ -85,8 +107,8 @@ impl Publisher {
         e.input_seq = core.last_input_seq;
         e.observations_used = counters.observations_used;
         e.observations_rejected = counters.observations_rejected;
-        e.inputs_dropped =
-            core.reorder.dropped() + core.inputs_refused + core.estimator.inputs_refused();
+        // Whole messages refused (the reorder buffer's drops are among them).
+        e.inputs_dropped = core.rejections.messages + core.estimator.inputs_refused();
         e.steps = core.estimator.inputs_processed();
         e.estimator_instance = core.instance;
         // Only confirmed landmarks are published; tentative ones are still being vetted.
@@ -108,6 +130,8 @@ impl Publisher {
         if core.joined_late {
             e.flags |= estimate_flags::JOINED_LATE;
         }
+        e.rejected = *core.rejections.counts();
+        e.health = health_report(&core.estimator.health());
         sample.send().context("sending an estimate")?;
         let _ = self.estimate_notifier.notify();
         if seq.is_multiple_of(self.state_every) {

@@ -135,10 +135,6 @@ impl ReorderBuffer {
         dropped
     }
 
-    pub fn dropped(&self) -> u64 {
-        self.dropped_too_late + self.dropped_duplicate
-    }
-
     #[allow(dead_code)]
     pub fn pending(&self) -> usize {
         self.pending.len()
