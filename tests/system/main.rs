@@ -14,3 +14,4 @@ mod recording_group;
 mod recordings;
 mod replay;
 mod tracking;
+mod validation;

@@ -97,6 +97,40 @@ pub fn scan() -> Value {
     )
 }
 
+/// Refusals per reason (`kalmap_protocol::Rejection`).
+fn rejected() -> Value {
+    let props: serde_json::Map<String, Value> = kalmap_protocol::Rejection::ALL
+        .iter()
+        .map(|r| (r.as_str().to_owned(), u64_()))
+        .collect();
+    let required: Vec<&str> = kalmap_protocol::Rejection::ALL
+        .iter()
+        .map(|r| r.as_str())
+        .collect();
+    json!({"type": "object", "description": "inputs, observations and mode requests refused, per reason",
+           "properties": props, "required": required})
+}
+
+/// The windowed NIS health test.
+fn health() -> Value {
+    json!({
+        "type": "object",
+        "description": "windowed NIS chi-square test over the last innovations",
+        "properties": {
+            "state": u32_("0 ok, 1 degraded, 2 lost"),
+            "window_observations": u32_("innovations in the window"),
+            "nis_sum": f64_("sum of their NIS"),
+            "dof": u32_("degrees of freedom of nis_sum"),
+            "degraded_above": f64_("nis_sum above this is degraded"),
+            "lost_above": f64_("nis_sum above this is lost"),
+            "since_accepted_s": f64_("sim time since an observation was last fused, s"),
+            "lost_after_s": f64_("lost when nothing is fused for this long, s"),
+        },
+        "required": ["state", "window_observations", "nis_sum", "dof", "degraded_above",
+                     "lost_above", "since_accepted_s", "lost_after_s"],
+    })
+}
+
 /// Estimator output.
 pub fn estimate() -> Value {
     let lm = json!({
@@ -124,6 +158,8 @@ pub fn estimate() -> Value {
             "steps": u64_(),
             "estimator_instance": u64_(),
             "landmarks_total": u64_(),
+            "rejected": rejected(),
+            "health": health(),
             "landmarks": {"type": "array", "items": lm, "maxItems": kalmap_protocol::MAX_LANDMARKS},
         })),
     )

@@ -4,7 +4,9 @@
 use anyhow::{Context, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
-use kalmap_protocol::{Estimate, Ipc, Mode, estimate_flags, services};
+use kalmap_protocol::{
+    Estimate, HealthReport, Ipc, Mode, Rejection, RejectionCounts, estimate_flags, services,
+};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -41,6 +43,76 @@ struct EstimatorStatus {
     inputs_dropped: u64,
     steps: u64,
     landmarks: u64,
+    // --- Input validation and health (issue 8) ---
+    /// Refusals per reason, every reason (the text output lists the non-zero ones).
+    rejected: BTreeMap<&'static str, u64>,
+    health: HealthStatus,
+    // --- end of validation and health ---
+}
+
+/// The estimator's windowed NIS test, as `kalmap status` shows it.
+#[derive(Debug, serde::Serialize)]
+struct HealthStatus {
+    /// `ok`, `degraded` or `lost`.
+    state: String,
+    nis_sum: f64,
+    dof: u32,
+    window_observations: u32,
+    degraded_above: f64,
+    lost_above: f64,
+    since_accepted_s: f64,
+    lost_after_s: f64,
+}
+
+fn health_status(h: &HealthReport) -> HealthStatus {
+    HealthStatus {
+        state: h.health().map_or_else(
+            |_| format!("unknown({})", h.state),
+            |s| s.as_str().to_owned(),
+        ),
+        nis_sum: h.nis_sum,
+        dof: h.dof,
+        window_observations: h.window_observations,
+        degraded_above: h.degraded_above,
+        lost_above: h.lost_above,
+        since_accepted_s: h.since_accepted_s,
+        lost_after_s: h.lost_after_s,
+    }
+}
+
+/// Every reason with its count (JSON keys are the stable reason names).
+fn rejected(counts: &RejectionCounts) -> BTreeMap<&'static str, u64> {
+    Rejection::ALL
+        .iter()
+        .map(|r| (r.as_str(), counts.get(*r)))
+        .collect()
+}
+
+/// The validation and health lines of the text output.
+fn print_validation_and_health(e: &EstimatorStatus) {
+    let h = &e.health;
+    println!(
+        "  health {}: NIS {:.1} over {} innovations ({} dof); degraded above {:.1}, lost above {:.1}; last fused {:.1} s ago (lost after {:.0} s)",
+        h.state,
+        h.nis_sum,
+        h.window_observations,
+        h.dof,
+        h.degraded_above,
+        h.lost_above,
+        h.since_accepted_s,
+        h.lost_after_s
+    );
+    let refused: Vec<String> = e
+        .rejected
+        .iter()
+        .filter(|(_, n)| **n > 0)
+        .map(|(r, n)| format!("{r}: {n}"))
+        .collect();
+    if refused.is_empty() {
+        println!("  rejected: none");
+    } else {
+        println!("  rejected: {}", refused.join(", "));
+    }
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -134,6 +206,8 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         inputs_dropped: e.inputs_dropped,
         steps: e.steps,
         landmarks: e.landmarks_total,
+        rejected: rejected(&e.rejected),
+        health: health_status(&e.health),
     });
     let status = Status {
         domain: args.domain,
@@ -167,6 +241,9 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             e.landmarks
         ),
         None => println!("  estimator: no estimate seen"),
+    }
+    if let Some(e) = &status.estimator {
+        print_validation_and_health(e);
     }
     Ok(())
 }

@@ -11,7 +11,10 @@ mod files;
 mod run;
 
 pub use barcodes::Barcodes;
-pub use files::{MeasurementRow, OdometryLog, read_ground_truth, read_measurements, read_odometry};
+pub use files::{
+    MeasurementRow, OdometryLog, parse_ground_truth, parse_measurements, parse_odometry,
+    read_ground_truth, read_measurements, read_odometry,
+};
 pub use run::{Calibration, MrclamRun, ReadStats, RobotSighting, read_robot};
 
 /// Robot subject ids.
