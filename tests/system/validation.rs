@@ -4,6 +4,7 @@
 //! a mode request naming a missing file is refused with the reason.
 
 use super::support::{Domain, Proc, wait_until};
+use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services;
 use kalmap_protocol::{Odometry, RangeBearing, Scan, Vector, loan_default};
 use kalmap_robot::sim::Scenario;

@@ -171,24 +171,24 @@ fn a_million_dataset_and_map_lines() {
                 entry.1 += 1;
                 assert!(message.starts_with(name), "{message}");
                 // `file:line: reason`: the line exists and the reason is not empty.
-                if let Some(rest) = message.strip_prefix(&format!("{name}:")) {
-                    if let Some((number, reason)) = rest.split_once(": ")
-                        && let Ok(line) = number.parse::<usize>()
-                    {
-                        assert!(line <= n, "{message}: line {line} of {n}");
-                        assert!(!reason.trim().is_empty(), "{message}");
-                        entry.2 += 1;
-                        // Group reasons by their wording without the values.
-                        let kind: String = reason
-                            .split(['"', '('])
-                            .next()
-                            .unwrap_or("")
-                            .trim()
-                            .chars()
-                            .filter(|c| !c.is_ascii_digit())
-                            .collect();
-                        *reasons.entry(kind).or_default() += 1;
-                    }
+                let prefix = format!("{name}:");
+                if let Some(rest) = message.strip_prefix(&prefix)
+                    && let Some((number, reason)) = rest.split_once(": ")
+                    && let Ok(line) = number.parse::<usize>()
+                {
+                    assert!(line <= n, "{message}: line {line} of {n}");
+                    assert!(!reason.trim().is_empty(), "{message}");
+                    entry.2 += 1;
+                    // Group reasons by their wording without the values.
+                    let kind: String = reason
+                        .split(['"', '('])
+                        .next()
+                        .unwrap_or("")
+                        .trim()
+                        .chars()
+                        .filter(|c| !c.is_ascii_digit())
+                        .collect();
+                    *reasons.entry(kind).or_default() += 1;
                 }
             }
         }
