@@ -1,2 +1,3 @@
 mod ipc;
+mod layout;
 mod serde_json_roundtrip;
