@@ -26,6 +26,8 @@ pub mod estimate_flags {
     pub const MODE_CHANGED: u32 = 1 << 5;
     /// The estimator joined a running group and was placed at the ground-truth pose.
     pub const JOINED_LATE: u32 = 1 << 6;
+    /// The estimator resumed from its checkpoint (`--checkpoint`) after a restart.
+    pub const RESUMED_FROM_CHECKPOINT: u32 = 1 << 7;
 }
 
 /// Marginal estimate of one landmark in `map`.

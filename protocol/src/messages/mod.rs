@@ -21,6 +21,7 @@ pub mod odometry;
 pub mod progress;
 pub mod scan;
 pub mod state;
+pub mod supervision;
 
 pub use estimate::{Estimate, LandmarkEstimate, MAX_LANDMARKS, estimate_flags};
 pub use ground_truth::GroundTruth;
@@ -29,6 +30,7 @@ pub use odometry::Odometry;
 pub use progress::Progress;
 pub use scan::{MAX_OBSERVATIONS, RangeBearing, Scan, UNKNOWN_LANDMARK};
 pub use state::{StateHeader, state_dim, state_len, state_n_landmarks};
+pub use supervision::{MAX_SUPERVISED, SupervisedProcess, Supervision, process_state};
 
 /// Re-exported so users need no direct dependency on the container crate.
 pub use iceoryx2_bb_container::string::StaticString;

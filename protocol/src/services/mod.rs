@@ -36,6 +36,8 @@ pub mod names {
     pub const MODE_REPLY: &str = "kalmap/mode_reply";
     /// Consumers' progress (loggers), for `--rate max` pacing; not recorded.
     pub const PROGRESS: &str = "kalmap/progress";
+    /// The launcher's table of supervised processes; not recorded.
+    pub const SUPERVISION: &str = "kalmap/supervision";
 
     /// All pub-sub topics, in the order the logger records them.
     pub const TOPICS: &[&str] = &[ODOMETRY, GROUND_TRUTH, SCAN, ESTIMATE, STATE];
@@ -189,4 +191,9 @@ pub fn mode_request_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
 /// "Reply sent" events for clients (estimator notifies after responding).
 pub fn mode_reply_events(node: &Node<Ipc>) -> Result<Events, ProtocolError> {
     event_service(node, names::MODE_REPLY)
+}
+
+/// `kalmap/supervision` ([`qos::SUPERVISION_QOS`]): the launcher publishes, tools read.
+pub fn supervision_service(node: &Node<Ipc>) -> Result<PubSub<crate::Supervision>, ProtocolError> {
+    fixed(node, names::SUPERVISION, &qos::SUPERVISION_QOS)
 }

@@ -32,6 +32,16 @@ pub const PROGRESS_QOS: PubSubQos = PubSubQos {
     max_nodes: 20,
 };
 
+/// The launcher's process table: the latest matters; one launcher (+1 restarting).
+pub const SUPERVISION_QOS: PubSubQos = PubSubQos {
+    history: 1,
+    buffer: 4,
+    borrowed: 1,
+    max_subscribers: 8,
+    max_publishers: 2,
+    max_nodes: 20,
+};
+
 pub const INPUT_QOS: PubSubQos = PubSubQos {
     history: 1,
     buffer: 256,

@@ -3,4 +3,5 @@
 //! separate streams derived from one seed, so each process can reproduce its part alone.
 
 pub mod pacing;
+pub mod resume;
 pub mod sim;

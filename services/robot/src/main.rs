@@ -35,6 +35,11 @@ struct Args {
     /// Seconds to stay up after the last tick, so the peers drain their queues.
     #[arg(long, default_value_t = 1.0)]
     linger_s: f64,
+    /// Restart count (the launcher sets KALMAP_RESTART). Above 0 the robot goes on from the
+    /// group's latest estimate: it re-simulates up to there without publishing, then sends
+    /// the following ticks with their usual seqs.
+    #[arg(long, env = "KALMAP_RESTART", default_value_t = 0)]
+    restart: u32,
 }
 
 fn main() -> ExitCode {
@@ -84,10 +89,34 @@ fn run(args: Args) -> Result<()> {
     )? {
         return Ok(()); // interrupted while waiting
     }
+    let resume_after_ns = if args.restart > 0 {
+        kalmap_robot::resume::latest_estimate_ns(&node, Duration::from_secs(2))?
+    } else {
+        None
+    };
+    // Pacing counts simulated time from the first tick this process sends.
+    let mut pace_origin_ns = scenario.epoch_ns;
+    match resume_after_ns {
+        Some(stamp) => {
+            tracing::info!(
+                after_stamp_ns = stamp,
+                restart = args.restart,
+                "robot resuming"
+            );
+            pace_origin_ns = stamp;
+        }
+        None if args.restart > 0 => {
+            tracing::warn!("restarted but no estimate to resume from; driving from the start");
+        }
+        None => {}
+    }
     tracing::info!(dataset = %args.dataset, seed = args.seed, rate = ?args.rate, "robot driving");
     let mut ticks = 0u64;
     for tick in RobotSim::new(&scenario, args.seed) {
-        if !pacer.pace(&node, tick.stamp_ns - scenario.epoch_ns, tick.stamp_ns)? {
+        if resume_after_ns.is_some_and(|s| tick.stamp_ns <= s) {
+            continue; // already consumed before the restart
+        }
+        if !pacer.pace(&node, tick.stamp_ns - pace_origin_ns, tick.stamp_ns)? {
             tracing::info!(ticks, "robot stopping on request");
             return Ok(());
         }

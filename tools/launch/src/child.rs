@@ -33,6 +33,32 @@ pub struct Spec {
     pub env: Vec<(String, String)>,
 }
 
+/// Every child learns how often it has been restarted (0 on the first start).
+pub const RESTART_ENV: &str = "KALMAP_RESTART";
+
+impl Spec {
+    /// The spec for its `attempt`-th start (0 = first): `{restart}` in args and env values
+    /// becomes "" the first time and `-restart<N>` after that, so e.g. a restarted logger
+    /// records to a new file instead of overwriting the first one.
+    pub fn for_attempt(&self, attempt: u32) -> Spec {
+        let tag = if attempt == 0 {
+            String::new()
+        } else {
+            format!("-restart{attempt}")
+        };
+        let sub = |s: &String| s.replace("{restart}", &tag);
+        let mut env: Vec<(String, String)> =
+            self.env.iter().map(|(k, v)| (k.clone(), sub(v))).collect();
+        env.push((RESTART_ENV.to_owned(), attempt.to_string()));
+        Spec {
+            name: self.name.clone(),
+            program: self.program.clone(),
+            args: self.args.iter().map(sub).collect(),
+            env,
+        }
+    }
+}
+
 /// Spawn `spec` as the leader of a new process group, with prefixed output.
 ///
 /// Own process group: a terminal Ctrl-C reaches only the launcher, which then stops the

@@ -161,7 +161,10 @@ mod tests {
         let f = LaunchFile::parse(DEFAULT_CONFIG).expect("default parses");
         let names: Vec<_> = f.processes.iter().map(|p| p.name.as_str()).collect();
         assert_eq!(names, ["logger", "estimator", "sensor", "robot"]);
-        assert_eq!(f.processes[1].restart, Restart::OnFailure);
+        assert!(
+            f.processes.iter().all(|p| p.restart == Restart::OnFailure),
+            "every process of the default group is restarted on failure"
+        );
         assert_eq!(f.launch.grace_period_s, 5.0);
     }
 

@@ -3,6 +3,7 @@
 mod child;
 mod config;
 mod output;
+mod report;
 mod supervisor;
 mod timestamp;
 
@@ -33,7 +34,13 @@ use supervisor::{Entry, Outcome};
 ///
 /// Binaries are looked up next to this executable, then on PATH. Every child gets
 /// KALMAP_DOMAIN; placeholders {name} {domain} {timestamp} {record} are expanded in args
-/// and env values.
+/// and env values, and {restart} becomes "" on the first start and "-restart<N>" on the
+/// N-th restart (so a restarted logger writes a new file).
+///
+/// Restart policy per process: restart = "never" | "on-failure" (a non-zero exit or a
+/// signal), at most max_restarts times, after restart_delay_s doubling per restart (capped
+/// at 30 s). `kalmap status` shows each process's state and restarts (the launcher
+/// publishes them on kalmap/supervision).
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -123,9 +130,22 @@ fn run(args: Args) -> anyhow::Result<ExitCode> {
         signals,
     };
     if let Some(r) = &vars.record {
-        output::line(true, &format!("[launch] domain {domain}, recording to {r}"));
+        let first = r.replace("{restart}", "");
+        output::line(
+            true,
+            &format!("[launch] domain {domain}, recording to {first}"),
+        );
     }
-    let outcome = supervisor::run(entries, &opts);
+    // The process table for `kalmap status`; the group runs without it if it cannot be set up.
+    let reporter = report::Reporter::new(&domain)
+        .map_err(|e| {
+            output::line(
+                true,
+                &format!("[launch] no process table for status: {e:#}"),
+            )
+        })
+        .ok();
+    let outcome = supervisor::run(entries, &opts, reporter);
     remove_domain_leftovers(&domain);
     Ok(match outcome {
         Outcome::Completed => ExitCode::SUCCESS,

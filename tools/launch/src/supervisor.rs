@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 use crate::child::{self, Spec};
 use crate::config::Restart;
 use crate::output;
+use crate::report::Reporter;
+use kalmap_protocol::{SupervisedProcess, process_state};
 
 /// How often children are polled.
 const TICK: Duration = Duration::from_millis(50);
@@ -38,6 +40,35 @@ struct Slot {
     entry: Entry,
     state: State,
     restarts: u32,
+    /// Of the current or last child.
+    pid: u32,
+    /// Exit code or −signal of the last exit (0 before any).
+    last_exit: i32,
+}
+
+fn exit_code(st: &ExitStatus) -> i32 {
+    use std::os::unix::process::ExitStatusExt;
+    st.code().unwrap_or_else(|| -st.signal().unwrap_or(0))
+}
+
+/// The table `kalmap status` shows.
+fn table(slots: &[Slot]) -> Vec<SupervisedProcess> {
+    slots
+        .iter()
+        .map(|s| {
+            let mut p = SupervisedProcess::new(&s.entry.spec.name);
+            p.state = match s.state {
+                State::Running(_) => process_state::RUNNING,
+                State::Backoff(_) => process_state::RESTARTING,
+                State::Exited(_) => process_state::EXITED,
+                State::Failed => process_state::FAILED,
+            };
+            p.restarts = s.restarts;
+            p.pid = s.pid;
+            p.last_exit = s.last_exit;
+            p
+        })
+        .collect()
 }
 
 /// How the run ended.
@@ -67,7 +98,7 @@ fn failed(st: &ExitStatus) -> bool {
 }
 
 /// Run the group to the end; always reaps every child before returning.
-pub fn run(entries: Vec<Entry>, opts: &Options) -> Outcome {
+pub fn run(entries: Vec<Entry>, opts: &Options, mut reporter: Option<Reporter>) -> Outcome {
     let live = output::stderr_is_terminal();
     let mut slots: Vec<Slot> = Vec::with_capacity(entries.len());
     let mut outcome = Outcome::Completed;
@@ -78,9 +109,11 @@ pub fn run(entries: Vec<Entry>, opts: &Options) -> Outcome {
         if opts.signals.load(Ordering::SeqCst) > 0 {
             break;
         }
-        let state = match child::spawn(&entry.spec) {
+        let mut pid = 0;
+        let state = match child::spawn(&entry.spec.for_attempt(0)) {
             Ok(c) => {
                 say(&format!("started {} (pid {})", entry.spec.name, c.id()));
+                pid = c.id();
                 State::Running(c)
             }
             Err(e) => {
@@ -93,6 +126,8 @@ pub fn run(entries: Vec<Entry>, opts: &Options) -> Outcome {
             entry,
             state,
             restarts: 0,
+            pid,
+            last_exit: 0,
         });
         if required_failed {
             outcome = Outcome::RequiredFailed;
@@ -131,7 +166,13 @@ pub fn run(entries: Vec<Entry>, opts: &Options) -> Outcome {
             output::status(&status_line(&slots, t0), live);
             last_status = Instant::now();
         }
+        if let Some(r) = reporter.as_mut() {
+            r.report(table(&slots));
+        }
         std::thread::sleep(TICK);
+    }
+    if let Some(r) = reporter.as_mut() {
+        r.report(table(&slots));
     }
 
     if shutdown(&mut slots, opts) {
@@ -160,6 +201,7 @@ fn watch(slots: &mut [Slot]) -> Option<Outcome> {
             State::Running(c) => {
                 let Ok(Some(st)) = c.try_wait() else { continue };
                 say(&format!("{name} exited ({})", child::describe(&st)));
+                s.last_exit = exit_code(&st);
                 let e = &s.entry;
                 if failed(&st) && e.restart == Restart::OnFailure && s.restarts < e.max_restarts {
                     let delay = e
@@ -189,9 +231,10 @@ fn watch(slots: &mut [Slot]) -> Option<Outcome> {
             }
             State::Backoff(at) if Instant::now() >= *at => {
                 s.restarts += 1;
-                match child::spawn(&s.entry.spec) {
+                match child::spawn(&s.entry.spec.for_attempt(s.restarts)) {
                     Ok(c) => {
                         say(&format!("restarted {name} (pid {})", c.id()));
+                        s.pid = c.id();
                         s.state = State::Running(c);
                     }
                     Err(e) => {

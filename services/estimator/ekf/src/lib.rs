@@ -13,9 +13,11 @@ pub mod map;
 pub mod motion;
 pub mod observation;
 pub mod pipeline;
+pub mod snapshot;
 pub mod state;
 
 pub use association::{AssociationConfig, AssociationMethod, Fate};
 pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UNKNOWN_ID, UpdateOutcome};
 pub use map::{LandmarkMap, MapLandmark};
 pub use pipeline::{Estimator, Input};
+pub use snapshot::{EstimatorSnapshot, SnapshotError};

@@ -43,11 +43,11 @@ pub struct OutOfOrder {
 /// The filter plus its clock and the control in force.
 #[derive(Debug)]
 pub struct Estimator {
-    ekf: Ekf,
-    last_stamp_ns: Option<u64>,
-    control: Vector2<f64>,
-    inputs_processed: u64,
-    inputs_refused: u64,
+    pub(crate) ekf: Ekf,
+    pub(crate) last_stamp_ns: Option<u64>,
+    pub(crate) control: Vector2<f64>,
+    pub(crate) inputs_processed: u64,
+    pub(crate) inputs_refused: u64,
 }
 
 impl Estimator {

@@ -151,6 +151,29 @@ impl EkfState {
         self.slot_of.clear();
     }
 
+    /// A state from its parts (a checkpoint): `mean` of length 3 + 2n, `cov` its square,
+    /// `ids` the n landmark ids in slot order, each once.
+    pub(crate) fn from_parts(
+        mean: DVector<f64>,
+        cov: DMatrix<f64>,
+        ids: Vec<u32>,
+    ) -> Result<Self, &'static str> {
+        let d = POSE_DIM + 2 * ids.len();
+        if mean.len() != d || cov.nrows() != d || cov.ncols() != d {
+            return Err("state dimensions do not match the landmark count");
+        }
+        let slot_of: HashMap<u32, usize> = ids.iter().enumerate().map(|(s, &id)| (id, s)).collect();
+        if slot_of.len() != ids.len() {
+            return Err("a landmark id appears twice");
+        }
+        Ok(Self {
+            mean,
+            cov,
+            ids,
+            slot_of,
+        })
+    }
+
     /// Largest |P_ij − P_ji|.
     pub fn asymmetry(&self) -> f64 {
         let n = self.dim();

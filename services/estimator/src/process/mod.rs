@@ -3,6 +3,7 @@
 //! requests between updates. Event-driven: it sleeps in a WaitSet until an input, a request or
 //! its housekeeping interval wakes it.
 
+mod checkpoint;
 mod convert;
 mod mode_server;
 mod publish;
@@ -42,6 +43,16 @@ pub struct Args {
     /// Wall-clock time a silent input stream may hold the other back, in ms.
     #[arg(long, default_value_t = 500)]
     pub stall_timeout_ms: u64,
+    /// Checkpoint file: the full filter state is written there atomically every
+    /// `--checkpoint-every` updates and on shutdown. If the file exists at start, the
+    /// estimator resumes from it (predicting across the gap with the last control it had) and
+    /// says so in its estimates; a corrupt or mismatched file is refused and the estimator
+    /// exits with the reason (delete the file to start fresh).
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// Updates (estimates) between two checkpoints.
+    #[arg(long, default_value_t = 20, value_name = "K")]
+    pub checkpoint_every: u64,
 }
 
 /// Everything the loop mutates.
@@ -59,6 +70,8 @@ pub(crate) struct Core {
     pub joined_late: bool,
     pub initialised: bool,
     pub inputs_refused: u64,
+    /// Checkpoint bookkeeping (resumed or not, the last input processed).
+    pub resume: checkpoint::Resume,
 }
 
 fn instance_id() -> u64 {
@@ -107,8 +120,43 @@ pub fn run(args: Args) -> Result<()> {
         joined_late: false,
         initialised: false,
         inputs_refused: 0,
+        resume: checkpoint::Resume::default(),
     };
-    tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
+    let mut checkpointer = args.checkpoint.as_ref().map(|path| {
+        checkpoint::Checkpointer::new(
+            path.clone(),
+            args.checkpoint_every,
+            &args.dataset,
+            args.seed,
+        )
+    });
+    if let Some(c) = &checkpointer {
+        let fresh = core
+            .scenario
+            .filter_for(args.mode, args.seed, association, None, None)?;
+        let loaded = c.load(fresh).with_context(|| {
+            format!(
+                "refusing the checkpoint {} (delete it to start fresh)",
+                c.path.display()
+            )
+        })?;
+        if let Some((body, estimator)) = loaded {
+            let writer = body.process.writer_instance;
+            checkpoint::apply(&mut core, body, estimator);
+            tracing::info!(
+                checkpoint = %c.path.display(),
+                stamp_ns = ?core.estimator.last_stamp_ns(),
+                mode = %core.estimator.ekf().mode(),
+                landmarks = core.estimator.ekf().state().landmark_count(),
+                previous_instance = writer,
+                instance = core.instance,
+                "estimator resumed from its checkpoint"
+            );
+        }
+    }
+    if !core.resume.resumed {
+        tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
+    }
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -147,7 +195,7 @@ pub fn run(args: Args) -> Result<()> {
                 mode.serve(&mut core)?;
                 publisher.update_connections();
             }
-            ports.step(&mut core, &mut publisher)
+            ports.step(&mut core, &mut publisher, checkpointer.as_mut())
         })();
         match outcome {
             Ok(()) => CallbackProgression::Continue,
@@ -161,6 +209,10 @@ pub fn run(args: Args) -> Result<()> {
         return Err(e);
     }
     let result = result.context("waitset")?;
+    if let Some(c) = checkpointer.as_mut().filter(|_| core.initialised) {
+        c.write(&core)?;
+        tracing::info!(checkpoint = %c.path.display(), written = c.written, "final checkpoint written");
+    }
     tracing::info!(
         ?result,
         processed = core.estimator.inputs_processed(),
@@ -177,13 +229,29 @@ struct Ports {
 
 impl Ports {
     /// Drains the inputs, then processes whatever the reorder buffer releases.
-    fn step(&self, core: &mut Core, publisher: &mut publish::Publisher) -> Result<()> {
+    fn step(
+        &self,
+        core: &mut Core,
+        publisher: &mut publish::Publisher,
+        mut checkpointer: Option<&mut checkpoint::Checkpointer>,
+    ) -> Result<()> {
         let now = Instant::now();
         while let Some(sample) = self.odometry.receive().context("receiving odometry")? {
-            convert::queue_odometry(core, &sample, now);
+            // History can hand a resumed estimator inputs its checkpoint already holds.
+            if !core
+                .resume
+                .already_processed(sample.stamp_ns, 0, sample.seq)
+            {
+                convert::queue_odometry(core, &sample, now);
+            }
         }
         while let Some(sample) = self.scans.receive().context("receiving scans")? {
-            convert::queue_scan(core, &sample, now);
+            if !core
+                .resume
+                .already_processed(sample.stamp_ns, 1, sample.seq)
+            {
+                convert::queue_scan(core, &sample, now);
+            }
         }
         if !core.initialised {
             convert::initialise(core, &self.truth)?;
@@ -196,13 +264,18 @@ impl Ports {
                 break;
             };
             let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
+            let stamp_ns = input.stamp_ns();
             if let Err(e) = core.estimator.process(&input) {
                 tracing::warn!("dropped an input: {e}");
                 continue;
             }
             core.last_input_seq = seq;
+            core.resume.last_input = Some((stamp_ns, u8::from(is_scan), seq));
             if is_scan {
                 publisher.publish(core)?;
+                if let Some(c) = checkpointer.as_deref_mut() {
+                    c.after_update(core)?;
+                }
             }
         }
         Ok(())

@@ -108,6 +108,9 @@ impl Publisher {
         if core.joined_late {
             e.flags |= estimate_flags::JOINED_LATE;
         }
+        if core.resume.resumed {
+            e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
+        }
         sample.send().context("sending an estimate")?;
         let _ = self.estimate_notifier.notify();
         if seq.is_multiple_of(self.state_every) {

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
-use kalmap_protocol::{Estimate, Ipc, Mode, estimate_flags, services};
+use kalmap_protocol::{Estimate, Ipc, Mode, Supervision, estimate_flags, process_state, services};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -41,6 +41,20 @@ struct EstimatorStatus {
     inputs_dropped: u64,
     steps: u64,
     landmarks: u64,
+    // --- Restarts and checkpoints (issue 8, supervision) ---
+    /// This estimator continued from its `--checkpoint` file after a restart.
+    resumed_from_checkpoint: bool,
+}
+
+/// One process of the launcher's table.
+#[derive(Debug, serde::Serialize)]
+struct SupervisedStatus {
+    name: String,
+    state: &'static str,
+    restarts: u32,
+    pid: u32,
+    /// Exit code, or −signal, of its last exit (0: none yet).
+    last_exit: i32,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -49,6 +63,8 @@ struct Status {
     nodes: NodeCounts,
     topic_rates_hz: BTreeMap<String, f64>,
     estimator: Option<EstimatorStatus>,
+    /// The launcher's processes (absent when the group was not started by `kalmap-launch`).
+    supervision: Option<Vec<SupervisedStatus>>,
 }
 
 fn nodes(domain: &str) -> Result<NodeCounts> {
@@ -90,6 +106,11 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         .subscriber_builder()
         .create()
         .context("estimates")?;
+    let supervision = services::supervision_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("supervision")?;
+    let mut table: Option<Supervision> = None;
     let window = Duration::from_secs_f64(args.window_s.max(0.05));
     let started = Instant::now();
     let mut counts = [0u64; 4];
@@ -108,6 +129,9 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         while let Some(e) = estimates.receive()? {
             counts[3] += 1;
             latest = Some((*e).clone());
+        }
+        while let Some(t) = supervision.receive()? {
+            table = Some(*t);
         }
         if node.wait(Duration::from_millis(10)).is_err() {
             break;
@@ -134,12 +158,26 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         inputs_dropped: e.inputs_dropped,
         steps: e.steps,
         landmarks: e.landmarks_total,
+        resumed_from_checkpoint: e.has_flag(estimate_flags::RESUMED_FROM_CHECKPOINT),
+    });
+    let supervision = table.map(|t| {
+        t.processes()
+            .iter()
+            .map(|p| SupervisedStatus {
+                name: p.name(),
+                state: process_state::as_str(p.state),
+                restarts: p.restarts,
+                pid: p.pid,
+                last_exit: p.last_exit,
+            })
+            .collect()
     });
     let status = Status {
         domain: args.domain,
         nodes: node_counts,
         topic_rates_hz,
         estimator,
+        supervision,
     };
     if args.json {
         println!("{}", serde_json::to_string(&status)?);
@@ -158,7 +196,13 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             "  estimator {} (instance {:x}{}): estimate {} at {} ns, {} observations used, {} rejected, {} inputs dropped, {} landmarks",
             e.mode,
             e.estimator_instance,
-            if e.joined_late { ", joined late" } else { "" },
+            if e.resumed_from_checkpoint {
+                ", resumed from checkpoint"
+            } else if e.joined_late {
+                ", joined late"
+            } else {
+                ""
+            },
             e.estimate_seq,
             e.stamp_ns,
             e.observations_used,
@@ -167,6 +211,13 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             e.landmarks
         ),
         None => println!("  estimator: no estimate seen"),
+    }
+    if let Some(table) = &status.supervision {
+        let parts: Vec<String> = table
+            .iter()
+            .map(|p| format!("{} {} (restarts {})", p.name, p.state, p.restarts))
+            .collect();
+        println!("  launcher: {}", parts.join(", "));
     }
     Ok(())
 }

@@ -26,7 +26,7 @@ impl Default for ProvisionalConfig {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Tentative {
     hits: u32,
     /// Scans since the one that created it.
@@ -36,7 +36,7 @@ struct Tentative {
 }
 
 /// The tentative landmarks.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Provisional {
     tentative: BTreeMap<u32, Tentative>,
 }

@@ -6,3 +6,4 @@ mod dense_reference;
 mod jacobians;
 mod long_run;
 mod modes;
+mod snapshot;
