@@ -6,6 +6,7 @@ mod support;
 
 mod crashes;
 mod domains;
+mod faults;
 mod late_logger;
 mod launch;
 mod logger_kill9;

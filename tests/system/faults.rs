@@ -1,0 +1,319 @@
+//! Faults under the launcher: `kill -9` of the robot, the sensor, the estimator and the logger
+//! in turn during one run. The launcher restarts each; the others never exit (same pids, no
+//! restarts); the recordings stay readable and every odometry `seq` is recorded across the
+//! robot's restart; the estimator resumes from its checkpoint (not from ground truth), keeps
+//! its estimate seqs unique, and its position error is back under the run's bound within 5 s
+//! of simulated time.
+//!
+//! A resumed estimator gets no controls from before it subscribed except the newest one
+//! (inputs have history 1), so it predicts across the gap with the last control of its
+//! checkpoint; the test checks that it did (the gap is not filled with inputs).
+
+use super::support::{Domain, Proc, read, topic, wait_until};
+use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, Supervision, estimate_flags};
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Duration;
+
+/// The group's tracking bound on sim:loop seed 1 (see tracking.rs).
+const POSITION_BOUND_M: f64 = 2.5;
+const RECOVERY_NS: u64 = 5_000_000_000;
+const CHECKPOINT_EVERY: u64 = 10;
+
+/// Reads the launcher's table and the estimates and truth live, from the test process.
+struct Watch {
+    _node: iceoryx2::prelude::Node<Ipc>,
+    table: iceoryx2::port::subscriber::Subscriber<Ipc, Supervision, ()>,
+    estimates: iceoryx2::port::subscriber::Subscriber<Ipc, Estimate, ()>,
+    truth: iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>,
+    latest: Option<Supervision>,
+    /// (stamp, seq, instance, flags, x, y, steps)
+    seen: Vec<(u64, u64, u64, u32, f64, f64, u64)>,
+    true_pose: BTreeMap<u64, (f64, f64)>,
+}
+
+impl Watch {
+    fn new(domain: &Domain) -> Self {
+        let node = kalmap_protocol::create_node(&domain.name, "faults-watch").expect("node");
+        let s = kalmap_protocol::services::supervision_service(&node).expect("service");
+        let e = kalmap_protocol::services::estimate_service(&node).expect("service");
+        let t = kalmap_protocol::services::ground_truth_service(&node).expect("service");
+        Self {
+            table: s.subscriber_builder().create().expect("subscriber"),
+            estimates: e.subscriber_builder().create().expect("subscriber"),
+            truth: t.subscriber_builder().create().expect("subscriber"),
+            _node: node,
+            latest: None,
+            seen: Vec::new(),
+            true_pose: BTreeMap::new(),
+        }
+    }
+
+    fn poll(&mut self) -> &mut Self {
+        while let Ok(Some(t)) = self.table.receive() {
+            self.latest = Some(*t);
+        }
+        while let Ok(Some(e)) = self.estimates.receive() {
+            self.seen.push((
+                e.stamp_ns,
+                e.seq,
+                e.estimator_instance,
+                e.flags,
+                e.x_m,
+                e.y_m,
+                e.steps,
+            ));
+        }
+        while let Ok(Some(g)) = self.truth.receive() {
+            self.true_pose.insert(g.stamp_ns, (g.x_m, g.y_m));
+        }
+        self
+    }
+
+    /// (pid, restarts, state) of `name`.
+    fn process(&mut self, name: &str) -> Option<(u32, u32, u32)> {
+        self.poll();
+        let t = self.latest.as_ref()?;
+        t.processes()
+            .iter()
+            .find(|p| p.name() == name)
+            .map(|p| (p.pid, p.restarts, p.state))
+    }
+
+    fn estimates(&mut self) -> usize {
+        self.poll().seen.len()
+    }
+}
+
+const NAMES: [&str; 4] = ["logger", "estimator", "sensor", "robot"];
+
+#[test]
+fn the_launcher_restarts_each_process_after_kill_9_and_nothing_is_lost() {
+    let _serial = super::support::exclusive();
+    let domain = Domain::new("flt");
+    let record = domain.path("faults{restart}.mcap");
+    let checkpoint = domain.path("estimator.ckpt");
+    let config = domain.path("group.toml");
+    let toml = format!(
+        r#"
+[launch]
+name = "faults"
+grace_period_s = 5.0
+record = "{record}"
+
+[[process]]
+name = "logger"
+bin = "kalmap-logger"
+args = ["--out", "{{record}}"]
+restart = "on-failure"
+restart_delay_s = 0.2
+
+[[process]]
+name = "estimator"
+bin = "kalmap-estimator"
+args = ["--dataset", "sim:loop", "--seed", "1", "--checkpoint", "{checkpoint}", "--checkpoint-every", "{CHECKPOINT_EVERY}"]
+restart = "on-failure"
+restart_delay_s = 0.2
+
+[[process]]
+name = "sensor"
+bin = "kalmap-sensor"
+restart = "on-failure"
+restart_delay_s = 0.2
+
+[[process]]
+name = "robot"
+bin = "kalmap-robot"
+args = ["--rate", "5"]
+restart = "on-failure"
+restart_delay_s = 0.2
+"#,
+        record = record.display(),
+        checkpoint = checkpoint.display(),
+    );
+    std::fs::write(&config, toml).expect("config");
+    let mut launcher = Proc::spawn(
+        &domain,
+        "launch",
+        "kalmap-launch",
+        &[config.to_str().expect("utf-8"), "--domain", &domain.name],
+    );
+    let mut watch = Watch::new(&domain);
+    wait_until("the group to run", Duration::from_secs(30), || {
+        watch.estimates() >= 30
+    });
+    let mut pids: BTreeMap<&str, u32> = NAMES
+        .iter()
+        .map(|&n| (n, watch.process(n).expect("in the table").0))
+        .collect();
+    let mut restarted: BTreeSet<&str> = BTreeSet::new();
+    let mut estimator_kill_at = 0;
+
+    for victim in ["robot", "sensor", "estimator", "logger"] {
+        let before = watch.estimates();
+        if victim == "estimator" {
+            estimator_kill_at = watch.seen.len();
+            // Let it write a checkpoint or two first.
+            wait_until("a checkpoint on disk", Duration::from_secs(10), || {
+                checkpoint.exists()
+            });
+        }
+        // SAFETY: kill(2) on a pid our launcher owns and still reports as running.
+        unsafe {
+            libc::kill(pids[victim] as i32, libc::SIGKILL);
+        }
+        wait_until(
+            &format!("{victim} restarted"),
+            Duration::from_secs(15),
+            || {
+                watch.process(victim).is_some_and(|(pid, restarts, state)| {
+                    restarts == 1 && state == 0 && pid != pids[victim]
+                })
+            },
+        );
+        restarted.insert(victim);
+        pids.insert(victim, watch.process(victim).expect("listed").0);
+        wait_until(
+            &format!("estimates after {victim} came back"),
+            Duration::from_secs(20),
+            || watch.estimates() >= before + 40,
+        );
+        for other in NAMES.iter().filter(|n| **n != victim) {
+            let (pid, restarts, state) = watch.process(other).expect("listed");
+            assert_eq!(state, 0, "{other} still running after {victim} was killed");
+            assert_eq!(pid, pids[other], "{other} kept its pid");
+            assert_eq!(
+                restarts,
+                u32::from(restarted.contains(other)),
+                "{other} was not restarted because of {victim}"
+            );
+        }
+    }
+
+    let mut status = Proc::spawn(
+        &domain,
+        "status",
+        "kalmap",
+        &["status", "--json", "--window-s", "0.5"],
+    );
+    assert!(
+        status.wait(Duration::from_secs(10)).success(),
+        "status: {}",
+        status.log()
+    );
+    let log = status.log();
+    let line = log
+        .lines()
+        .find(|l| l.starts_with('{'))
+        .expect("status JSON");
+    let status: serde_json::Value = serde_json::from_str(line).expect("JSON");
+    assert_eq!(
+        status["estimator"]["resumed_from_checkpoint"], true,
+        "{status}"
+    );
+    assert_eq!(status["estimator"]["joined_late"], false, "{status}");
+    for name in NAMES {
+        let row = status["supervision"]
+            .as_array()
+            .and_then(|t| t.iter().find(|p| p["name"] == name))
+            .unwrap_or_else(|| panic!("{name} in the status table: {status}"));
+        assert_eq!(row["restarts"], 1, "{name}: {row}");
+        assert_eq!(row["state"], "running", "{name}: {row}");
+    }
+
+    launcher.signal(libc::SIGINT);
+    let exit = launcher.wait(Duration::from_secs(40));
+    assert_eq!(exit.code(), Some(130), "launcher: {}", launcher.log());
+    watch.poll();
+
+    // The estimator: the instance after the kill resumed from its checkpoint.
+    let seen = &watch.seen;
+    let old = seen[estimator_kill_at.saturating_sub(1)];
+    let resumed: Vec<_> = seen
+        .iter()
+        .filter(|e| e.3 & estimate_flags::RESUMED_FROM_CHECKPOINT != 0)
+        .copied()
+        .collect();
+    let first = *resumed
+        .first()
+        .expect("estimates from the resumed estimator");
+    assert!(
+        resumed
+            .iter()
+            .all(|e| e.3 & estimate_flags::JOINED_LATE == 0),
+        "resumed, not re-initialised from ground truth"
+    );
+    assert_ne!(first.2, old.2, "a new estimator instance");
+    let last_old_seq = seen
+        .iter()
+        .filter(|e| e.2 == old.2)
+        .map(|e| e.1)
+        .max()
+        .expect("old estimates");
+    assert!(
+        first.1 > last_old_seq,
+        "seqs stay unique: resumed at {} after {last_old_seq}",
+        first.1
+    );
+    // It predicted across the gap instead of processing inputs it never got: far fewer
+    // filter steps than two per tick (odometry + scan) of the gap.
+    let last_old = seen.iter().rev().find(|e| e.2 == old.2).expect("old");
+    let gap_ticks = (first.0 - last_old.0) / 100_000_000;
+    let t0 = seen[0].0;
+    eprintln!(
+        "estimator gap: last estimate of the old instance at {:.1} s, first resumed at {:.1} s ({gap_ticks} ticks), steps {} -> {}",
+        (last_old.0 - t0) as f64 * 1e-9,
+        (first.0 - t0) as f64 * 1e-9,
+        last_old.6,
+        first.6
+    );
+    assert!(gap_ticks >= 1, "the kill left a gap");
+    assert!(
+        first.6 < last_old.6 + gap_ticks,
+        "the missed controls were not processed (history holds only the newest)"
+    );
+    let mut worst_after = 0.0_f64;
+    let mut worst_before = 0.0_f64;
+    for e in &resumed {
+        let Some(&(x, y)) = watch.true_pose.get(&e.0) else {
+            continue;
+        };
+        let error = (e.4 - x).hypot(e.5 - y);
+        if e.0 < first.0 + RECOVERY_NS {
+            worst_before = worst_before.max(error);
+        } else {
+            worst_after = worst_after.max(error);
+        }
+    }
+    eprintln!(
+        "resumed estimator: worst position error {worst_before:.3} m in its first 5 s, {worst_after:.3} m after (bound {POSITION_BOUND_M} m)"
+    );
+    assert!(
+        resumed.iter().any(|e| e.0 >= first.0 + RECOVERY_NS),
+        "ran 5 s past the resume"
+    );
+    assert!(
+        worst_after < POSITION_BOUND_M,
+        "position error {worst_after:.3} m more than 5 s after the resume"
+    );
+
+    // The recordings: the first (killed) readable up to its last chunk, the second finished.
+    let first_rec = read(&domain.path("faults.mcap"));
+    let second_rec = read(&domain.path("faults-restart1.mcap"));
+    assert!(
+        second_rec.complete,
+        "the restarted logger finished its file"
+    );
+    let odometry: Vec<Odometry> = topic(&first_rec, "/kalmap/odometry");
+    let seqs: BTreeSet<u64> = odometry.iter().map(|o| o.seq).collect();
+    let max = *seqs.last().expect("odometry recorded");
+    assert_eq!(
+        seqs.len() as u64,
+        max + 1,
+        "every odometry seq 0..={max} recorded across the robot's restart"
+    );
+    let second_estimates: Vec<Estimate> = topic(&second_rec, "/kalmap/estimate");
+    assert!(
+        second_estimates.len() > 20,
+        "the restarted logger recorded estimates"
+    );
+}
