@@ -274,3 +274,62 @@ fn missing_binary_of_required_process_fails() {
         "started ones are stopped: {events:?}"
     );
 }
+
+#[test]
+fn restart_delay_doubles_and_children_learn_their_restart_count() {
+    let flaky = r#"
+[[process]]
+name = "flaky"
+bin = "sh"
+args = ["-c", "echo \"$KALMAP_RESTART x{restart} $(date +%s.%N)\" >> \"$LOG\"; exit 3"]
+env = { LOG = "@LOG@" }
+restart = "on-failure"
+max_restarts = 3
+restart_delay_s = 0.2
+"#;
+    let mut l = Launcher::start(&format!("{HEADER}{flaky}"), &[]);
+    let st = l.wait(Duration::from_secs(20));
+    assert_eq!(st.code(), Some(1), "failed for good after the restarts");
+    let lines = l.events();
+    let fields: Vec<Vec<&str>> = lines.iter().map(|l| l.split(' ').collect()).collect();
+    let tags: Vec<(&str, &str)> = fields.iter().map(|f| (f[0], f[1])).collect();
+    assert_eq!(
+        tags,
+        [
+            ("0", "x"),
+            ("1", "x-restart1"),
+            ("2", "x-restart2"),
+            ("3", "x-restart3")
+        ],
+        "KALMAP_RESTART and {{restart}} per start: {lines:?}"
+    );
+    let at: Vec<f64> = fields
+        .iter()
+        .map(|f| f[2].parse().expect("a time"))
+        .collect();
+    for (k, w) in at.windows(2).enumerate() {
+        let wanted = 0.2 * f64::from(1u32 << k);
+        assert!(
+            w[1] - w[0] >= wanted - 0.01,
+            "restart {} came {:.3} s after the exit, back-off is {wanted} s",
+            k + 1,
+            w[1] - w[0]
+        );
+    }
+}
+
+#[test]
+fn restart_never_leaves_a_failed_child_down() {
+    let flaky = r#"
+[[process]]
+name = "flaky"
+bin = "sh"
+args = ["-c", "echo run >> \"$LOG\"; exit 3"]
+env = { LOG = "@LOG@" }
+restart = "never"
+"#;
+    let mut l = Launcher::start(&format!("{HEADER}{flaky}"), &[]);
+    let st = l.wait(Duration::from_secs(10));
+    assert_eq!(st.code(), Some(1), "a required child failed");
+    assert_eq!(l.events(), ["run"], "not restarted");
+}
