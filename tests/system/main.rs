@@ -14,4 +14,5 @@ mod mode_switch;
 mod recording_group;
 mod recordings;
 mod replay;
+mod soak;
 mod tracking;
