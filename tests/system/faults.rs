@@ -316,4 +316,41 @@ restart_delay_s = 0.2
         second_estimates.len() > 20,
         "the restarted logger recorded estimates"
     );
+
+    // The checkpoint written on shutdown is refused by an estimator of another seed, and a
+    // damaged copy by any: with the reason, before anything runs.
+    let good = std::fs::read(&checkpoint).expect("the final checkpoint");
+    let damaged = domain.path("damaged.ckpt");
+    let mut bytes = good.clone();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x10;
+    std::fs::write(&damaged, &bytes).expect("write");
+    for (file, seed, why) in [
+        (&checkpoint, "2", "seed 1"),
+        (&damaged, "1", "checksum mismatch"),
+    ] {
+        let mut e = Proc::spawn(
+            &domain,
+            "refusing-estimator",
+            "kalmap-estimator",
+            &[
+                "--seed",
+                seed,
+                "--checkpoint",
+                file.to_str().expect("utf-8"),
+            ],
+        );
+        let st = e.wait(Duration::from_secs(20));
+        let log = e.log();
+        assert!(!st.success(), "refused: {log}");
+        assert!(
+            log.contains("refusing the checkpoint") && log.contains(why),
+            "says why ({why}): {log}"
+        );
+    }
+    assert_eq!(
+        std::fs::read(&checkpoint).expect("still there"),
+        good,
+        "left as it was"
+    );
 }

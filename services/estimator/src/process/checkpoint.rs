@@ -194,6 +194,7 @@ pub struct Checkpointer {
     seed: u64,
     updates: u64,
     pub written: u64,
+    pub failed: u64,
 }
 
 impl Checkpointer {
@@ -205,6 +206,7 @@ impl Checkpointer {
             seed,
             updates: 0,
             written: 0,
+            failed: 0,
         }
     }
 
@@ -236,13 +238,16 @@ impl Checkpointer {
         Ok(())
     }
 
-    /// After every update (published estimate): every K-th one is checkpointed.
-    pub fn after_update(&mut self, core: &Core) -> Result<()> {
+    /// After every update (published estimate): every K-th one is checkpointed. A failed
+    /// write (disk full) is reported and the estimator goes on: the previous file is intact.
+    pub fn after_update(&mut self, core: &Core) {
         self.updates += 1;
-        if self.updates.is_multiple_of(self.every) {
-            self.write(core)?;
+        if self.updates.is_multiple_of(self.every)
+            && let Err(e) = self.write(core)
+        {
+            self.failed += 1;
+            tracing::warn!(failed = self.failed, "checkpoint not written: {e:#}");
         }
-        Ok(())
     }
 
     /// Loads `path` if it exists. `Ok(None)`: no file, start fresh. `Err`: a file that cannot

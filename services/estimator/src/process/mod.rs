@@ -274,7 +274,7 @@ impl Ports {
             if is_scan {
                 publisher.publish(core)?;
                 if let Some(c) = checkpointer.as_deref_mut() {
-                    c.after_update(core)?;
+                    c.after_update(core);
                 }
             }
         }
