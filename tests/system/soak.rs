@@ -116,12 +116,16 @@ fn check(header: &StateHeader, payload: &[f64], rss_kib: u64) -> Check {
     }
 }
 
-/// Per raw topic and publisher: the seqs recorded must be 0..=max with none missing.
-fn seq_completeness(path: &std::path::Path) -> BTreeMap<String, (u64, u64)> {
+/// Per raw topic: the distinct seqs recorded and the largest (complete: count = max + 1),
+/// and the estimator's own drop count from its last estimate.
+fn seq_completeness(path: &std::path::Path) -> (BTreeMap<String, (u64, u64)>, u64) {
     #[derive(serde::Deserialize)]
     struct Seq {
         seq: u64,
+        #[serde(default)]
+        inputs_dropped: u64,
     }
+    let mut dropped = 0;
     let bytes = std::fs::read(path).expect("recording");
     let mut seqs: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("a finished MCAP file") {
@@ -131,16 +135,21 @@ fn seq_completeness(path: &std::path::Path) -> BTreeMap<String, (u64, u64)> {
             continue;
         }
         let s: Seq = serde_json::from_slice(&m.data).expect("a seq");
+        if topic == "/kalmap/estimate" {
+            dropped = dropped.max(s.inputs_dropped);
+        }
         seqs.entry(topic.clone()).or_default().push(s.seq);
     }
-    seqs.into_iter()
+    let seqs = seqs
+        .into_iter()
         .map(|(topic, mut s)| {
             s.sort_unstable();
             s.dedup();
             let max = s.last().copied().unwrap_or(0);
             (topic, (s.len() as u64, max))
         })
-        .collect()
+        .collect();
+    (seqs, dropped)
 }
 
 #[test]
@@ -257,7 +266,7 @@ fn soak_at_rate_max_with_many_landmarks() {
         .find(|c| c.landmarks as usize == n)
         .map_or(rss_start, |c| c.rss_kib);
     let last = checks.last().map_or(rss_end, |c| c.rss_kib);
-    let seqs = seq_completeness(&recording);
+    let (seqs, inputs_dropped) = seq_completeness(&recording);
     eprintln!(
         "soak: {sim_s} s simulated, {n} landmarks, {wall_s:.0} s wall, {} checks",
         checks.len()
@@ -269,6 +278,9 @@ fn soak_at_rate_max_with_many_landmarks() {
     for (topic, (count, max)) in &seqs {
         eprintln!("soak: {topic}: {count} distinct seqs recorded, max {max}");
     }
+    eprintln!(
+        "soak: inputs the estimator dropped (its last estimate's inputs_dropped): {inputs_dropped}"
+    );
     assert_eq!(worst_asym, 0.0, "P exactly symmetric at every check");
     assert!(min_eig >= 0.0, "smallest eigenvalue {min_eig:e}");
     assert!(
