@@ -13,6 +13,7 @@ export KALMAP_SOAK_SIM_S="${1:-3600}"
 export KALMAP_SOAK_LANDMARKS="${2:-500}"
 cargo build --release --workspace --bins
 cargo test --release --test system --no-run
+mkdir -p runs
 echo "soak: load $(uptime)"
 flock /tmp/kalmap-systest.lock \
-    cargo test --release --test system soak -- --ignored --nocapture 2>&1 | tee soak.log
+    cargo test --release --test system soak -- --ignored --nocapture 2>&1 | tee "runs/soak-$(date -u +%Y%m%d-%H%M%S).log"
