@@ -6,6 +6,7 @@ mod support;
 
 mod crashes;
 mod domains;
+mod faults;
 mod late_logger;
 mod launch;
 mod logger_kill9;
@@ -13,5 +14,6 @@ mod mode_switch;
 mod recording_group;
 mod recordings;
 mod replay;
+mod soak;
 mod tracking;
 mod validation;

@@ -14,6 +14,7 @@ pub mod map;
 pub mod motion;
 pub mod observation;
 pub mod pipeline;
+pub mod snapshot;
 pub mod state;
 
 pub use association::{AssociationConfig, AssociationMethod, Fate};
@@ -21,3 +22,4 @@ pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UNKNOWN_ID, Upd
 pub use health::{Health, HealthConfig, HealthMonitor, HealthStatus};
 pub use map::{LandmarkMap, MapLandmark};
 pub use pipeline::{Estimator, Input};
+pub use snapshot::{EstimatorSnapshot, SnapshotError};

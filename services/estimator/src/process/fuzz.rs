@@ -284,6 +284,7 @@ fn core(mode: Mode, method: AssociationMethod) -> Core {
         initialised: true,
         limits: limits(),
         rejections: Rejections::default(),
+        resume: super::checkpoint::Resume::default(),
     }
 }
 

@@ -3,6 +3,7 @@
 //! requests between updates. Event-driven: it sleeps in a WaitSet until an input, a request or
 //! its housekeeping interval wakes it.
 
+mod checkpoint;
 mod convert;
 #[cfg(test)]
 mod fuzz;
@@ -48,6 +49,16 @@ pub struct Args {
     pub stall_timeout_ms: u64,
     #[command(flatten)]
     pub limits: limits::InputLimits,
+    /// Checkpoint file: the full filter state is written there atomically every
+    /// `--checkpoint-every` updates and on shutdown. If the file exists at start, the
+    /// estimator resumes from it (predicting across the gap with the last control it had) and
+    /// says so in its estimates; a corrupt or mismatched file is refused and the estimator
+    /// exits with the reason (delete the file to start fresh).
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// Updates (estimates) between two checkpoints.
+    #[arg(long, default_value_t = 20, value_name = "K")]
+    pub checkpoint_every: u64,
 }
 
 /// Everything the loop mutates.
@@ -67,6 +78,8 @@ pub(crate) struct Core {
     /// What inputs may be, and what was refused.
     pub limits: limits::InputLimits,
     pub rejections: rejections::Rejections,
+    /// Checkpoint bookkeeping (resumed or not, the last input processed).
+    pub resume: checkpoint::Resume,
 }
 
 fn instance_id() -> u64 {
@@ -117,8 +130,43 @@ pub fn run(args: Args) -> Result<()> {
         initialised: false,
         limits: args.limits,
         rejections: rejections::Rejections::default(),
+        resume: checkpoint::Resume::default(),
     };
-    tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
+    let mut checkpointer = args.checkpoint.as_ref().map(|path| {
+        checkpoint::Checkpointer::new(
+            path.clone(),
+            args.checkpoint_every,
+            &args.dataset,
+            args.seed,
+        )
+    });
+    if let Some(c) = &checkpointer {
+        let fresh = core
+            .scenario
+            .filter_for(args.mode, args.seed, association, None, None)?;
+        let loaded = c.load(fresh).with_context(|| {
+            format!(
+                "refusing the checkpoint {} (delete it to start fresh)",
+                c.path.display()
+            )
+        })?;
+        if let Some((body, estimator)) = loaded {
+            let writer = body.process.writer_instance;
+            checkpoint::apply(&mut core, body, estimator);
+            tracing::info!(
+                checkpoint = %c.path.display(),
+                stamp_ns = ?core.estimator.last_stamp_ns(),
+                mode = %core.estimator.ekf().mode(),
+                landmarks = core.estimator.ekf().state().landmark_count(),
+                previous_instance = writer,
+                instance = core.instance,
+                "estimator resumed from its checkpoint"
+            );
+        }
+    }
+    if !core.resume.resumed {
+        tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
+    }
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -157,7 +205,7 @@ pub fn run(args: Args) -> Result<()> {
                 mode.serve(&mut core)?;
                 publisher.update_connections();
             }
-            ports.step(&mut core, &mut publisher)
+            ports.step(&mut core, &mut publisher, checkpointer.as_mut())
         })();
         match outcome {
             Ok(()) => CallbackProgression::Continue,
@@ -171,6 +219,10 @@ pub fn run(args: Args) -> Result<()> {
         return Err(e);
     }
     let result = result.context("waitset")?;
+    if let Some(c) = checkpointer.as_mut().filter(|_| core.initialised) {
+        c.write(&core)?;
+        tracing::info!(checkpoint = %c.path.display(), written = c.written, "final checkpoint written");
+    }
     tracing::info!(
         ?result,
         processed = core.estimator.inputs_processed(),
@@ -187,13 +239,29 @@ struct Ports {
 
 impl Ports {
     /// Drains the inputs, then processes whatever the reorder buffer releases.
-    fn step(&self, core: &mut Core, publisher: &mut publish::Publisher) -> Result<()> {
+    fn step(
+        &self,
+        core: &mut Core,
+        publisher: &mut publish::Publisher,
+        mut checkpointer: Option<&mut checkpoint::Checkpointer>,
+    ) -> Result<()> {
         let now = Instant::now();
         while let Some(sample) = self.odometry.receive().context("receiving odometry")? {
-            convert::queue_odometry(core, &sample, now);
+            // History can hand a resumed estimator inputs its checkpoint already holds.
+            if !core
+                .resume
+                .already_processed(sample.stamp_ns, 0, sample.seq)
+            {
+                convert::queue_odometry(core, &sample, now);
+            }
         }
         while let Some(sample) = self.scans.receive().context("receiving scans")? {
-            convert::queue_scan(core, &sample, now);
+            if !core
+                .resume
+                .already_processed(sample.stamp_ns, 1, sample.seq)
+            {
+                convert::queue_scan(core, &sample, now);
+            }
         }
         if !core.initialised {
             convert::initialise(core, &self.truth)?;
@@ -206,6 +274,7 @@ impl Ports {
                 break;
             };
             let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
+            let stamp_ns = input.stamp_ns();
             if let Err(e) = core.estimator.process(&input) {
                 // Cannot happen after the reorder buffer; counted like any late input.
                 let reason = kalmap_protocol::Rejection::StampTooOld;
@@ -214,8 +283,12 @@ impl Ports {
                 continue;
             }
             core.last_input_seq = seq;
+            core.resume.last_input = Some((stamp_ns, u8::from(is_scan), seq));
             if is_scan {
                 publisher.publish(core)?;
+                if let Some(c) = checkpointer.as_deref_mut() {
+                    c.after_update(core);
+                }
             }
         }
         Ok(())

@@ -132,6 +132,9 @@ impl Publisher {
         }
         e.rejected = *core.rejections.counts();
         e.health = health_report(&core.estimator.health());
+        if core.resume.resumed {
+            e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
+        }
         sample.send().context("sending an estimate")?;
         let _ = self.estimate_notifier.notify();
         if seq.is_multiple_of(self.state_every) {

@@ -5,7 +5,8 @@ use anyhow::{Context, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use kalmap_protocol::{
-    Estimate, HealthReport, Ipc, Mode, Rejection, RejectionCounts, estimate_flags, services,
+    Estimate, HealthReport, Ipc, Mode, Rejection, RejectionCounts, Supervision, estimate_flags,
+    process_state, services,
 };
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -48,6 +49,9 @@ struct EstimatorStatus {
     rejected: BTreeMap<&'static str, u64>,
     health: HealthStatus,
     // --- end of validation and health ---
+    // --- Restarts and checkpoints (issue 8, supervision) ---
+    /// This estimator continued from its `--checkpoint` file after a restart.
+    resumed_from_checkpoint: bool,
 }
 
 /// The estimator's windowed NIS test, as `kalmap status` shows it.
@@ -115,12 +119,25 @@ fn print_validation_and_health(e: &EstimatorStatus) {
     }
 }
 
+/// One process of the launcher's table.
+#[derive(Debug, serde::Serialize)]
+struct SupervisedStatus {
+    name: String,
+    state: &'static str,
+    restarts: u32,
+    pid: u32,
+    /// Exit code, or −signal, of its last exit (0: none yet).
+    last_exit: i32,
+}
+
 #[derive(Debug, serde::Serialize)]
 struct Status {
     domain: String,
     nodes: NodeCounts,
     topic_rates_hz: BTreeMap<String, f64>,
     estimator: Option<EstimatorStatus>,
+    /// The launcher's processes (absent when the group was not started by `kalmap-launch`).
+    supervision: Option<Vec<SupervisedStatus>>,
 }
 
 fn nodes(domain: &str) -> Result<NodeCounts> {
@@ -162,6 +179,11 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         .subscriber_builder()
         .create()
         .context("estimates")?;
+    let supervision = services::supervision_service(&node)?
+        .subscriber_builder()
+        .create()
+        .context("supervision")?;
+    let mut table: Option<Supervision> = None;
     let window = Duration::from_secs_f64(args.window_s.max(0.05));
     let started = Instant::now();
     let mut counts = [0u64; 4];
@@ -180,6 +202,9 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         while let Some(e) = estimates.receive()? {
             counts[3] += 1;
             latest = Some((*e).clone());
+        }
+        while let Some(t) = supervision.receive()? {
+            table = Some(*t);
         }
         if node.wait(Duration::from_millis(10)).is_err() {
             break;
@@ -208,12 +233,26 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         landmarks: e.landmarks_total,
         rejected: rejected(&e.rejected),
         health: health_status(&e.health),
+        resumed_from_checkpoint: e.has_flag(estimate_flags::RESUMED_FROM_CHECKPOINT),
+    });
+    let supervision = table.map(|t| {
+        t.processes()
+            .iter()
+            .map(|p| SupervisedStatus {
+                name: p.name(),
+                state: process_state::as_str(p.state),
+                restarts: p.restarts,
+                pid: p.pid,
+                last_exit: p.last_exit,
+            })
+            .collect()
     });
     let status = Status {
         domain: args.domain,
         nodes: node_counts,
         topic_rates_hz,
         estimator,
+        supervision,
     };
     if args.json {
         println!("{}", serde_json::to_string(&status)?);
@@ -232,7 +271,13 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             "  estimator {} (instance {:x}{}): estimate {} at {} ns, {} observations used, {} rejected, {} inputs dropped, {} landmarks",
             e.mode,
             e.estimator_instance,
-            if e.joined_late { ", joined late" } else { "" },
+            if e.resumed_from_checkpoint {
+                ", resumed from checkpoint"
+            } else if e.joined_late {
+                ", joined late"
+            } else {
+                ""
+            },
             e.estimate_seq,
             e.stamp_ns,
             e.observations_used,
@@ -244,6 +289,13 @@ pub fn execute(args: StatusArgs) -> Result<()> {
     }
     if let Some(e) = &status.estimator {
         print_validation_and_health(e);
+    }
+    if let Some(table) = &status.supervision {
+        let parts: Vec<String> = table
+            .iter()
+            .map(|p| format!("{} {} (restarts {})", p.name, p.state, p.restarts))
+            .collect();
+        println!("  launcher: {}", parts.join(", "));
     }
     Ok(())
 }

@@ -7,3 +7,4 @@ mod iterated;
 mod jacobians;
 mod long_run;
 mod modes;
+mod snapshot;
