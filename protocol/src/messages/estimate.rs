@@ -82,8 +82,11 @@ pub struct Estimate {
     pub landmarks_total: u64,
     // --- Input validation and health (issue 8) ---
     /// Refused inputs, observations and mode requests, per reason, since the start.
+    /// (Absent in recordings made before it existed: read as zeros.)
+    #[serde(default)]
     pub rejected: RejectionCounts,
     /// Windowed NIS test over the innovations: ok, degraded or lost.
+    #[serde(default)]
     pub health: HealthReport,
     // --- end of validation and health ---
     pub landmarks: StaticVec<LandmarkEstimate, MAX_LANDMARKS>,

@@ -258,7 +258,12 @@ mod tests {
             "landmarks": [{"landmark_id": 1, "x_m": 0.0, "y_m": 0.0, "cov_m2": [0.0, 0.0, 0.0, 0.0]}],
         }))
         .expect("estimate from json");
-        check(super::estimate(), v(serde_json::to_value(&*est)));
+        let est_json = v(serde_json::to_value(&*est));
+        check(super::estimate(), est_json.clone());
+        // A recording from before the validation fields reads them as zeros; both blocks
+        // match their schemas.
+        check(super::rejected(), est_json["rejected"].clone());
+        check(super::health(), est_json["health"].clone());
         let lm = v(serde_json::to_value(est.landmarks[0]));
         check(
             super::estimate()["properties"]["landmarks"]["items"].clone(),
