@@ -1,7 +1,7 @@
 //! Bad input across process boundaries: a test process plays robot and sensor and sends
 //! malformed odometry and observations to a real estimator; `kalmap status` counts each
 //! refusal under its reason, the good part of every scan is still used, health stays `ok`, and
-//! a mode request naming a missing file is refused with the reason.
+//! a mode request naming a malformed map is refused with the reason.
 
 use super::support::{Domain, Proc, wait_until};
 use iceoryx2::prelude::PortFactory;
@@ -124,28 +124,28 @@ fn malformed_inputs_are_counted_per_reason_in_status() {
         "{status}"
     );
 
+    let bad_map = domain.path("bad_map.txt");
+    std::fs::write(&bad_map, "1 0 0 0.01 0 0.01\n2 0 zero 0.01 0 0.01\n").expect("write");
+    let bad_map = std::fs::canonicalize(&bad_map).expect("path");
+    let bad_map = bad_map.to_str().expect("utf-8");
     let mut mode = Proc::spawn(
         &domain,
         "mode",
         "kalmap",
-        &[
-            "mode",
-            "localization",
-            "--map",
-            "/nonexistent/map.txt",
-            "--json",
-        ],
+        &["mode", "localization", "--map", bad_map, "--json"],
     );
     assert!(!mode.wait(Duration::from_secs(10)).success(), "refused");
     let log = mode.log();
     assert!(
-        log.contains("unreadable_file: cannot read map file /nonexistent/map.txt"),
+        log.contains(&format!(
+            "malformed_file: {bad_map}:2: \\\"zero\\\" is not a number"
+        )),
         "{log}"
     );
     // The counters travel in the estimates: one more scan publishes one.
     send(TICKS);
     wait_until("the refusal is counted", Duration::from_secs(10), || {
-        status_json()["estimator"]["rejected"]["unreadable_file"] == 1
+        status_json()["estimator"]["rejected"]["malformed_file"] == 1
     });
     drop(odo_pub);
     drop(scan_pub);
