@@ -61,14 +61,14 @@ impl Drop for Logger {
     }
 }
 
-fn wait_for_subscriber<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
-    svc: &services::PubSub<T>,
-) {
+/// Waits until the logger's subscriber of a service is there (messages sent before it
+/// connects only arrive through the history, which some services keep short).
+fn wait_for_subscriber(what: &str, subscribers: impl Fn() -> usize) {
     let t0 = Instant::now();
-    while svc.dynamic_config().number_of_subscribers() == 0 {
+    while subscribers() == 0 {
         assert!(
             t0.elapsed() < Duration::from_secs(10),
-            "logger never subscribed"
+            "logger never subscribed to {what}"
         );
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -86,24 +86,18 @@ fn records_all_topics_and_finishes_on_sigint() {
     {
         let node = create_node(dom.name(), "test-pub").expect("node");
         let odo = services::odometry_service(&node).expect("odometry");
+        let gt = services::ground_truth_service(&node).expect("gt");
+        let scan = services::scan_service(&node).expect("scan");
+        let state = services::state_service(&node).expect("state");
         let odo_pub = odo.publisher_builder().create().expect("pub");
         let odo_ev = notifier(services::odometry_events(&node).expect("ev"));
-        let gt_pub = services::ground_truth_service(&node)
-            .expect("gt")
-            .publisher_builder()
-            .create()
-            .expect("pub");
+        let gt_pub = gt.publisher_builder().create().expect("pub");
         let gt_ev = notifier(services::ground_truth_events(&node).expect("ev"));
-        let scan_pub = services::scan_service(&node)
-            .expect("scan")
-            .publisher_builder()
-            .create()
-            .expect("pub");
+        let scan_pub = scan.publisher_builder().create().expect("pub");
         let scan_ev = notifier(services::scan_events(&node).expect("ev"));
         let est = services::estimate_service(&node).expect("est");
         let est_pub = est.publisher_builder().create().expect("pub");
-        let state_pub = services::state_service(&node)
-            .expect("state")
+        let state_pub = state
             .publisher_builder()
             .initial_max_slice_len(state_len(2))
             .create()
@@ -124,8 +118,13 @@ fn records_all_topics_and_finishes_on_sigint() {
         e.send().expect("send estimate");
 
         let logger = Logger::start(dom.name(), &out);
-        wait_for_subscriber(&odo);
-        wait_for_subscriber(&est);
+        wait_for_subscriber("odometry", || odo.dynamic_config().number_of_subscribers());
+        wait_for_subscriber("ground truth", || {
+            gt.dynamic_config().number_of_subscribers()
+        });
+        wait_for_subscriber("scans", || scan.dynamic_config().number_of_subscribers());
+        wait_for_subscriber("estimates", || est.dynamic_config().number_of_subscribers());
+        wait_for_subscriber("state", || state.dynamic_config().number_of_subscribers());
         // What an idle estimator must do each cycle so late joiners get the history.
         est_pub.update_connections().expect("update connections");
 
@@ -242,10 +241,13 @@ fn sigterm_finishes_and_kill9_keeps_flushed_data() {
         {
             let node = create_node(dom.name(), "test-pub").expect("node");
             let odo = services::odometry_service(&node).expect("odometry");
+            let gt = services::ground_truth_service(&node).expect("gt");
+            let scan = services::scan_service(&node).expect("scan");
+            let state = services::state_service(&node).expect("state");
             let odo_pub = odo.publisher_builder().create().expect("pub");
             let odo_ev = notifier(services::odometry_events(&node).expect("ev"));
             let logger = Logger::start(dom.name(), &out);
-            wait_for_subscriber(&odo);
+            wait_for_subscriber("odometry", || odo.dynamic_config().number_of_subscribers());
             for seq in 0..10u64 {
                 odo_pub
                     .send_copy(Odometry {
