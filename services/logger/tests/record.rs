@@ -241,9 +241,6 @@ fn sigterm_finishes_and_kill9_keeps_flushed_data() {
         {
             let node = create_node(dom.name(), "test-pub").expect("node");
             let odo = services::odometry_service(&node).expect("odometry");
-            let gt = services::ground_truth_service(&node).expect("gt");
-            let scan = services::scan_service(&node).expect("scan");
-            let state = services::state_service(&node).expect("state");
             let odo_pub = odo.publisher_builder().create().expect("pub");
             let odo_ev = notifier(services::odometry_events(&node).expect("ev"));
             let logger = Logger::start(dom.name(), &out);
