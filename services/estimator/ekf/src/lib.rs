@@ -8,6 +8,7 @@
 pub mod angle;
 pub mod association;
 pub mod chi2;
+pub mod covariance;
 pub mod filter;
 pub mod map;
 pub mod motion;

@@ -1,9 +1,11 @@
 //! The joint Gaussian: robot pose followed by landmark blocks, and the id registry.
 //!
-//! Layout: `x = [x, y, θ, l₁x, l₁y, l₂x, l₂y, …]`, `P` the matching covariance. Landmark slot `k`
-//! occupies indices `3 + 2k` and `4 + 2k`. Slots are assigned in the order landmarks enter.
+//! Layout: `x = [x, y, θ, l₁x, l₁y, l₂x, l₂y, …]`, `P` the matching covariance (stored as its
+//! lower triangle, [`SymmetricCov`]). Landmark slot `k` occupies indices `3 + 2k` and `4 + 2k`.
+//! Slots are assigned in the order landmarks enter.
 
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Vector2, Vector3};
+pub use crate::covariance::SymmetricCov;
+use nalgebra::{DVector, Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 use std::collections::HashMap;
 
 /// Dimension of the robot pose block.
@@ -13,15 +15,19 @@ pub const POSE_DIM: usize = 3;
 #[derive(Debug, Clone, PartialEq)]
 pub struct EkfState {
     pub(crate) mean: DVector<f64>,
-    pub(crate) cov: DMatrix<f64>,
+    pub(crate) cov: SymmetricCov,
     ids: Vec<u32>,
     slot_of: HashMap<u32, usize>,
 }
 
 impl EkfState {
     pub fn new(pose: Vector3<f64>, pose_cov: Matrix3<f64>) -> Self {
-        let mut cov = DMatrix::zeros(POSE_DIM, POSE_DIM);
-        cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&pose_cov);
+        let mut cov = SymmetricCov::zeros(POSE_DIM, POSE_DIM);
+        for r in 0..POSE_DIM {
+            for c in 0..=r {
+                cov.set(r, c, 0.5 * (pose_cov[(r, c)] + pose_cov[(c, r)]));
+            }
+        }
         Self {
             mean: DVector::from_column_slice(pose.as_slice()),
             cov,
@@ -58,7 +64,7 @@ impl EkfState {
     }
 
     pub fn pose_cov(&self) -> Matrix3<f64> {
-        self.cov.fixed_view::<3, 3>(0, 0).into_owned()
+        self.cov.block::<3, 3>(0, 0)
     }
 
     /// Mean and 2×2 marginal covariance of landmark `id`.
@@ -66,7 +72,7 @@ impl EkfState {
         let i = self.landmark_index(id)?;
         Some((
             self.mean.fixed_rows::<2>(i).into_owned(),
-            self.cov.fixed_view::<2, 2>(i, i).into_owned(),
+            self.cov.block::<2, 2>(i, i),
         ))
     }
 
@@ -77,7 +83,7 @@ impl EkfState {
             (
                 id,
                 self.mean.fixed_rows::<2>(i).into_owned(),
-                self.cov.fixed_view::<2, 2>(i, i).into_owned(),
+                self.cov.block::<2, 2>(i, i),
             )
         })
     }
@@ -86,38 +92,60 @@ impl EkfState {
         &self.mean
     }
 
-    pub fn cov(&self) -> &DMatrix<f64> {
+    /// P (symmetric; index it with `(row, col)`, or `to_dense()` for a full copy).
+    pub fn cov(&self) -> &SymmetricCov {
         &self.cov
     }
 
-    /// Appends landmark `id`: mean `position`, its covariance `cov_ll` and its cross-covariance
-    /// `cross` with every existing state element (2 × N). Returns the new landmark's index.
+    /// Makes room for `landmarks` in total, so adding one up to there costs O(N) instead of a
+    /// reallocation.
+    pub fn reserve_landmarks(&mut self, landmarks: usize) {
+        self.cov.reserve(POSE_DIM + 2 * landmarks);
+        let extra = landmarks.saturating_sub(self.ids.len());
+        self.ids.reserve(extra);
+        self.slot_of.reserve(extra);
+    }
+
+    /// Appends landmark `id` with mean `position` and covariance `cov_ll`; its cross-covariance
+    /// with every existing element is `gr · P[0..3, :]` (`gr` = ∂landmark/∂pose; zero for a
+    /// landmark uncorrelated with the state). Returns the new landmark's index. O(N) while the
+    /// capacity lasts: the landmark's cross-covariance with element `j` is row `n` of P, which
+    /// is written strided; nothing else moves.
     pub(crate) fn push_landmark(
         &mut self,
         id: u32,
         position: Vector2<f64>,
         cov_ll: Matrix2<f64>,
-        cross: &nalgebra::Matrix2xX<f64>,
+        gr: &Matrix2x3<f64>,
     ) -> usize {
         let n = self.dim();
-        debug_assert_eq!(cross.ncols(), n);
         debug_assert!(!self.contains(id));
         let mean = std::mem::replace(&mut self.mean, DVector::zeros(0));
         self.mean = mean.resize_vertically(n + 2, 0.0);
         self.mean[n] = position[0];
         self.mean[n + 1] = position[1];
-        self.cov.resize_mut(n + 2, n + 2, 0.0);
-        for j in 0..n {
-            for r in 0..2 {
-                self.cov[(n + r, j)] = cross[(r, j)];
-                self.cov[(j, n + r)] = cross[(r, j)];
+        self.cov.grow_to(n + 2);
+        if *gr != Matrix2x3::zeros() {
+            // P[n+r][j] = Σ_c gr[r][c] P[c][j]; for j ≥ 3, P[c][j] is in robot column c (contiguous).
+            for j in 0..POSE_DIM {
+                let column =
+                    Vector3::new(self.cov.get(0, j), self.cov.get(1, j), self.cov.get(2, j));
+                let cross = gr * column;
+                self.cov.set(n, j, cross[0]);
+                self.cov.set(n + 1, j, cross[1]);
+            }
+            for j in POSE_DIM..n {
+                let column =
+                    Vector3::new(self.cov.get(j, 0), self.cov.get(j, 1), self.cov.get(j, 2));
+                let cross = gr * column;
+                self.cov.set(n, j, cross[0]);
+                self.cov.set(n + 1, j, cross[1]);
             }
         }
-        let sym = 0.5 * (cov_ll[(0, 1)] + cov_ll[(1, 0)]);
-        self.cov[(n, n)] = cov_ll[(0, 0)];
-        self.cov[(n + 1, n + 1)] = cov_ll[(1, 1)];
-        self.cov[(n, n + 1)] = sym;
-        self.cov[(n + 1, n)] = sym;
+        self.cov.set(n, n, cov_ll[(0, 0)]);
+        self.cov.set(n + 1, n + 1, cov_ll[(1, 1)]);
+        self.cov
+            .set(n + 1, n, 0.5 * (cov_ll[(0, 1)] + cov_ll[(1, 0)]));
         self.slot_of.insert(id, self.ids.len());
         self.ids.push(id);
         n
@@ -131,8 +159,7 @@ impl EkfState {
         let i = POSE_DIM + 2 * slot;
         let mean = std::mem::replace(&mut self.mean, DVector::zeros(0));
         self.mean = mean.remove_rows(i, 2);
-        let cov = std::mem::replace(&mut self.cov, DMatrix::zeros(0, 0));
-        self.cov = cov.remove_columns(i, 2).remove_rows(i, 2);
+        self.cov.remove(i, 2);
         self.ids.remove(slot);
         for s in self.slot_of.values_mut() {
             if *s > slot {
@@ -146,12 +173,13 @@ impl EkfState {
     pub(crate) fn truncate_to_pose(&mut self) {
         let mean = std::mem::replace(&mut self.mean, DVector::zeros(0));
         self.mean = mean.resize_vertically(POSE_DIM, 0.0);
-        self.cov.resize_mut(POSE_DIM, POSE_DIM, 0.0);
+        self.cov.truncate(POSE_DIM);
         self.ids.clear();
         self.slot_of.clear();
     }
 
-    /// Largest |P_ij − P_ji|.
+    /// Largest |P_ij − P_ji|: zero by construction (one stored value per pair), kept so checks
+    /// can say so.
     pub fn asymmetry(&self) -> f64 {
         let n = self.dim();
         let mut worst: f64 = 0.0;
@@ -165,7 +193,6 @@ impl EkfState {
 
     /// Smallest eigenvalue of P (O(N³): for tests and checks, not the hot path).
     pub fn min_eigenvalue(&self) -> f64 {
-        let sym = (&self.cov + self.cov.transpose()) * 0.5;
-        sym.symmetric_eigenvalues().min()
+        self.cov.to_dense().symmetric_eigenvalues().min()
     }
 }

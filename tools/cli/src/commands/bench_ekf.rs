@@ -43,6 +43,8 @@ struct EkfFigures {
     predict_us: f64,
     update_us: f64,
     batch10_us: f64,
+    /// The same 10 observations as ten sequential updates (`update_scan`'s default).
+    sequential10_us: f64,
     init_us: f64,
     floor_us: f64,
     update_over_floor: f64,
@@ -164,19 +166,34 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
             })
             .collect(),
     );
+    let scan_of = |ekf: &Ekf, k: usize| -> Vec<Observation> {
+        (0..10)
+            .map(|i| landmarks[(k * 10 + i) % n])
+            .map(|(id, p)| observation_of(ekf, id, &p, 0.01))
+            .collect()
+    };
     let batch10_us = median(
         (0..reps)
             .map(|k| {
-                let scan: Vec<Observation> = (0..10)
-                    .map(|i| landmarks[(k * 10 + i) % n])
-                    .map(|(id, p)| observation_of(&ekf, id, &p, 0.01))
-                    .collect();
+                let scan = scan_of(&ekf, k);
+                time_us(|| {
+                    ekf.update_batch(&scan);
+                })
+            })
+            .collect(),
+    );
+    let sequential10_us = median(
+        (0..reps.min(5))
+            .map(|k| {
+                let scan = scan_of(&ekf, k + reps);
                 time_us(|| {
                     ekf.update_scan(&scan);
                 })
             })
             .collect(),
     );
+    // Initialisation within the reserved capacity (as a filter sized for its map runs).
+    ekf.reserve_landmarks(n + 16);
     let init_us = median(
         (0..reps.min(9))
             .map(|k| {
@@ -195,7 +212,7 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
     );
     // The floor: one in-place pass P[i][j] -= u[i] v[j] over a matrix of the same size.
     let dim = ekf.state().dim();
-    let mut p = ekf.state().cov().clone();
+    let mut p = ekf.state().cov().to_dense();
     let u: Vec<f64> = (0..dim).map(|i| 1e-9 * i as f64).collect();
     let v: Vec<f64> = (0..dim).map(|i| 1e-9 * (dim - i) as f64).collect();
     let floor_us = median(
@@ -217,7 +234,7 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
     let dense_us = (n <= dense_up_to).then(|| {
         median(
             (0..if n >= 500 { 1 } else { 3 })
-                .map(|_| dense_update(ekf.state().cov()))
+                .map(|_| dense_update(&p))
                 .collect(),
         )
     });
@@ -226,6 +243,7 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
         predict_us,
         update_us,
         batch10_us,
+        sequential10_us,
         init_us,
         floor_us,
         update_over_floor: update_us / floor_us,
@@ -241,11 +259,12 @@ pub fn ekf(args: EkfBenchArgs) -> Result<()> {
             println!("{}", serde_json::to_string(&f)?);
         } else {
             println!(
-                "{:>5} landmarks: predict {:8.1} µs  update {:9.1} µs  batch10 {:9.1} µs  init {:9.1} µs  floor {:9.1} µs  update/floor {:5.2}  dense {}",
+                "{:>5} landmarks: predict {:8.1} µs  update {:9.1} µs  batch10 {:9.1} µs (sequential {:9.1})  init {:9.1} µs  floor {:9.1} µs  update/floor {:5.2}  dense {}",
                 f.landmarks,
                 f.predict_us,
                 f.update_us,
                 f.batch10_us,
+                f.sequential10_us,
                 f.init_us,
                 f.floor_us,
                 f.update_over_floor,

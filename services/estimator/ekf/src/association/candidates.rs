@@ -52,12 +52,12 @@ impl Ekf {
                     return;
                 };
                 let (hr, hl) = (pred.jac_pose, pred.jac_landmark);
-                let p_rr = p.fixed_view::<3, 3>(0, 0).into_owned();
+                let p_rr = p.block::<3, 3>(0, 0);
                 let mut s = hr * p_rr * hr.transpose() + r;
                 match index {
                     Some(i) => {
-                        let p_rl = p.fixed_view::<3, 2>(0, i).into_owned();
-                        let p_ll = p.fixed_view::<2, 2>(i, i).into_owned();
+                        let p_rl = p.block::<3, 2>(0, i);
+                        let p_ll = p.block::<2, 2>(i, i);
                         let cross = hr * p_rl * hl.transpose();
                         s += cross + cross.transpose() + hl * p_ll * hl.transpose();
                     }
@@ -92,7 +92,7 @@ impl Ekf {
                 for (slot, &id) in state.landmark_ids().iter().enumerate() {
                     let i = POSE_DIM + 2 * slot;
                     let position = Vector2::new(state.mean[i], state.mean[i + 1]);
-                    let cov = p.fixed_view::<2, 2>(i, i).into_owned();
+                    let cov = p.block::<2, 2>(i, i);
                     consider(id, position, cov, Some(i));
                 }
             }

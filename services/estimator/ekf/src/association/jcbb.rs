@@ -27,17 +27,15 @@ impl Search<'_> {
     /// `H_a P H_bᵀ` for two different pairings.
     fn cross(&self, a: &Candidate, b: &Candidate) -> Matrix2<f64> {
         let p = &self.ekf.state.cov;
-        let p_rr = p.fixed_view::<3, 3>(0, 0).into_owned();
+        let p_rr = p.block::<3, 3>(0, 0);
         let mut s = a.jac_pose * p_rr * b.jac_pose.transpose();
         if let Some(ib) = b.index {
-            s += a.jac_pose * p.fixed_view::<3, 2>(0, ib).into_owned() * b.jac_landmark.transpose();
+            s += a.jac_pose * p.block::<3, 2>(0, ib) * b.jac_landmark.transpose();
         }
         if let Some(ia) = a.index {
-            s += a.jac_landmark * p.fixed_view::<2, 3>(ia, 0).into_owned() * b.jac_pose.transpose();
+            s += a.jac_landmark * p.block::<2, 3>(ia, 0) * b.jac_pose.transpose();
             if let Some(ib) = b.index {
-                s += a.jac_landmark
-                    * p.fixed_view::<2, 2>(ia, ib).into_owned()
-                    * b.jac_landmark.transpose();
+                s += a.jac_landmark * p.block::<2, 2>(ia, ib) * b.jac_landmark.transpose();
             }
         }
         s

@@ -10,6 +10,8 @@
 //!
 //! Mode switches are described on [`Ekf::switch_mode`].
 
+mod batch;
+mod downdate;
 mod mode;
 mod predict;
 mod update;
@@ -87,6 +89,21 @@ pub struct Observation {
     pub z: RangeBearing,
 }
 
+/// Per-update working memory, kept between updates.
+#[derive(Debug, Default)]
+struct Scratch {
+    /// `W = P Hᵀ` of one observation (two columns of length N) and the gain `K = W S⁻¹`.
+    w0: Vec<f64>,
+    w1: Vec<f64>,
+    v0: Vec<f64>,
+    v1: Vec<f64>,
+    /// Batch: the linearised observations, `W` (N × 2m, column-major), S and its factor.
+    rows: Vec<batch::Row>,
+    w: Vec<f64>,
+    s: Vec<f64>,
+    t: Vec<f64>,
+}
+
 /// The extended Kalman filter.
 #[derive(Debug)]
 pub struct Ekf {
@@ -98,8 +115,8 @@ pub struct Ekf {
     /// The fixed map used in localization.
     pub(crate) fixed_map: LandmarkMap,
     pub(crate) counters: Counters,
-    /// Scratch `P Hᵀ` (N × 2), reused so updates do not allocate.
-    scratch_pht: Vec<[f64; 2]>,
+    /// Buffers reused by every update, so the hot path does not allocate.
+    scratch: Scratch,
     pub(crate) association: AssociationConfig,
     /// Tentative landmarks (nn / jcbb with provisional landmarks on).
     pub(crate) provisional: Provisional,
@@ -130,7 +147,7 @@ impl Ekf {
             state: EkfState::new(pose, pose_cov),
             fixed_map: LandmarkMap::new(),
             counters: Counters::default(),
-            scratch_pht: Vec::new(),
+            scratch: Scratch::default(),
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
             next_landmark_id: FIRST_CREATED_ID,
@@ -139,6 +156,12 @@ impl Ekf {
             reacquire_votes: std::collections::HashMap::new(),
             reacquire_votes_this_scan: Vec::new(),
         }
+    }
+
+    /// Makes room for `landmarks` in the state, so initialising one up to there is O(N) (beyond
+    /// it the covariance storage grows by half, an O(N²) copy).
+    pub fn reserve_landmarks(&mut self, landmarks: usize) {
+        self.state.reserve_landmarks(landmarks);
     }
 
     /// The association in use.

@@ -4,7 +4,7 @@ use super::{Ekf, UpdateOutcome};
 use crate::association::provisional::Provisional;
 use crate::map::{LandmarkMap, MapLandmark};
 use crate::state::EkfState;
-use nalgebra::Matrix2xX;
+use nalgebra::Matrix2x3;
 
 /// The estimator's mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -180,13 +180,18 @@ impl Ekf {
     /// Adds every landmark of `map` not yet in the state, uncorrelated with the rest.
     fn add_uncorrelated(&mut self, map: &LandmarkMap) -> usize {
         let mut added = 0;
+        self.state
+            .reserve_landmarks(self.state.landmark_count() + map.len());
         for landmark in map.iter() {
             if self.state.contains(landmark.id) {
                 continue;
             }
-            let zeros = Matrix2xX::zeros(self.state.dim());
-            self.state
-                .push_landmark(landmark.id, landmark.position_m, landmark.cov_m2, &zeros);
+            self.state.push_landmark(
+                landmark.id,
+                landmark.position_m,
+                landmark.cov_m2,
+                &Matrix2x3::zeros(),
+            );
             added += 1;
         }
         added

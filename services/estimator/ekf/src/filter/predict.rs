@@ -7,7 +7,8 @@ use nalgebra::{Vector2, Vector3};
 impl Ekf {
     /// Moves the pose over `dt_s` seconds under `control`.
     ///
-    /// `P_rr ← F P_rr Fᵀ + Q`, `P_rm ← F P_rm` (and its transpose); landmark blocks are untouched.
+    /// `P_rr ← F P_rr Fᵀ + Q`, `P_mr ← P_mr Fᵀ`; landmark blocks are untouched. `P_mr` is the
+    /// stored part of the three robot columns, so this streams three contiguous columns.
     pub fn predict(&mut self, control: &Vector2<f64>, dt_s: f64) {
         if dt_s.is_nan() || dt_s <= 0.0 {
             return;
@@ -17,19 +18,19 @@ impl Ekf {
         let q = self.motion.process_noise(&step, control, dt_s);
         let f = step.jac_pose;
 
-        let n = self.state.dim();
         let cov = &mut self.state.cov;
-        let p_rr = cov.fixed_view::<3, 3>(0, 0).into_owned();
+        let p_rr = cov.block::<3, 3>(0, 0);
         let new_rr = f * p_rr * f.transpose() + q;
-        let new_rr = (new_rr + new_rr.transpose()) * 0.5;
-        cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&new_rr);
-        for j in POSE_DIM..n {
-            let column = Vector3::new(cov[(0, j)], cov[(1, j)], cov[(2, j)]);
-            let moved = f * column;
-            for r in 0..POSE_DIM {
-                cov[(r, j)] = moved[r];
-                cov[(j, r)] = moved[r];
+        for r in 0..POSE_DIM {
+            for c in 0..=r {
+                cov.set(r, c, 0.5 * (new_rr[(r, c)] + new_rr[(c, r)]));
             }
+        }
+        // Rows 3.. of columns 0, 1, 2: each row [p0 p1 p2] becomes F·[p0 p1 p2].
+        let (c0, c1, c2) = cov.robot_columns_mut();
+        for ((p0, p1), p2) in c0.iter_mut().zip(c1.iter_mut()).zip(c2.iter_mut()) {
+            let moved = f * Vector3::new(*p0, *p1, *p2);
+            (*p0, *p1, *p2) = (moved[0], moved[1], moved[2]);
         }
         self.state.mean.fixed_rows_mut::<3>(0).copy_from(&step.pose);
         self.counters.predictions += 1;

@@ -1,15 +1,16 @@
 //! Observation updates and landmark initialisation.
 //!
 //! H has at most two non-zero blocks (robot 2×3, one landmark 2×2), so `W = P Hᵀ` costs O(N),
-//! and the covariance update `P ← P − W S⁻¹ Wᵀ` is a symmetric rank-2 downdate costing O(N²).
-//! The lower triangle is computed and mirrored, so P stays exactly symmetric. With the optimal
-//! gain this equals the Joseph form `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic.
+//! and the covariance update `P ← P − W S⁻¹ Wᵀ` is a symmetric rank-2 downdate costing O(N²):
+//! one pass over the stored lower triangle, each element read and written once (P is symmetric
+//! by construction). With the optimal gain this equals the Joseph form
+//! `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic.
 
 use super::{Ekf, Mode, Observation};
 use crate::angle::wrap_angle;
 use crate::association::{AssociationMethod, Fate};
 use crate::state::POSE_DIM;
-use nalgebra::{Matrix2, Matrix2x3, Matrix2xX, Vector2};
+use nalgebra::{Matrix2, Matrix2x3, Vector2};
 
 /// What happened to one observation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,15 +38,34 @@ pub(crate) fn innovation(measured: &Vector2<f64>, predicted: &Vector2<f64>) -> V
 impl Ekf {
     /// Processes one observation with known association.
     pub fn update(&mut self, observation: &Observation) -> UpdateOutcome {
+        let outcome = self.update_uncounted(observation);
+        self.count_outcome(outcome);
+        outcome
+    }
+
+    pub(crate) fn count_outcome(&mut self, outcome: UpdateOutcome) {
+        match outcome {
+            UpdateOutcome::Used { nis } => {
+                self.counters.observations_used += 1;
+                self.counters.nis_sum += nis;
+            }
+            UpdateOutcome::Rejected { .. } => self.counters.observations_rejected += 1,
+            UpdateOutcome::Degenerate => self.counters.observations_degenerate += 1,
+            UpdateOutcome::Initialised { .. } => self.counters.landmarks_initialised += 1,
+            UpdateOutcome::UnknownLandmark => self.counters.observations_unknown += 1,
+        }
+    }
+
+    /// [`Ekf::update`] without touching the counters.
+    pub(crate) fn update_uncounted(&mut self, observation: &Observation) -> UpdateOutcome {
         let z = observation.z.as_vector();
         if !(z.iter().all(|v| v.is_finite()) && z[0] > 0.0) {
-            self.counters.observations_degenerate += 1;
             return UpdateOutcome::Degenerate;
         }
         let pose = self.state.pose();
         let r = self.config.measurement_cov();
         let id = observation.landmark_id;
-        let outcome = match self.mode {
+        match self.mode {
             Mode::Localization => match self.fixed_map.get(id).copied() {
                 None => UpdateOutcome::UnknownLandmark,
                 Some(landmark) => match self.config.sensor.predict(&pose, &landmark.position_m) {
@@ -79,18 +99,7 @@ impl Ekf {
                 }
                 None => self.initialise_landmark(observation),
             },
-        };
-        match outcome {
-            UpdateOutcome::Used { nis } => {
-                self.counters.observations_used += 1;
-                self.counters.nis_sum += nis;
-            }
-            UpdateOutcome::Rejected { .. } => self.counters.observations_rejected += 1,
-            UpdateOutcome::Degenerate => self.counters.observations_degenerate += 1,
-            UpdateOutcome::Initialised { .. } => self.counters.landmarks_initialised += 1,
-            UpdateOutcome::UnknownLandmark => self.counters.observations_unknown += 1,
         }
-        outcome
     }
 
     /// Associates and fuses a scan with the configured association; with provisional
@@ -155,21 +164,14 @@ impl Ekf {
         if !init.position.iter().all(|v| v.is_finite()) {
             return UpdateOutcome::Degenerate;
         }
-        let n = self.state.dim();
         let gr = init.jac_pose;
         let gz = init.jac_measurement;
         let p_rr = self.state.pose_cov();
         let cov_ll =
             gr * p_rr * gr.transpose() + gz * self.config.measurement_cov() * gz.transpose();
-        let mut cross = Matrix2xX::zeros(n);
-        let cov = &self.state.cov;
-        for j in 0..n {
-            let column = nalgebra::Vector3::new(cov[(0, j)], cov[(1, j)], cov[(2, j)]);
-            cross.set_column(j, &(gr * column));
-        }
-        let index =
-            self.state
-                .push_landmark(observation.landmark_id, init.position, cov_ll, &cross);
+        let index = self
+            .state
+            .push_landmark(observation.landmark_id, init.position, cov_ll, &gr);
         UpdateOutcome::Initialised { index }
     }
 
@@ -201,43 +203,37 @@ impl Ekf {
         gated: bool,
     ) -> UpdateOutcome {
         let n = self.state.dim();
-        let w = &mut self.scratch_pht;
-        w.clear();
-        w.resize(n, [0.0; 2]);
-        let p = self.state.cov.as_slice(); // column-major, symmetric: column c = row c
+        let (w0, w1) = (&mut self.scratch.w0, &mut self.scratch.w1);
+        for w in [&mut *w0, &mut *w1] {
+            w.clear();
+            w.resize(n, 0.0);
+        }
+        let p = &self.state.cov;
 
         // W = P Hᵀ, one column of P per non-zero column of H.
-        let mut add_column = |col: usize, h0: f64, h1: f64| {
-            let column = &p[col * n..(col + 1) * n];
-            for (wi, &pc) in w.iter_mut().zip(column) {
-                wi[0] += pc * h0;
-                wi[1] += pc * h1;
-            }
-        };
         if let Some(h) = jac_pose {
             for c in 0..POSE_DIM {
-                add_column(c, h[(0, c)], h[(1, c)]);
+                p.add_scaled_column(c, h[(0, c)], h[(1, c)], w0, w1);
             }
         }
         if let Some((k, h)) = jac_landmark {
-            for c in 0..2 {
-                add_column(k + c, h[(0, c)], h[(1, c)]);
-            }
+            p.add_scaled_column_pair(k, &h, w0, w1);
         }
 
         // S = H W + R.
+        let w = [&w0[..], &w1[..]];
         let mut s = r;
         for a in 0..2 {
             for b in 0..2 {
                 let mut acc = 0.0;
                 if let Some(h) = jac_pose {
                     for c in 0..POSE_DIM {
-                        acc += h[(a, c)] * w[c][b];
+                        acc += h[(a, c)] * w[b][c];
                     }
                 }
                 if let Some((k, h)) = jac_landmark {
                     for c in 0..2 {
-                        acc += h[(a, c)] * w[k + c][b];
+                        acc += h[(a, c)] * w[b][k + c];
                     }
                 }
                 s[(a, b)] += acc;
@@ -254,28 +250,23 @@ impl Ekf {
             return UpdateOutcome::Rejected { nis };
         }
 
-        // K = W S⁻¹; x += K ν.
+        // K = W S⁻¹; x += K ν. V = W S⁻¹ (the gain, reused for the downdate).
         let (i00, i01, i11) = (s_inv[(0, 0)], s_inv[(0, 1)], s_inv[(1, 1)]);
+        let (v0, v1) = (&mut self.scratch.v0, &mut self.scratch.v1);
+        v0.clear();
+        v1.clear();
         let mean = self.state.mean.as_mut_slice();
-        for (x, wi) in mean.iter_mut().zip(w.iter()) {
-            let k0 = wi[0] * i00 + wi[1] * i01;
-            let k1 = wi[0] * i01 + wi[1] * i11;
+        for ((x, &a), &b) in mean.iter_mut().zip(w0.iter()).zip(w1.iter()) {
+            let k0 = a * i00 + b * i01;
+            let k1 = a * i01 + b * i11;
             *x += k0 * nu[0] + k1 * nu[1];
+            v0.push(k0);
+            v1.push(k1);
         }
         mean[2] = wrap_angle(mean[2]);
 
-        // P −= W S⁻¹ Wᵀ in one contiguous pass over every element. Each element is written as
-        // m00·(aᵢaⱼ) + m01·(aᵢbⱼ + bᵢaⱼ) + m11·(bᵢbⱼ): IEEE products and sums commute, so
-        // (i, j) and (j, i) get bit-identical values and P stays exactly symmetric without a
-        // second, strided mirroring pass.
-        let p = self.state.cov.as_mut_slice();
-        for (column, wj) in p.chunks_exact_mut(n).zip(w.iter()) {
-            let (aj, bj) = (wj[0], wj[1]);
-            for (x, wi) in column.iter_mut().zip(w.iter()) {
-                let (ai, bi) = (wi[0], wi[1]);
-                *x -= i00 * (ai * aj) + i01 * (ai * bj + bi * aj) + i11 * (bi * bj);
-            }
-        }
+        // P −= W Kᵀ over the lower triangle, one pass.
+        super::downdate::rank2(&mut self.state.cov, w0, w1, v0, v1);
         UpdateOutcome::Used { nis }
     }
 }

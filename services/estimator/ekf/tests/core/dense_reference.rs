@@ -157,7 +157,7 @@ fn sparse_filter_equals_dense_reference() {
     assert!(sparse.ekf().counters().observations_used > 500);
     // Dense slots follow the same first-seen order, so the layouts coincide.
     let x_err = (state.mean() - &dense.x).norm() / dense.x.norm();
-    let p_err = (state.cov() - &dense.p).norm() / dense.p.norm();
+    let p_err = (state.cov().to_dense() - &dense.p).norm() / dense.p.norm();
     assert!(x_err < 1e-9, "mean differs: {x_err:e}");
     assert!(p_err < 1e-9, "covariance differs: {p_err:e}");
 }

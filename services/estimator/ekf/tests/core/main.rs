@@ -1,6 +1,7 @@
 //! The estimation core's tests, in one binary (one link step; nalgebra's layout).
 
 mod association;
+mod batch;
 mod common;
 mod dense_reference;
 mod jacobians;
