@@ -17,6 +17,8 @@ pub mod pipeline;
 pub mod state;
 
 pub use association::{AssociationConfig, AssociationMethod, Fate};
-pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UNKNOWN_ID, UpdateOutcome};
+pub use filter::{
+    Counters, Ekf, FilterConfig, Mode, Observation, ScanUpdate, UNKNOWN_ID, UpdateOutcome,
+};
 pub use map::{LandmarkMap, MapLandmark};
 pub use pipeline::{Estimator, Input};

@@ -26,6 +26,8 @@ pub enum BenchWhat {
     Ekf(super::bench_ekf::EkfBenchArgs),
     /// Per-scan association time (nn, jcbb) at growing map sizes.
     Association(super::bench_ekf::AssociationBenchArgs),
+    /// Scan → estimate latency and memory of an estimator process holding a large map.
+    Map(super::bench_map::MapBenchArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -82,6 +84,7 @@ pub fn execute(args: BenchArgs) -> Result<()> {
         BenchWhat::Pipeline(a) => pipeline(a),
         BenchWhat::Ekf(a) => super::bench_ekf::ekf(a),
         BenchWhat::Association(a) => super::bench_ekf::association(a),
+        BenchWhat::Map(a) => super::bench_map::map(a),
     }
 }
 

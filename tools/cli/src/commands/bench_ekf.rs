@@ -146,44 +146,62 @@ fn dense_update(p: &DMatrix<f64>) -> f64 {
     })
 }
 
+/// `P[i][j] -= u[i]·v[j]` over a full column-major N × N matrix: the floor.
+fn floor_pass(p: &mut [f64], u: &[f64], v: &[f64]) {
+    for (column, vj) in p.chunks_exact_mut(u.len()).zip(v) {
+        for (x, ui) in column.iter_mut().zip(u) {
+            *x -= ui * vj;
+        }
+    }
+    std::hint::black_box(p);
+}
+
 fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
     let landmarks = grid(n);
     let mut ekf = filter_with(n);
-    let reps = if n >= 1000 { 7 } else { 21 };
-    let predict_us = median(
-        (0..reps)
-            .map(|_| time_us(|| ekf.predict(&Vector2::new(0.3, 0.02), 0.1)))
-            .collect(),
-    );
-    let update_us = median(
-        (0..reps)
-            .map(|k| {
-                let (id, p) = landmarks[k % n];
-                let o = observation_of(&ekf, id, &p, 0.01);
-                time_us(|| {
-                    ekf.update(&o);
-                })
-            })
-            .collect(),
-    );
+    // Initialisation within the reserved capacity (as a filter sized for its map runs).
+    ekf.reserve_landmarks(n + 32);
+    let reps = if n >= 1000 { 9 } else { 21 };
     let scan_of = |ekf: &Ekf, k: usize| -> Vec<Observation> {
         (0..10)
             .map(|i| landmarks[(k * 10 + i) % n])
             .map(|(id, p)| observation_of(ekf, id, &p, 0.01))
             .collect()
     };
-    let batch10_us = median(
-        (0..reps)
-            .map(|k| {
-                let scan = scan_of(&ekf, k);
-                time_us(|| {
-                    ekf.update_batch(&scan);
-                })
-            })
-            .collect(),
-    );
+    // The floor runs on a full N × N matrix of its own, the same size as P.
+    let dim = ekf.state().dim();
+    let mut floor_matrix = ekf.state().cov().to_dense();
+    let u: Vec<f64> = (0..dim).map(|i| 1e-9 * i as f64).collect();
+    let v: Vec<f64> = (0..dim).map(|i| 1e-9 * (dim - i) as f64).collect();
+    // Each repetition times every operation once, so a change in machine load hits the
+    // update and the floor alike.
+    let (mut predict, mut update, mut batch, mut floor, mut init) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    for k in 0..reps {
+        predict.push(time_us(|| ekf.predict(&Vector2::new(0.3, 0.02), 0.1)));
+        floor.push(time_us(|| floor_pass(floor_matrix.as_mut_slice(), &u, &v)));
+        let (id, p) = landmarks[k % n];
+        let o = observation_of(&ekf, id, &p, 0.01);
+        update.push(time_us(|| {
+            ekf.update(&o);
+        }));
+        let scan = scan_of(&ekf, k);
+        batch.push(time_us(|| {
+            ekf.update_batch(&scan);
+        }));
+        let o = Observation {
+            landmark_id: 10_000_000 + k as u32,
+            z: RangeBearing {
+                range_m: 4.0,
+                bearing_rad: 0.3,
+            },
+        };
+        init.push(time_us(|| {
+            ekf.update(&o);
+        }));
+    }
     let sequential10_us = median(
-        (0..reps.min(5))
+        (0..if n >= 1000 { 3 } else { 7 })
             .map(|k| {
                 let scan = scan_of(&ekf, k + reps);
                 time_us(|| {
@@ -192,59 +210,21 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
             })
             .collect(),
     );
-    // Initialisation within the reserved capacity (as a filter sized for its map runs).
-    ekf.reserve_landmarks(n + 16);
-    let init_us = median(
-        (0..reps.min(9))
-            .map(|k| {
-                let o = Observation {
-                    landmark_id: 10_000_000 + k as u32,
-                    z: RangeBearing {
-                        range_m: 4.0,
-                        bearing_rad: 0.3,
-                    },
-                };
-                time_us(|| {
-                    ekf.update(&o);
-                })
-            })
-            .collect(),
-    );
-    // The floor: one in-place pass P[i][j] -= u[i] v[j] over a matrix of the same size.
-    let dim = ekf.state().dim();
-    let mut p = ekf.state().cov().to_dense();
-    let u: Vec<f64> = (0..dim).map(|i| 1e-9 * i as f64).collect();
-    let v: Vec<f64> = (0..dim).map(|i| 1e-9 * (dim - i) as f64).collect();
-    let floor_us = median(
-        (0..reps)
-            .map(|_| {
-                time_us(|| {
-                    let data = p.as_mut_slice();
-                    for (j, column) in data.chunks_exact_mut(dim).enumerate() {
-                        let vj = v[j];
-                        for (x, ui) in column.iter_mut().zip(&u) {
-                            *x -= ui * vj;
-                        }
-                    }
-                    std::hint::black_box(&p);
-                })
-            })
-            .collect(),
-    );
     let dense_us = (n <= dense_up_to).then(|| {
         median(
             (0..if n >= 500 { 1 } else { 3 })
-                .map(|_| dense_update(&p))
+                .map(|_| dense_update(&floor_matrix))
                 .collect(),
         )
     });
+    let (update_us, floor_us) = (median(update), median(floor));
     EkfFigures {
         landmarks: n,
-        predict_us,
+        predict_us: median(predict),
         update_us,
-        batch10_us,
+        batch10_us: median(batch),
         sequential10_us,
-        init_us,
+        init_us: median(init),
         floor_us,
         update_over_floor: update_us / floor_us,
         dense_over_update: dense_us.map(|d| d / update_us),

@@ -89,6 +89,18 @@ pub struct Observation {
     pub z: RangeBearing,
 }
 
+/// How [`Ekf::update_scan`] fuses a scan with known association.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum ScanUpdate {
+    /// One observation after the other, each linearised at the mean the previous one left
+    /// (the default: relinearising is slightly more accurate, and cheap on small maps).
+    #[default]
+    Sequential,
+    /// All observations of mapped landmarks folded into one pass over P
+    /// ([`Ekf::update_batch`]): about 10× cheaper for a 10-observation scan on a large map.
+    Batch,
+}
+
 /// Per-update working memory, kept between updates.
 #[derive(Debug, Default)]
 struct Scratch {
@@ -117,6 +129,7 @@ pub struct Ekf {
     pub(crate) counters: Counters,
     /// Buffers reused by every update, so the hot path does not allocate.
     scratch: Scratch,
+    scan_update: ScanUpdate,
     pub(crate) association: AssociationConfig,
     /// Tentative landmarks (nn / jcbb with provisional landmarks on).
     pub(crate) provisional: Provisional,
@@ -148,6 +161,7 @@ impl Ekf {
             fixed_map: LandmarkMap::new(),
             counters: Counters::default(),
             scratch: Scratch::default(),
+            scan_update: ScanUpdate::default(),
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
             next_landmark_id: FIRST_CREATED_ID,
@@ -162,6 +176,15 @@ impl Ekf {
     /// it the covariance storage grows by half, an O(N²) copy).
     pub fn reserve_landmarks(&mut self, landmarks: usize) {
         self.state.reserve_landmarks(landmarks);
+    }
+
+    /// How scans with known association are fused.
+    pub fn scan_update(&self) -> ScanUpdate {
+        self.scan_update
+    }
+
+    pub fn set_scan_update(&mut self, scan_update: ScanUpdate) {
+        self.scan_update = scan_update;
     }
 
     /// The association in use.

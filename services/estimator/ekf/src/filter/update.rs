@@ -6,7 +6,7 @@
 //! by construction). With the optimal gain this equals the Joseph form
 //! `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic.
 
-use super::{Ekf, Mode, Observation};
+use super::{Ekf, Mode, Observation, ScanUpdate};
 use crate::angle::wrap_angle;
 use crate::association::{AssociationMethod, Fate};
 use crate::state::POSE_DIM;
@@ -102,12 +102,19 @@ impl Ekf {
         }
     }
 
-    /// Associates and fuses a scan with the configured association; with provisional
+    /// Associates and fuses a scan with the configured association (with `known`, one
+    /// observation at a time or folded into one batch, see [`ScanUpdate`]); with provisional
     /// landmarks on, ends the scan for the tentative ones (removing those that failed).
     pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<Fate> {
         let config = self.association;
         self.reacquire_votes_this_scan.clear();
         let fates: Vec<Fate> = match config.method {
+            AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self
+                .update_batch(observations)
+                .into_iter()
+                .zip(observations)
+                .map(|(outcome, o)| crate::association::fate_of(outcome, o.landmark_id))
+                .collect(),
             AssociationMethod::Known => observations
                 .iter()
                 .map(|o| {

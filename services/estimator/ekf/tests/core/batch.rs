@@ -6,7 +6,7 @@ use super::common::{Normals, circle_inputs, config, new_ekf, ring_landmarks};
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{Ekf, Estimator, Input, UpdateOutcome};
+use kalmap_ekf::{Ekf, Estimator, Fate, Input, ScanUpdate, UpdateOutcome};
 use nalgebra::{DMatrix, DVector, Vector2};
 
 /// A SLAM filter after 300 steps around the ring (40 landmarks, dense correlations).
@@ -186,4 +186,28 @@ fn batch_updates_keep_the_covariance_symmetric_and_positive_definite() {
     assert_eq!(ekf.state().landmark_count(), 30);
     assert!(used > 1_000, "observations used: {used}");
     assert_eq!(ekf.counters().observations_used, used as u64);
+}
+
+#[test]
+fn update_scan_folds_known_scans_when_asked() {
+    let (mut a, mut b) = (warm_filter(), warm_filter());
+    let mut observations = scan(&a, 6, 1.0);
+    observations.push(Observation {
+        landmark_id: kalmap_ekf::UNKNOWN_ID,
+        ..observations[0]
+    });
+    assert_eq!(b.scan_update(), ScanUpdate::Sequential);
+    b.set_scan_update(ScanUpdate::Batch);
+    let outcomes = a.update_batch(&observations);
+    let fates = b.update_scan(&observations);
+    assert_eq!(a.state(), b.state());
+    assert_eq!(a.counters(), b.counters());
+    assert_eq!(a.counters().observations_unknown, 1);
+    for (outcome, fate) in outcomes.iter().zip(&fates) {
+        match (outcome, fate) {
+            (UpdateOutcome::Used { nis }, Fate::Matched { nis: n, .. }) => assert_eq!(nis, n),
+            (UpdateOutcome::UnknownLandmark, Fate::Unmatched) => {}
+            other => panic!("outcome and fate disagree: {other:?}"),
+        }
+    }
 }

@@ -1,0 +1,289 @@
+//! `kalmap bench map`: an estimator process holding a large map, fed by this process acting as
+//! robot and sensor. It builds the map (`--map-landmarks`, 20 new landmarks per scan from a
+//! stationary robot), then times scan → estimate with `--observations` known landmarks per scan,
+//! and reports the estimator's resident memory and the domain's shared-memory files.
+
+use anyhow::{Context, Result, bail};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::PortFactory;
+use iceoryx2_bb_container::vector::Vector;
+use kalmap_protocol::{Odometry, RangeBearing, Scan, services};
+use std::os::unix::fs::MetadataExt;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, clap::Args)]
+pub struct MapBenchArgs {
+    /// Landmarks in the estimator's map before timing starts.
+    #[arg(long, default_value_t = 1000)]
+    pub map_landmarks: usize,
+    /// Known landmarks observed in every timed scan.
+    #[arg(long, default_value_t = 15)]
+    pub observations: usize,
+    /// Scans to time.
+    #[arg(long, default_value_t = 100)]
+    pub samples: usize,
+    /// The estimator's `--state-every` (full state published every N-th estimate).
+    #[arg(long, default_value_t = 10)]
+    pub state_every: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct MapReport {
+    map_landmarks: usize,
+    observations: usize,
+    samples: usize,
+    state_every: u64,
+    latency_p50_us: f64,
+    latency_p99_us: f64,
+    latency_max_us: f64,
+    /// From /proc/<estimator>/status after the timed scans.
+    estimator_rss_mib: f64,
+    estimator_rss_peak_mib: f64,
+    estimator_rss_anon_mib: f64,
+    estimator_rss_shmem_mib: f64,
+    /// The domain's files in /dev/shm: apparent size (what the segments reserve) and blocks
+    /// in use (tmpfs pages actually written).
+    shm_files: usize,
+    shm_apparent_mib: f64,
+    shm_used_mib: f64,
+    /// The largest file (the state publisher's data segment).
+    shm_largest_apparent_mib: f64,
+    shm_largest_used_mib: f64,
+}
+
+/// Kills and reaps the estimator and removes the domain, whatever happens.
+struct Guard {
+    child: Child,
+    domain: String,
+}
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = kalmap_protocol::remove_domain_files(&self.domain);
+    }
+}
+
+const MIB: f64 = 1024.0 * 1024.0;
+
+/// `VmRSS`, `VmHWM`, `RssAnon`, `RssShmem` of a process, MiB.
+fn memory_of(pid: u32) -> Result<[f64; 4]> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .with_context(|| format!("reading /proc/{pid}/status"))?;
+    let field = |name: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+            .map_or(f64::NAN, |kb| kb / 1024.0)
+    };
+    Ok([
+        field("VmRSS:"),
+        field("VmHWM:"),
+        field("RssAnon:"),
+        field("RssShmem:"),
+    ])
+}
+
+/// (files, apparent MiB, used MiB, largest apparent MiB, largest used MiB) of the domain's shm.
+fn shm_of(domain: &str) -> Result<(usize, f64, f64, f64, f64)> {
+    let prefix = kalmap_protocol::domain_prefix(domain)?;
+    let mut out = (0, 0.0, 0.0, 0.0, 0.0);
+    for entry in std::fs::read_dir("/dev/shm")?.flatten() {
+        if !entry.file_name().to_string_lossy().starts_with(&prefix) {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        let (apparent, used) = (meta.size() as f64 / MIB, (meta.blocks() * 512) as f64 / MIB);
+        out.0 += 1;
+        out.1 += apparent;
+        out.2 += used;
+        if apparent > out.3 {
+            (out.3, out.4) = (apparent, used);
+        }
+    }
+    Ok(out)
+}
+
+/// Where landmark `k` (0-based) is seen from the robot at the origin: 50 ranges × 40 bearings.
+fn sighting(k: usize, wobble: f64) -> RangeBearing {
+    RangeBearing {
+        landmark_id: k as u32 + 1,
+        range_m: 2.0 + 0.12 * (k % 50) as f64 + wobble,
+        bearing_rad: -1.4 + 0.07 * ((k / 50) % 40) as f64 + 0.001 * (k / 2000) as f64,
+        ..RangeBearing::default()
+    }
+}
+
+pub fn map(args: MapBenchArgs) -> Result<()> {
+    if args.observations == 0 || args.observations > kalmap_protocol::MAX_OBSERVATIONS {
+        bail!(
+            "--observations must be 1..={}",
+            kalmap_protocol::MAX_OBSERVATIONS
+        );
+    }
+    if args.map_landmarks < args.observations || args.map_landmarks > kalmap_protocol::MAX_LANDMARKS
+    {
+        bail!(
+            "--map-landmarks must be --observations..={}",
+            kalmap_protocol::MAX_LANDMARKS
+        );
+    }
+    let domain = format!("benchmap{}", std::process::id());
+    let exe = std::env::current_exe()?.with_file_name("kalmap-estimator");
+    let child = Command::new(&exe)
+        .args(["--domain", &domain, "--dataset", "sim:loop"])
+        .args(["--state-every", &args.state_every.to_string()])
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {}", exe.display()))?;
+    let guard = Guard {
+        child,
+        domain: domain.clone(),
+    };
+
+    let node = kalmap_protocol::create_node(&domain, "bench-map")?;
+    let odometry = services::odometry_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("odometry")?;
+    let odometry_events = services::odometry_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("odometry events")?;
+    let scans = services::scan_service(&node)?
+        .publisher_builder()
+        .create()
+        .context("scans")?;
+    let scan_events = services::scan_events(&node)?
+        .notifier_builder()
+        .create()
+        .context("scan events")?;
+    let estimate_service = services::estimate_service(&node)?;
+    let estimates = estimate_service
+        .subscriber_builder()
+        .create()
+        .context("estimates")?;
+    let estimate_listener = services::estimate_events(&node)?
+        .listener_builder()
+        .create()
+        .context("estimate events")?;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while estimate_service.dynamic_config().number_of_publishers() == 0 {
+        if Instant::now() > deadline {
+            bail!("the estimator did not start");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = odometry.update_connections();
+    let _ = scans.update_connections();
+
+    let epoch = 1_767_225_600_000_000_000u64;
+    let period = 100_000_000u64;
+    let mut k = 0u64;
+    // Sends one scan and waits for its estimate; returns the latency and the map size.
+    let mut step = |observations: &mut dyn Iterator<Item = RangeBearing>| -> Result<(f64, u64)> {
+        let stamp_ns = epoch + k * period;
+        odometry.send_copy(Odometry {
+            stamp_ns,
+            seq: k,
+            ..Odometry::default()
+        })?;
+        let _ = odometry_events.notify();
+        let mut scan = Scan {
+            stamp_ns,
+            seq: k,
+            ..Scan::default()
+        };
+        for o in observations {
+            let _ = scan.observations.push(o);
+        }
+        k += 1;
+        let sent = Instant::now();
+        scans.send_copy(scan)?;
+        let _ = scan_events.notify();
+        let wait_until = sent + Duration::from_secs(30);
+        loop {
+            while let Some(e) = estimates.receive()? {
+                if e.stamp_ns == stamp_ns {
+                    return Ok((sent.elapsed().as_secs_f64() * 1e6, e.landmarks_total));
+                }
+            }
+            let now = Instant::now();
+            if now > wait_until {
+                bail!("no estimate for the scan at {stamp_ns}");
+            }
+            estimate_listener.timed_wait(|_| {}, wait_until - now)?;
+        }
+    };
+
+    for first in (0..args.map_landmarks).step_by(20) {
+        let last = (first + 20).min(args.map_landmarks);
+        step(&mut (first..last).map(|i| sighting(i, 0.0)))?;
+    }
+    let mut latencies = Vec::with_capacity(args.samples);
+    let mut mapped = 0;
+    for s in 0..args.samples {
+        let start = s * 37;
+        let mut seen = (0..args.observations).map(|i| {
+            let id = (start + i * 61) % args.map_landmarks;
+            sighting(id, 1e-3 * ((s * 7 + i) % 11) as f64)
+        });
+        let (latency, landmarks) = step(&mut seen)?;
+        latencies.push(latency);
+        mapped = landmarks;
+    }
+    if mapped as usize != args.map_landmarks {
+        bail!(
+            "the estimator holds {mapped} landmarks, not {}",
+            args.map_landmarks
+        );
+    }
+    let [rss, peak, anon, shmem] = memory_of(guard.child.id())?;
+    let (files, apparent, used, largest, largest_used) = shm_of(&domain)?;
+    latencies.sort_by(f64::total_cmp);
+    let pct = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];
+    let report = MapReport {
+        map_landmarks: args.map_landmarks,
+        observations: args.observations,
+        samples: latencies.len(),
+        state_every: args.state_every,
+        latency_p50_us: pct(0.5),
+        latency_p99_us: pct(0.99),
+        latency_max_us: pct(1.0),
+        estimator_rss_mib: rss,
+        estimator_rss_peak_mib: peak,
+        estimator_rss_anon_mib: anon,
+        estimator_rss_shmem_mib: shmem,
+        shm_files: files,
+        shm_apparent_mib: apparent,
+        shm_used_mib: used,
+        shm_largest_apparent_mib: largest,
+        shm_largest_used_mib: largest_used,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "map of {} landmarks, {} observations per scan, {} scans: scan → estimate p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            report.map_landmarks,
+            report.observations,
+            report.samples,
+            report.latency_p50_us,
+            report.latency_p99_us,
+            report.latency_max_us
+        );
+        println!(
+            "estimator RSS {rss:.0} MiB (peak {peak:.0}, anonymous {anon:.0}, shared {shmem:.0}); \
+             /dev/shm: {files} files, {apparent:.0} MiB reserved, {used:.0} MiB written \
+             (largest {largest:.0} MiB reserved, {largest_used:.0} MiB written)"
+        );
+    }
+    Ok(())
+}
