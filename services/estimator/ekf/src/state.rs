@@ -120,8 +120,7 @@ impl EkfState {
     ) -> usize {
         let n = self.dim();
         debug_assert!(!self.contains(id));
-        let mean = std::mem::replace(&mut self.mean, DVector::zeros(0));
-        self.mean = mean.resize_vertically(n + 2, 0.0);
+        self.mean.resize_vertically_mut(n + 2, 0.0);
         self.mean[n] = position[0];
         self.mean[n + 1] = position[1];
         self.cov.grow_to(n + 2);

@@ -1,5 +1,11 @@
 //! `kalmap bench ekf` and `kalmap bench association`: in-process timings of the filter at
 //! growing map sizes. Medians of repeated measurements; figures, not assertions.
+//!
+//! The floor is one rank-1 pass over a full N × N matrix, the least any update of a dense
+//! covariance must stream. The filter stores only P's lower triangle, so its update touches
+//! half as many elements: `update_over_floor` near 0.5 means the update runs at the floor's
+//! memory bandwidth. Every repetition times each operation once, interleaved, so load from
+//! other processes hits the update and the floor alike.
 
 use anyhow::Result;
 use kalmap_ekf::filter::Observation;
@@ -161,7 +167,7 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
     let mut ekf = filter_with(n);
     // Initialisation within the reserved capacity (as a filter sized for its map runs).
     ekf.reserve_landmarks(n + 32);
-    let reps = if n >= 1000 { 9 } else { 21 };
+    let reps = if n >= 1000 { 15 } else { 31 };
     let scan_of = |ekf: &Ekf, k: usize| -> Vec<Observation> {
         (0..10)
             .map(|i| landmarks[(k * 10 + i) % n])
@@ -210,13 +216,8 @@ fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
             })
             .collect(),
     );
-    let dense_us = (n <= dense_up_to).then(|| {
-        median(
-            (0..if n >= 500 { 1 } else { 3 })
-                .map(|_| dense_update(&floor_matrix))
-                .collect(),
-        )
-    });
+    let dense_us =
+        (n <= dense_up_to).then(|| median((0..3).map(|_| dense_update(&floor_matrix)).collect()));
     let (update_us, floor_us) = (median(update), median(floor));
     EkfFigures {
         landmarks: n,

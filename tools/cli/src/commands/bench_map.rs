@@ -90,8 +90,9 @@ fn memory_of(pid: u32) -> Result<[f64; 4]> {
     ])
 }
 
-/// (files, apparent MiB, used MiB, largest apparent MiB, largest used MiB) of the domain's shm.
-fn shm_of(domain: &str) -> Result<(usize, f64, f64, f64, f64)> {
+/// (files, apparent MiB, used MiB, largest apparent MiB, largest used MiB) of the domain's shm;
+/// files of at least 1 MiB are listed on stderr when `list` is set.
+fn shm_of(domain: &str, list: bool) -> Result<(usize, f64, f64, f64, f64)> {
     let prefix = kalmap_protocol::domain_prefix(domain)?;
     let mut out = (0, 0.0, 0.0, 0.0, 0.0);
     for entry in std::fs::read_dir("/dev/shm")?.flatten() {
@@ -100,6 +101,12 @@ fn shm_of(domain: &str) -> Result<(usize, f64, f64, f64, f64)> {
         }
         let Ok(meta) = entry.metadata() else { continue };
         let (apparent, used) = (meta.size() as f64 / MIB, (meta.blocks() * 512) as f64 / MIB);
+        if list && apparent >= 1.0 {
+            eprintln!(
+                "  {}: {apparent:.1} MiB reserved, {used:.1} MiB written",
+                entry.file_name().to_string_lossy()
+            );
+        }
         out.0 += 1;
         out.1 += apparent;
         out.2 += used;
@@ -246,7 +253,7 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
         );
     }
     let [rss, peak, anon, shmem] = memory_of(guard.child.id())?;
-    let (files, apparent, used, largest, largest_used) = shm_of(&domain)?;
+    let (files, apparent, used, largest, largest_used) = shm_of(&domain, !args.json)?;
     latencies.sort_by(f64::total_cmp);
     let pct = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];
     let report = MapReport {
