@@ -9,15 +9,52 @@ use crate::covariance::SymmetricCov;
 use nalgebra::{DMatrixView, DMatrixViewMut};
 
 /// `P[i][j] −= a[i]·va[j] + b[i]·vb[j]` for `i ≥ j`. The caller makes `a vaᵀ + b vbᵀ` symmetric.
+///
+/// Four columns at a time share each load of `a[i]`, `b[i]`, so the loop is bound by streaming
+/// P rather than by re-reading the factors.
 pub(crate) fn rank2(p: &mut SymmetricCov, a: &[f64], b: &[f64], va: &[f64], vb: &[f64]) {
+    const GROUP: usize = 4;
     let n = p.dim();
-    debug_assert!(a.len() == n && b.len() == n && va.len() == n && vb.len() == n);
-    for j in 0..n {
+    assert!(a.len() == n && b.len() == n && va.len() == n && vb.len() == n);
+    let (data, cap) = p.storage_mut();
+    let update = |column: &mut [f64], rows: std::ops::Range<usize>, j: usize| {
         let (cj, dj) = (va[j], vb[j]);
-        let column = p.lower_column_mut(j);
-        for ((x, &ai), &bi) in column.iter_mut().zip(&a[j..]).zip(&b[j..]) {
+        let column = &mut column[rows.clone()];
+        for ((x, &ai), &bi) in column.iter_mut().zip(&a[rows.clone()]).zip(&b[rows]) {
             *x -= ai * cj + bi * dj;
         }
+    };
+    let mut j = 0;
+    while j + GROUP <= n {
+        let [c0, c1, c2, c3] = data[j * cap..(j + GROUP) * cap]
+            .get_disjoint_mut([0..cap, cap..2 * cap, 2 * cap..3 * cap, 3 * cap..4 * cap])
+            .expect("four whole columns");
+        // The group's own small triangle, then the rows below it for all four columns at once.
+        for (k, column) in [&mut *c0, &mut *c1, &mut *c2, &mut *c3]
+            .into_iter()
+            .enumerate()
+        {
+            update(column, j + k..j + GROUP, j + k);
+        }
+        let below = j + GROUP..n;
+        let (v, w) = (&va[j..j + GROUP], &vb[j..j + GROUP]);
+        let rows = c0[below.clone()]
+            .iter_mut()
+            .zip(&mut c1[below.clone()])
+            .zip(&mut c2[below.clone()])
+            .zip(&mut c3[below.clone()])
+            .zip(&a[below.clone()])
+            .zip(&b[below]);
+        for (((((x0, x1), x2), x3), &ai), &bi) in rows {
+            *x0 -= ai * v[0] + bi * w[0];
+            *x1 -= ai * v[1] + bi * w[1];
+            *x2 -= ai * v[2] + bi * w[2];
+            *x3 -= ai * v[3] + bi * w[3];
+        }
+        j += GROUP;
+    }
+    for j in j..n {
+        update(&mut data[j * cap..(j + 1) * cap], j..n, j);
     }
 }
 
