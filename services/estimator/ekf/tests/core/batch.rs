@@ -88,8 +88,12 @@ fn dense_sequential_at_prior(
 #[test]
 fn batch_equals_sequential_updates_at_one_linearisation_point() {
     let mut ekf = warm_filter();
-    let observations = scan(&ekf, 8, 1.0);
+    let mut observations = scan(&ekf, 8, 1.0);
     assert!(observations.len() >= 5, "enough landmarks in view");
+    // A landmark seen twice in one scan stacks two independent rows.
+    let mut again = observations[0];
+    again.z.range_m += 0.05;
+    observations.push(again);
     let (x_ref, p_ref) = dense_sequential_at_prior(&ekf, &observations);
     let outcomes = ekf.update_batch(&observations);
     assert!(
