@@ -8,6 +8,7 @@
 pub mod angle;
 pub mod association;
 pub mod chi2;
+pub mod covariance;
 pub mod filter;
 pub mod health;
 pub mod map;
@@ -18,7 +19,9 @@ pub mod snapshot;
 pub mod state;
 
 pub use association::{AssociationConfig, AssociationMethod, Fate};
-pub use filter::{Counters, Ekf, FilterConfig, Mode, Observation, UNKNOWN_ID, UpdateOutcome};
+pub use filter::{
+    Counters, Ekf, FilterConfig, Mode, Observation, ScanUpdate, UNKNOWN_ID, UpdateOutcome,
+};
 pub use health::{Health, HealthConfig, HealthMonitor, HealthStatus};
 pub use map::{LandmarkMap, MapLandmark};
 pub use pipeline::{Estimator, Input};

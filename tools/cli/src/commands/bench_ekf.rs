@@ -1,5 +1,11 @@
 //! `kalmap bench ekf` and `kalmap bench association`: in-process timings of the filter at
 //! growing map sizes. Medians of repeated measurements; figures, not assertions.
+//!
+//! The floor is one rank-1 pass over a full N × N matrix, the least any update of a dense
+//! covariance must stream. The filter stores only P's lower triangle, so its update touches
+//! half as many elements: `update_over_floor` near 0.5 means the update runs at the floor's
+//! memory bandwidth. Every repetition times each operation once, interleaved, so load from
+//! other processes hits the update and the floor alike.
 
 use anyhow::Result;
 use kalmap_ekf::filter::Observation;
@@ -43,6 +49,8 @@ struct EkfFigures {
     predict_us: f64,
     update_us: f64,
     batch10_us: f64,
+    /// The same 10 observations as ten sequential updates (`update_scan`'s default).
+    sequential10_us: f64,
     init_us: f64,
     floor_us: f64,
     update_over_floor: f64,
@@ -144,89 +152,80 @@ fn dense_update(p: &DMatrix<f64>) -> f64 {
     })
 }
 
+/// `P[i][j] -= u[i]·v[j]` over a full column-major N × N matrix: the floor.
+fn floor_pass(p: &mut [f64], u: &[f64], v: &[f64]) {
+    for (column, vj) in p.chunks_exact_mut(u.len()).zip(v) {
+        for (x, ui) in column.iter_mut().zip(u) {
+            *x -= ui * vj;
+        }
+    }
+    std::hint::black_box(p);
+}
+
 fn ekf_figures(n: usize, dense_up_to: usize) -> EkfFigures {
     let landmarks = grid(n);
     let mut ekf = filter_with(n);
-    let reps = if n >= 1000 { 7 } else { 21 };
-    let predict_us = median(
-        (0..reps)
-            .map(|_| time_us(|| ekf.predict(&Vector2::new(0.3, 0.02), 0.1)))
-            .collect(),
-    );
-    let update_us = median(
-        (0..reps)
+    // Initialisation within the reserved capacity (as a filter sized for its map runs).
+    ekf.reserve_landmarks(n + 32);
+    let reps = if n >= 1000 { 15 } else { 31 };
+    let scan_of = |ekf: &Ekf, k: usize| -> Vec<Observation> {
+        (0..10)
+            .map(|i| landmarks[(k * 10 + i) % n])
+            .map(|(id, p)| observation_of(ekf, id, &p, 0.01))
+            .collect()
+    };
+    // The floor runs on a full N × N matrix of its own, the same size as P.
+    let dim = ekf.state().dim();
+    let mut floor_matrix = ekf.state().cov().to_dense();
+    let u: Vec<f64> = (0..dim).map(|i| 1e-9 * i as f64).collect();
+    let v: Vec<f64> = (0..dim).map(|i| 1e-9 * (dim - i) as f64).collect();
+    // Each repetition times every operation once, so a change in machine load hits the
+    // update and the floor alike.
+    let (mut predict, mut update, mut batch, mut floor, mut init) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    for k in 0..reps {
+        predict.push(time_us(|| ekf.predict(&Vector2::new(0.3, 0.02), 0.1)));
+        floor.push(time_us(|| floor_pass(floor_matrix.as_mut_slice(), &u, &v)));
+        let (id, p) = landmarks[k % n];
+        let o = observation_of(&ekf, id, &p, 0.01);
+        update.push(time_us(|| {
+            ekf.update(&o);
+        }));
+        let scan = scan_of(&ekf, k);
+        batch.push(time_us(|| {
+            ekf.update_batch(&scan);
+        }));
+        let o = Observation {
+            landmark_id: 10_000_000 + k as u32,
+            z: RangeBearing {
+                range_m: 4.0,
+                bearing_rad: 0.3,
+            },
+        };
+        init.push(time_us(|| {
+            ekf.update(&o);
+        }));
+    }
+    let sequential10_us = median(
+        (0..if n >= 1000 { 3 } else { 7 })
             .map(|k| {
-                let (id, p) = landmarks[k % n];
-                let o = observation_of(&ekf, id, &p, 0.01);
-                time_us(|| {
-                    ekf.update(&o);
-                })
-            })
-            .collect(),
-    );
-    let batch10_us = median(
-        (0..reps)
-            .map(|k| {
-                let scan: Vec<Observation> = (0..10)
-                    .map(|i| landmarks[(k * 10 + i) % n])
-                    .map(|(id, p)| observation_of(&ekf, id, &p, 0.01))
-                    .collect();
+                let scan = scan_of(&ekf, k + reps);
                 time_us(|| {
                     ekf.update_scan(&scan);
                 })
             })
             .collect(),
     );
-    let init_us = median(
-        (0..reps.min(9))
-            .map(|k| {
-                let o = Observation {
-                    landmark_id: 10_000_000 + k as u32,
-                    z: RangeBearing {
-                        range_m: 4.0,
-                        bearing_rad: 0.3,
-                    },
-                };
-                time_us(|| {
-                    ekf.update(&o);
-                })
-            })
-            .collect(),
-    );
-    // The floor: one in-place pass P[i][j] -= u[i] v[j] over a matrix of the same size.
-    let dim = ekf.state().dim();
-    let mut p = ekf.state().cov().clone();
-    let u: Vec<f64> = (0..dim).map(|i| 1e-9 * i as f64).collect();
-    let v: Vec<f64> = (0..dim).map(|i| 1e-9 * (dim - i) as f64).collect();
-    let floor_us = median(
-        (0..reps)
-            .map(|_| {
-                time_us(|| {
-                    let data = p.as_mut_slice();
-                    for (j, column) in data.chunks_exact_mut(dim).enumerate() {
-                        let vj = v[j];
-                        for (x, ui) in column.iter_mut().zip(&u) {
-                            *x -= ui * vj;
-                        }
-                    }
-                    std::hint::black_box(&p);
-                })
-            })
-            .collect(),
-    );
-    let dense_us = (n <= dense_up_to).then(|| {
-        median(
-            (0..if n >= 500 { 1 } else { 3 })
-                .map(|_| dense_update(ekf.state().cov()))
-                .collect(),
-        )
-    });
+    let dense_us =
+        (n <= dense_up_to).then(|| median((0..3).map(|_| dense_update(&floor_matrix)).collect()));
+    let (update_us, floor_us) = (median(update), median(floor));
     EkfFigures {
         landmarks: n,
-        predict_us,
+        predict_us: median(predict),
         update_us,
-        batch10_us,
-        init_us,
+        batch10_us: median(batch),
+        sequential10_us,
+        init_us: median(init),
         floor_us,
         update_over_floor: update_us / floor_us,
         dense_over_update: dense_us.map(|d| d / update_us),
@@ -241,11 +240,12 @@ pub fn ekf(args: EkfBenchArgs) -> Result<()> {
             println!("{}", serde_json::to_string(&f)?);
         } else {
             println!(
-                "{:>5} landmarks: predict {:8.1} µs  update {:9.1} µs  batch10 {:9.1} µs  init {:9.1} µs  floor {:9.1} µs  update/floor {:5.2}  dense {}",
+                "{:>5} landmarks: predict {:8.1} µs  update {:9.1} µs  batch10 {:9.1} µs (sequential {:9.1})  init {:9.1} µs  floor {:9.1} µs  update/floor {:5.2}  dense {}",
                 f.landmarks,
                 f.predict_us,
                 f.update_us,
                 f.batch10_us,
+                f.sequential10_us,
                 f.init_us,
                 f.floor_us,
                 f.update_over_floor,

@@ -60,17 +60,17 @@ impl Ekf {
         x0.fixed_rows_mut::<3>(0).copy_from(&self.state.pose());
         let mut p0 = Matrix5::zeros();
         p0.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&cov.fixed_view::<3, 3>(0, 0));
+            .copy_from(&cov.block::<3, 3>(0, 0));
         match target {
             Target::State(k) => {
                 x0.fixed_rows_mut::<2>(3)
                     .copy_from(&self.state.mean.fixed_rows::<2>(k));
                 p0.fixed_view_mut::<2, 2>(3, 3)
-                    .copy_from(&cov.fixed_view::<2, 2>(k, k));
+                    .copy_from(&cov.block::<2, 2>(k, k));
                 p0.fixed_view_mut::<3, 2>(0, 3)
-                    .copy_from(&cov.fixed_view::<3, 2>(0, k));
+                    .copy_from(&cov.block::<3, 2>(0, k));
                 p0.fixed_view_mut::<2, 3>(3, 0)
-                    .copy_from(&cov.fixed_view::<2, 3>(k, 0));
+                    .copy_from(&cov.block::<2, 3>(k, 0));
             }
             Target::Fixed(position, _) => x0.fixed_rows_mut::<2>(3).copy_from(&position),
         }

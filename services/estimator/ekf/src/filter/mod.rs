@@ -10,6 +10,8 @@
 //!
 //! Mode switches are described on [`Ekf::switch_mode`].
 
+mod batch;
+mod downdate;
 pub mod iterated;
 mod mode;
 mod predict;
@@ -96,6 +98,33 @@ pub struct Observation {
     pub z: RangeBearing,
 }
 
+/// How [`Ekf::update_scan`] fuses a scan with known association.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum ScanUpdate {
+    /// One observation after the other, each linearised at the mean the previous one left
+    /// (the default: relinearising is slightly more accurate, and cheap on small maps).
+    #[default]
+    Sequential,
+    /// All observations of mapped landmarks folded into one pass over P
+    /// ([`Ekf::update_batch`]): about 10× cheaper for a 10-observation scan on a large map.
+    Batch,
+}
+
+/// Per-update working memory, kept between updates.
+#[derive(Debug, Default)]
+struct Scratch {
+    /// `W = P Hᵀ` of one observation (two columns of length N) and the gain `K = W S⁻¹`.
+    w0: Vec<f64>,
+    w1: Vec<f64>,
+    v0: Vec<f64>,
+    v1: Vec<f64>,
+    /// Batch: the linearised observations, `W` (N × 2m, column-major), S and its factor.
+    rows: Vec<batch::Row>,
+    w: Vec<f64>,
+    s: Vec<f64>,
+    t: Vec<f64>,
+}
+
 /// The extended Kalman filter.
 #[derive(Debug)]
 pub struct Ekf {
@@ -107,8 +136,9 @@ pub struct Ekf {
     /// The fixed map used in localization.
     pub(crate) fixed_map: LandmarkMap,
     pub(crate) counters: Counters,
-    /// Scratch `P Hᵀ` (N × 2), reused so updates do not allocate.
-    scratch_pht: Vec<[f64; 2]>,
+    /// Buffers reused by every update, so the hot path does not allocate.
+    scratch: Scratch,
+    scan_update: ScanUpdate,
     pub(crate) association: AssociationConfig,
     /// Tentative landmarks (nn / jcbb with provisional landmarks on).
     pub(crate) provisional: Provisional,
@@ -141,7 +171,8 @@ impl Ekf {
             state: EkfState::new(pose, pose_cov),
             fixed_map: LandmarkMap::new(),
             counters: Counters::default(),
-            scratch_pht: Vec::new(),
+            scratch: Scratch::default(),
+            scan_update: ScanUpdate::default(),
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
             next_landmark_id: FIRST_CREATED_ID,
@@ -159,6 +190,21 @@ impl Ekf {
         let mut r = self.config.measurement_cov();
         r[(1, 1)] += (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
         r
+    }
+
+    /// Makes room for `landmarks` in the state, so initialising one up to there is O(N) (beyond
+    /// it the covariance storage grows by half, an O(N²) copy).
+    pub fn reserve_landmarks(&mut self, landmarks: usize) {
+        self.state.reserve_landmarks(landmarks);
+    }
+
+    /// How scans with known association are fused.
+    pub fn scan_update(&self) -> ScanUpdate {
+        self.scan_update
+    }
+
+    pub fn set_scan_update(&mut self, scan_update: ScanUpdate) {
+        self.scan_update = scan_update;
     }
 
     /// The association in use.
