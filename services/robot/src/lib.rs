@@ -2,5 +2,6 @@
 //! `kalmap eval`. Seeded (ChaCha8) and deterministic; the robot and the sensor draw noise from
 //! separate streams derived from one seed, so each process can reproduce its part alone.
 
+pub mod filter_source;
 pub mod pacing;
 pub mod sim;

@@ -1,24 +1,36 @@
-//! `kalmap-robot`: drives the simulated robot and publishes its odometry and ground truth.
+//! `kalmap-robot`: drives the simulated robot, or replays a recorded dataset's controls, and
+//! publishes its odometry and ground truth.
+
+mod dataset_run;
+mod outputs;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use kalmap_protocol::{GroundTruth, Odometry, services};
+use kalmap_datasets::setup::DatasetRef;
+use kalmap_protocol::{GroundTruth, Odometry};
 use kalmap_robot::pacing::{Pacer, Rate};
 use kalmap_robot::sim::{RobotSim, Scenario};
+use outputs::Outputs;
 use std::process::ExitCode;
 use std::time::Duration;
 
-/// kalmap simulated robot: publishes odometry (v, ω held until the next message) and ground
-/// truth at every control tick, paced against simulation time.
+/// kalmap robot: publishes odometry (v, ω held until the next message) and ground truth at
+/// every control tick, paced against simulation time. With a recorded dataset it replays the
+/// dataset's controls as `kalmap eval` feeds them to the filter (ground truth where the
+/// dataset has it, at the odometry stamps), paced against the dataset's time.
 #[derive(Debug, Parser)]
 #[command(name = "kalmap-robot", version, about)]
 struct Args {
     /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
     #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
     domain: String,
-    /// The world: `sim:<scenario>` or `sim:<file.toml>`.
+    /// The world: `sim:<scenario>`, `sim:<file.toml>`, or a recorded dataset,
+    /// `mrclam:<DatasetN dir>` (with `--robot`) or `victoria-park:<dir>`.
     #[arg(long, default_value = "sim:loop")]
     dataset: String,
+    /// MRCLAM: which robot (1..5).
+    #[arg(long, default_value_t = 1)]
+    robot: u32,
     /// Seed; the robot draws its noise from its own stream of it.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -26,7 +38,8 @@ struct Args {
     /// than `--lead-ticks` ahead of its latest estimate, so nothing is lost.
     #[arg(long, default_value = "1")]
     rate: Rate,
-    /// At `--rate max`, how many ticks the robot may run ahead of the estimator.
+    /// At `--rate max`, how many ticks (datasets: median control periods) the robot may run
+    /// ahead of the estimator.
     #[arg(long, default_value_t = 10)]
     lead_ticks: u64,
     /// Seconds to wait at start for the estimator and the sensor to be up.
@@ -54,34 +67,19 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
+    if let Some(source) = DatasetRef::parse(&args.dataset, args.robot) {
+        return dataset_run::run(&args, &source);
+    }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;
-    let odometry = services::odometry_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("odometry publisher")?;
-    let odometry_notifier = services::odometry_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("odometry notifier")?;
-    let truth = services::ground_truth_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("truth publisher")?;
-    let truth_notifier = services::ground_truth_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("truth notifier")?;
+    let outputs = Outputs::new(&node)?;
     let mut pacer = Pacer::new(
         &node,
         args.rate,
         args.lead_ticks * scenario.control_period_ns(),
     )?;
 
-    if !pacer.wait_for_peers(
-        &node,
-        Duration::from_secs_f64(args.wait_for_peers_s.max(0.0)),
-    )? {
+    if !pacer.wait_for_peers(&node, wait_for_peers(&args))? {
         return Ok(()); // interrupted while waiting
     }
     tracing::info!(dataset = %args.dataset, seed = args.seed, rate = ?args.rate, "robot driving");
@@ -91,31 +89,33 @@ fn run(args: Args) -> Result<()> {
             tracing::info!(ticks, "robot stopping on request");
             return Ok(());
         }
-        truth
-            .send_copy(GroundTruth {
-                stamp_ns: tick.stamp_ns,
-                seq: tick.index,
-                x_m: tick.truth[0],
-                y_m: tick.truth[1],
-                theta_rad: tick.truth[2],
-            })
-            .context("sending truth")?;
-        let _ = truth_notifier.notify();
-        odometry
-            .send_copy(Odometry {
-                stamp_ns: tick.stamp_ns,
-                seq: tick.index,
-                v_mps: tick.odometry[0],
-                omega_radps: tick.odometry[1],
-                model: kalmap_protocol::MotionModel::Unicycle.as_u32(),
-                ..Odometry::default()
-            })
-            .context("sending odometry")?;
-        let _ = odometry_notifier.notify();
+        outputs.truth(GroundTruth {
+            stamp_ns: tick.stamp_ns,
+            seq: tick.index,
+            x_m: tick.truth[0],
+            y_m: tick.truth[1],
+            theta_rad: tick.truth[2],
+        })?;
+        outputs.odometry(Odometry {
+            stamp_ns: tick.stamp_ns,
+            seq: tick.index,
+            v_mps: tick.odometry[0],
+            omega_radps: tick.odometry[1],
+            model: kalmap_protocol::MotionModel::Unicycle.as_u32(),
+            ..Odometry::default()
+        })?;
         ticks += 1;
     }
     tracing::info!(ticks, loggers = pacer.loggers_seen(), "scenario finished");
-    // Stay up so the sensor and estimator can drain; leave early on a signal.
-    let _ = node.wait(Duration::from_secs_f64(args.linger_s.max(0.0)));
+    linger(&node, &args);
     Ok(())
+}
+
+fn wait_for_peers(args: &Args) -> Duration {
+    Duration::from_secs_f64(args.wait_for_peers_s.max(0.0))
+}
+
+/// Stays up so the sensor and estimator can drain; leaves early on a signal.
+fn linger(node: &iceoryx2::prelude::Node<kalmap_protocol::Ipc>, args: &Args) {
+    let _ = node.wait(Duration::from_secs_f64(args.linger_s.max(0.0)));
 }

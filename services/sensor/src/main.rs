@@ -2,6 +2,11 @@
 //! a scan: the visible landmarks when a scan is due, an empty scan otherwise. The empty scans
 //! carry no measurement; they tell the estimator how far the sensor's time has advanced, which
 //! is what lets it order odometry and scans exactly.
+//!
+//! With a recorded dataset it answers every odometry message instead, with the dataset's
+//! scans up to its stamp (see `kalmap_datasets::setup::replay`).
+
+mod dataset_run;
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -14,16 +19,22 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 /// kalmap simulated sensor: range and bearing to the landmarks in range and field of view, with
-/// their true ids, seeded noise, at the scenario's scan period.
+/// their true ids, seeded noise, at the scenario's scan period. With a recorded dataset: the
+/// dataset's scans, each sent once the robot's odometry has reached its stamp.
 #[derive(Debug, Parser)]
 #[command(name = "kalmap-sensor", version, about)]
 struct Args {
     /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
     #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
     domain: String,
-    /// The world: `sim:<scenario>` or `sim:<file.toml>` (the same as the robot's).
+    /// The world: `sim:<scenario>`, `sim:<file.toml>`, or a recorded dataset,
+    /// `mrclam:<DatasetN dir>` (with `--robot`) or `victoria-park:<dir>` (the same as the
+    /// robot's).
     #[arg(long, default_value = "sim:loop")]
     dataset: String,
+    /// MRCLAM: which robot (1..5).
+    #[arg(long, default_value_t = 1)]
+    robot: u32,
     /// Seed; the sensor draws its noise from its own stream of it.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -46,6 +57,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
+    if let Some(source) = kalmap_datasets::setup::DatasetRef::parse(&args.dataset, args.robot) {
+        return dataset_run::run(&args, &source);
+    }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let mut sensor = SensorSim::new(
         scenario.world()?,

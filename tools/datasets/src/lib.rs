@@ -11,6 +11,7 @@
 pub mod error;
 pub mod interp;
 pub mod mrclam;
+pub mod setup;
 pub mod stamp;
 pub mod text;
 pub mod victoria_park;

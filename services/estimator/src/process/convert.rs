@@ -4,14 +4,19 @@ use super::Core;
 use super::reorder::Stream;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{Estimator, Input};
+use kalmap_ekf::{AssociationMethod, Input};
 use kalmap_protocol::{GroundTruth, Ipc, Odometry, Scan};
 use nalgebra::{Vector2, Vector3};
 use std::time::Instant;
 
 /// Odometry into the reorder buffer; non-finite values are refused.
 pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) {
-    if !(odometry.v_mps.is_finite() && odometry.omega_radps.is_finite()) {
+    // The second component is the model's: a yaw rate (unicycle) or a steering angle (car).
+    let second = match odometry.motion_model() {
+        Ok(kalmap_protocol::MotionModel::Ackermann) => odometry.steer_rad,
+        _ => odometry.omega_radps,
+    };
+    if !(odometry.v_mps.is_finite() && second.is_finite()) {
         core.inputs_refused += 1;
         tracing::warn!(
             seq = odometry.seq,
@@ -21,7 +26,7 @@ pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) {
     }
     let input = Input::Control {
         stamp_ns: odometry.stamp_ns,
-        control: Vector2::new(odometry.v_mps, odometry.omega_radps),
+        control: Vector2::new(odometry.v_mps, second),
     };
     if let Err(reason) = core
         .reorder
@@ -36,13 +41,16 @@ pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) {
     }
 }
 
-/// A scan into the reorder buffer; observations without an id or with bad numbers are left out
-/// (the filter counts what it is given; association without ids is a later feature).
+/// A scan into the reorder buffer; observations with bad numbers are left out, and so are
+/// those without an id unless the filter associates them itself (nn, jcbb).
 pub fn queue_scan(core: &mut Core, scan: &Scan, now: Instant) {
+    let associates = core.estimator.ekf().association().method != AssociationMethod::Known;
     let observations: Vec<Observation> = scan
         .observations
         .iter()
-        .filter(|o| o.has_id() && o.range_m.is_finite() && o.bearing_rad.is_finite())
+        .filter(|o| {
+            (o.has_id() || associates) && o.range_m.is_finite() && o.bearing_rad.is_finite()
+        })
         .map(|o| Observation {
             landmark_id: o.landmark_id,
             z: RangeBearing {
@@ -89,7 +97,7 @@ pub fn initialise(
     let Some(first) = core.reorder.first_stamp() else {
         return Ok(());
     };
-    if first <= core.scenario.epoch_ns {
+    if first <= core.source.fresh_until_ns() {
         core.initialised = true;
         return Ok(());
     }
@@ -97,16 +105,15 @@ pub fn initialise(
     if !(gt.x_m.is_finite() && gt.y_m.is_finite() && gt.theta_rad.is_finite()) {
         return Ok(());
     }
-    let mut scenario = core.scenario.clone();
-    scenario.initial_pose = [gt.x_m, gt.y_m, gt.theta_rad];
     // Same mode and association as the filter it replaces.
     let (mode, association) = (
         core.estimator.ekf().mode(),
         *core.estimator.ekf().association(),
     );
-    let ekf = scenario.filter_for(mode, core.seed, association, None, None)?;
-    core.estimator = Estimator::new(ekf);
-    core.estimator.start_clock_at(gt.stamp_ns);
+    let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
+    core.estimator = core
+        .source
+        .restart_at(gt.stamp_ns, pose, mode, association)?;
     let dropped = core.reorder.drop_before(gt.stamp_ns);
     core.joined_late = true;
     core.initialised = true;

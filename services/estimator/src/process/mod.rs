@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::{Estimator, Mode};
 use kalmap_protocol::services;
-use kalmap_robot::sim::Scenario;
+use kalmap_robot::filter_source::FilterSource;
 use reorder::ReorderBuffer;
 use std::time::{Duration, Instant};
 
@@ -24,9 +24,14 @@ pub struct Args {
     /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
     #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
     pub domain: String,
-    /// The world whose noise models, map and priors configure the filter: `sim:<scenario>`.
+    /// The world whose noise models, map and priors configure the filter: `sim:<scenario>`,
+    /// `sim:<file.toml>`, or a recorded dataset, `mrclam:<DatasetN dir>` (with `--robot`) or
+    /// `victoria-park:<dir>`, set up as `kalmap eval` sets it up.
     #[arg(long, default_value = "sim:loop")]
     pub dataset: String,
+    /// MRCLAM: which robot (1..5).
+    #[arg(long, default_value_t = 1)]
+    pub robot: u32,
     /// Seed of the world (its surveyed map and priors derive from it).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -46,8 +51,7 @@ pub struct Args {
 
 /// Everything the loop mutates.
 pub(crate) struct Core {
-    pub scenario: Scenario,
-    pub seed: u64,
+    pub source: FilterSource,
     pub estimator: Estimator,
     pub reorder: ReorderBuffer,
     pub instance: u64,
@@ -69,9 +73,8 @@ fn instance_id() -> u64 {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
-    let association = scenario.association_config(args.association);
-    let ekf = scenario.filter_for(args.mode, args.seed, association, None, None)?;
+    let source = FilterSource::open(&args.dataset, args.robot, args.seed)?;
+    let estimator = source.initial(args.mode, args.association)?;
     let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
@@ -97,9 +100,8 @@ pub fn run(args: Args) -> Result<()> {
     let mode = mode_server::ModeServer::new(&node)?;
 
     let mut core = Core {
-        scenario,
-        seed: args.seed,
-        estimator: Estimator::new(ekf),
+        source,
+        estimator,
         reorder: ReorderBuffer::new(Duration::from_millis(args.stall_timeout_ms)),
         instance: instance_id(),
         next_estimate_seq: 0,
@@ -196,7 +198,11 @@ impl Ports {
                 break;
             };
             let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
-            if let Err(e) = core.estimator.process(&input) {
+            // An empty scan carries no measurement: it moves the sensor's clock on and gets
+            // the estimate published, but leaves the filter as it is (as in `kalmap eval`,
+            // whose inputs have no empty scans).
+            let clock_only = matches!(&input, kalmap_ekf::Input::Scan { observations, .. } if observations.is_empty());
+            if !clock_only && let Err(e) = core.estimator.process(&input) {
                 tracing::warn!("dropped an input: {e}");
                 continue;
             }

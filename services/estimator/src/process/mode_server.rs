@@ -32,18 +32,19 @@ fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode, Str
     let prior = load(&static_str(&request.prior_path))?;
     let map = load(&static_str(&request.map_path))?;
     let target = wire::ekf_mode(mode);
-    let scenario = core.scenario.clone();
-    scenario
-        .switch_filter(
+    let config = association
+        .map(|method| core.source.association_config(method))
+        .transpose()
+        .map_err(|e| format!("{e:#}"))?;
+    core.source
+        .switch(
             core.estimator.ekf_mut(),
             target,
-            core.seed,
             map.as_ref(),
             prior.as_ref(),
         )
-        .map_err(|e| e.to_string())?;
-    if let Some(method) = association {
-        let config = core.scenario.association_config(method);
+        .map_err(|e| format!("{e:#}"))?;
+    if let Some(config) = config {
         core.estimator.ekf_mut().set_association(config);
     }
     Ok(target)

@@ -1,6 +1,7 @@
 //! `kalmap eval`: offline run over a dataset, scored against ground truth.
 
 mod dataset;
+mod recording;
 
 use anyhow::{Context, Result};
 use kalmap_cli::eval::{EvalOptions, run};
@@ -11,7 +12,10 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
     /// The data to run on: `sim:<scenario>` (loop, open-path, figure-eight, bailey-<map>),
-    /// `sim:<file.toml>`, `mrclam:<DatasetN dir>` or `victoria-park:<rfs_slam_processed dir>`.
+    /// `sim:<file.toml>`, `mrclam:<DatasetN dir>`, `victoria-park:<rfs_slam_processed dir>`,
+    /// or `mcap:<FILE.mcap>`: re-estimate from a recording's inputs and compare with its
+    /// estimates (world, seed, robot from its metadata; mode and association from its first
+    /// estimate).
     #[arg(long, default_value = "sim:loop")]
     pub dataset: String,
     /// localization, slam or prior-slam.

@@ -8,50 +8,19 @@
 //! `aligned_landmark_rmse_m`, which is the map error after a rigid 2-D alignment.
 
 pub mod align;
-pub mod global_init;
-pub mod mrclam;
+pub mod mcap;
 pub mod report;
-pub mod victoria_park;
 
-use kalmap_datasets::interp::PoseTrack;
-use kalmap_ekf::motion::MotionModel;
-use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
-use nalgebra::{Matrix3, Vector2, Vector3};
+// The setup lives in `kalmap-datasets`, shared with the process group.
+pub use kalmap_datasets::setup::{
+    DatasetSpec, RunError, RunSetup, global_init, initial_estimator, mrclam, victoria_park,
+};
+
+use kalmap_ekf::{Estimator, Input};
+use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
 
 pub use report::DatasetReport;
-
-/// A dataset turned into estimator inputs plus what it is scored against.
-#[derive(Debug, Clone, Default)]
-pub struct DatasetSpec {
-    pub inputs: Vec<Input>,
-    /// Where the trajectory is recorded (increasing).
-    pub record_stamps_ns: Vec<u64>,
-    /// Robot ground truth (MRCLAM Dataset6).
-    pub truth: Option<PoseTrack>,
-    /// Position fixes to score against (Victoria Park GPS).
-    pub gps: Vec<(u64, Vector2<f64>)>,
-    /// True landmark positions (MRCLAM `Landmark_Groundtruth.dat`).
-    pub landmark_truth: Option<LandmarkMap>,
-}
-
-/// How the filter starts.
-#[derive(Debug)]
-pub struct RunSetup {
-    pub mode: Mode,
-    pub filter: FilterConfig,
-    pub motion: Box<dyn MotionModel>,
-    pub initial_pose: Vector3<f64>,
-    pub initial_pose_cov: Matrix3<f64>,
-    /// The clock starts here (the initial pose holds at this stamp).
-    pub start_stamp_ns: u64,
-    /// The fixed map of localization.
-    pub map: Option<LandmarkMap>,
-    /// Priors of prior-slam.
-    pub prior: Option<LandmarkMap>,
-    /// Data association (default: known).
-    pub association: Option<kalmap_ekf::association::AssociationConfig>,
-}
 
 /// The estimate at one record stamp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,46 +47,6 @@ impl DatasetRun {
         }
         out
     }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    #[error("cannot start in {mode}: {source}")]
-    Mode {
-        mode: Mode,
-        source: kalmap_ekf::filter::ModeError,
-    },
-    #[error(transparent)]
-    OutOfOrder(#[from] kalmap_ekf::pipeline::OutOfOrder),
-}
-
-/// The filter of `setup`, before any input.
-pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
-    let mode = setup.mode;
-    let mut ekf = Ekf::new(
-        setup.filter,
-        setup.motion,
-        setup.initial_pose,
-        setup.initial_pose_cov,
-    );
-    if let Some(association) = setup.association {
-        ekf.set_association(association);
-    }
-    let mode_error = |source| RunError::Mode { mode, source };
-    match mode {
-        Mode::Slam => {}
-        Mode::Localization => {
-            ekf.switch_mode(Mode::Localization, setup.map.as_ref(), None)
-                .map_err(mode_error)?;
-        }
-        Mode::PriorSlam => {
-            ekf.switch_mode(Mode::PriorSlam, None, setup.prior.as_ref())
-                .map_err(mode_error)?;
-        }
-    }
-    let mut estimator = Estimator::new(ekf);
-    estimator.start_clock_at(setup.start_stamp_ns);
-    Ok(estimator)
 }
 
 /// Runs every input through the estimator, recording the estimate at the record stamps.

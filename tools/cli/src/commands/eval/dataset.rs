@@ -2,8 +2,9 @@
 
 use super::EvalArgs;
 use anyhow::{Context, Result, bail};
-use kalmap_cli::dataset::{self, DatasetReport, DatasetRun, mrclam, victoria_park};
-use kalmap_ekf::{LandmarkMap, Mode};
+use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
+use kalmap_datasets::setup::DatasetRef;
+use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
 
 fn load_map(path: &Path) -> Result<LandmarkMap> {
@@ -11,51 +12,38 @@ fn load_map(path: &Path) -> Result<LandmarkMap> {
 }
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
-    let (report, run) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
-        if args.association != "known" {
-            bail!("mrclam: only --association known (barcodes identify the landmarks)");
-        }
-        run_mrclam(args, Path::new(dir))?
-    } else if let Some(dir) = args.dataset.strip_prefix("victoria-park:") {
-        if args.mode != Mode::Slam {
-            bail!("victoria-park has no landmark map or priors: only --mode slam");
-        }
-        if args.association != "nn" && args.association != "known" {
-            bail!("victoria-park: --association nn (detections carry no ids)");
-        }
-        let config = victoria_park::VictoriaConfig::default();
-        let data = victoria_park::load(Path::new(dir), &config)
-            .with_context(|| format!("reading {dir}"))?;
-        let setup = victoria_park::setup(&data, &config);
-        let run = dataset::run(&data.spec, setup)?;
-        (dataset::report::score(&data.spec, &run), run)
-    } else {
+    if let Some(file) = args.dataset.strip_prefix("mcap:") {
+        return super::recording::execute(args, Path::new(file));
+    }
+    let Some(source) = DatasetRef::parse(&args.dataset, args.robot) else {
         bail!(
-            "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR> or victoria-park:<DIR>",
+            "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR>, victoria-park:<DIR> or mcap:<FILE.mcap>",
             args.dataset
         );
     };
-    write_outputs(args, &run)?;
-    print_report(args, &report)
-}
-
-fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun)> {
-    let config = mrclam::MrclamConfig::default();
-    let data = mrclam::load(dir, args.robot, &config)
-        .with_context(|| format!("reading robot {} of {}", args.robot, dir.display()))?;
+    let method: AssociationMethod = args.association.parse()?;
+    let loaded = source.load().with_context(|| match &source {
+        DatasetRef::Mrclam { dir, robot } => format!("reading robot {robot} of {}", dir.display()),
+        DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
+    })?;
+    loaded.association(method)?;
     let map = args.map.as_deref().map(load_map).transpose()?;
     let mut prior = args.prior.as_deref().map(load_map).transpose()?;
     if let Some(ids) = &args.prior_subset {
-        let mut subset = prior.unwrap_or_else(|| data.run.landmarks.clone());
+        let Some(mut subset) = prior.or_else(|| loaded.known_map().cloned()) else {
+            bail!("--prior-subset: this dataset has no landmark priors");
+        };
         if let Some(missing) = ids.iter().find(|id| subset.get(**id).is_none()) {
             bail!("--prior-subset: landmark {missing} has no prior");
         }
         subset.retain_ids(ids);
         prior = Some(subset);
     }
-    let setup = mrclam::setup(&data, &config, args.mode, map, prior);
-    let run = dataset::run(&data.spec, setup)?;
-    Ok((dataset::report::score(&data.spec, &run), run))
+    let setup = loaded.setup(args.mode, map, prior)?;
+    let run = dataset::run(loaded.spec(), setup)?;
+    let report = dataset::report::score(loaded.spec(), &run);
+    write_outputs(args, &run)?;
+    print_report(args, &report)
 }
 
 fn write_outputs(args: &EvalArgs, run: &DatasetRun) -> Result<()> {

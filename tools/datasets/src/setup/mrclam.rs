@@ -2,8 +2,8 @@
 //! the setup of a run.
 
 use super::{DatasetSpec, RunSetup};
-use kalmap_datasets::DatasetError;
-use kalmap_datasets::mrclam::{Calibration, MrclamRun, read_robot};
+use crate::DatasetError;
+use crate::mrclam::{Calibration, MrclamRun, read_robot};
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
 use kalmap_ekf::{FilterConfig, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector3};

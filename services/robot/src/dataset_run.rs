@@ -1,0 +1,71 @@
+//! The robot replaying a recorded dataset: its controls in order (seq = index among the
+//! controls), each preceded at a record stamp by the ground truth interpolated there (where
+//! the dataset has it), paced by the dataset's time.
+
+use super::{Args, Outputs, linger, wait_for_peers};
+use anyhow::{Context, Result};
+use kalmap_datasets::setup::DatasetRef;
+use kalmap_datasets::setup::replay::{control_period_ns, controls};
+use kalmap_protocol::{GroundTruth, MotionModel, Odometry};
+use kalmap_robot::pacing::Pacer;
+
+pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
+    let loaded = source
+        .load()
+        .with_context(|| format!("reading {}", args.dataset))?;
+    let spec = loaded.spec();
+    let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());
+    let controls = controls(spec, start_ns);
+    let model = if loaded.is_unicycle() {
+        MotionModel::Unicycle
+    } else {
+        MotionModel::Ackermann
+    };
+    let node = kalmap_protocol::create_node(&args.domain, "robot")?;
+    let outputs = Outputs::new(&node)?;
+    let lead_ns = args.lead_ticks.saturating_mul(control_period_ns(&controls));
+    let mut pacer = Pacer::new(&node, args.rate, lead_ns)?;
+    if !pacer.wait_for_peers(&node, wait_for_peers(args))? {
+        return Ok(());
+    }
+    tracing::info!(dataset = %args.dataset, robot = args.robot, controls = controls.len(), rate = ?args.rate, "robot replaying");
+    let mut truth_seq = 0u64;
+    for c in &controls {
+        if !pacer.pace(&node, c.stamp_ns - start_ns, c.stamp_ns)? {
+            tracing::info!(sent = c.index, "robot stopping on request");
+            return Ok(());
+        }
+        let is_record = spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok();
+        if let Some(t) = spec.truth.as_ref().and_then(|t| t.at(c.stamp_ns))
+            && is_record
+        {
+            outputs.truth(GroundTruth {
+                stamp_ns: c.stamp_ns,
+                seq: truth_seq,
+                x_m: t[0],
+                y_m: t[1],
+                theta_rad: t[2],
+            })?;
+            truth_seq += 1;
+        }
+        let mut odometry = Odometry {
+            stamp_ns: c.stamp_ns,
+            seq: c.index,
+            v_mps: c.control[0],
+            model: model.as_u32(),
+            ..Odometry::default()
+        };
+        match model {
+            MotionModel::Unicycle => odometry.omega_radps = c.control[1],
+            MotionModel::Ackermann => odometry.steer_rad = c.control[1],
+        }
+        outputs.odometry(odometry)?;
+    }
+    tracing::info!(
+        controls = controls.len(),
+        loggers = pacer.loggers_seen(),
+        "dataset finished"
+    );
+    linger(&node, args);
+    Ok(())
+}

@@ -1,0 +1,157 @@
+//! Where the filter comes from: a simulated world (`--dataset sim:<scenario>`, with `--seed`)
+//! or a recorded dataset (`mrclam:<DIR> --robot N`, `victoria-park:<DIR>`), set up exactly as
+//! `kalmap eval` sets it up: the estimator process, a restarted estimator and the offline
+//! re-estimation of a recording all start from here.
+
+use crate::sim::{Scenario, ScenarioError, SetupError};
+use kalmap_datasets::DatasetError;
+use kalmap_datasets::setup::{DatasetRef, Loaded, RunError, SourceError, initial_estimator};
+use kalmap_ekf::filter::ModeError;
+use kalmap_ekf::{AssociationConfig, AssociationMethod, Ekf, Estimator, LandmarkMap, Mode};
+use nalgebra::Vector3;
+
+#[derive(Debug, thiserror::Error)]
+pub enum FilterSourceError {
+    #[error("loading the world: {0}")]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    #[error("reading {spec}: {source}")]
+    Read { spec: String, source: DatasetError },
+    #[error(transparent)]
+    Dataset(#[from] SourceError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error("cannot switch to {mode}: {source}")]
+    Mode { mode: Mode, source: ModeError },
+    #[error("this dataset has no landmark priors")]
+    NoPriors,
+}
+
+type Result<T> = std::result::Result<T, FilterSourceError>;
+
+/// The world a filter is set up for.
+pub enum FilterSource {
+    Sim { scenario: Scenario, seed: u64 },
+    Dataset(Box<Loaded>),
+}
+
+impl FilterSource {
+    pub fn open(dataset: &str, robot: u32, seed: u64) -> Result<Self> {
+        if let Some(source) = DatasetRef::parse(dataset, robot) {
+            let loaded = source.load().map_err(|e| FilterSourceError::Read {
+                spec: dataset.to_owned(),
+                source: e,
+            })?;
+            return Ok(Self::Dataset(Box::new(loaded)));
+        }
+        let scenario = Scenario::from_spec(dataset)?;
+        Ok(Self::Sim { scenario, seed })
+    }
+
+    /// The filter a group started together begins with.
+    pub fn initial(&self, mode: Mode, method: AssociationMethod) -> Result<Estimator> {
+        match self {
+            Self::Sim { scenario, seed } => {
+                let association = scenario.association_config(method);
+                let ekf = scenario.filter_for(mode, *seed, association, None, None)?;
+                Ok(Estimator::new(ekf))
+            }
+            Self::Dataset(loaded) => {
+                loaded.association(method)?;
+                Ok(initial_estimator(loaded.setup(mode, None, None)?)?)
+            }
+        }
+    }
+
+    /// A first input stamped up to this belongs to a group started together; anything later
+    /// means the estimator joined a running group.
+    pub fn fresh_until_ns(&self) -> u64 {
+        match self {
+            Self::Sim { scenario, .. } => scenario.epoch_ns,
+            // The robot sends the first control before the sensor sends anything, and the
+            // estimator drains odometry first: a fresh start always sees it.
+            Self::Dataset(loaded) => loaded
+                .spec()
+                .inputs
+                .iter()
+                .find(|i| matches!(i, kalmap_ekf::Input::Control { .. }))
+                .map_or(0, kalmap_ekf::Input::stamp_ns),
+        }
+    }
+
+    /// A fresh filter placed at `pose` at `stamp_ns` (a late join), in `mode` with
+    /// `association`.
+    pub fn restart_at(
+        &self,
+        stamp_ns: u64,
+        pose: Vector3<f64>,
+        mode: Mode,
+        association: AssociationConfig,
+    ) -> Result<Estimator> {
+        let mut estimator = match self {
+            Self::Sim { scenario, seed } => {
+                let mut scenario = scenario.clone();
+                scenario.initial_pose = [pose[0], pose[1], pose[2]];
+                Estimator::new(scenario.filter_for(mode, *seed, association, None, None)?)
+            }
+            Self::Dataset(loaded) => {
+                let mut setup = loaded.setup(mode, None, None)?;
+                setup.initial_pose = pose;
+                setup.start_stamp_ns = stamp_ns;
+                setup.association = Some(association);
+                initial_estimator(setup)?
+            }
+        };
+        estimator.start_clock_at(stamp_ns);
+        Ok(estimator)
+    }
+
+    /// The association settings for `method` (a dataset allows only its own).
+    pub fn association_config(&self, method: AssociationMethod) -> Result<AssociationConfig> {
+        match self {
+            Self::Sim { scenario, .. } => Ok(scenario.association_config(method)),
+            Self::Dataset(loaded) => Ok(loaded.association(method)?),
+        }
+    }
+
+    /// Switches `ekf` to `mode`: localization uses `map`, else the frozen SLAM map if the state
+    /// has landmarks, else the world's known map; prior-slam uses `prior`, else the world's
+    /// priors (a dataset's: its surveyed landmarks).
+    pub fn switch(
+        &self,
+        ekf: &mut Ekf,
+        mode: Mode,
+        map: Option<&LandmarkMap>,
+        prior: Option<&LandmarkMap>,
+    ) -> Result<()> {
+        let loaded = match self {
+            Self::Sim { scenario, seed } => {
+                scenario.switch_filter(ekf, mode, *seed, map, prior)?;
+                return Ok(());
+            }
+            Self::Dataset(loaded) => loaded,
+        };
+        let known = loaded.known_map();
+        let result = match mode {
+            Mode::Slam => ekf.switch_mode(Mode::Slam, map, None),
+            Mode::Localization => {
+                let keeps_its_map = if ekf.mode() == Mode::Localization {
+                    !ekf.fixed_map().is_empty()
+                } else {
+                    ekf.state().landmark_count() > 0
+                };
+                let map = map.or(if keeps_its_map { None } else { known });
+                ekf.switch_mode(Mode::Localization, map, None)
+            }
+            Mode::PriorSlam => {
+                let Some(prior) = prior.or(known) else {
+                    return Err(FilterSourceError::NoPriors);
+                };
+                ekf.switch_mode(Mode::PriorSlam, map, Some(prior))
+            }
+        };
+        result.map_err(|source| FilterSourceError::Mode { mode, source })?;
+        Ok(())
+    }
+}

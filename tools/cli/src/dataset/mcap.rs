@@ -1,0 +1,229 @@
+//! `kalmap eval --dataset mcap:FILE.mcap`: the filter re-run offline over a recording's raw
+//! inputs (`/kalmap/odometry`, `/kalmap/scan`), set up from its `kalmap.run` metadata
+//! (`dataset`, `seed`, `robot`) and the mode and association of its first estimate.
+//!
+//! The inputs are taken in the order the estimator process releases them (stamp, odometry
+//! before scan, seq) and converted as it converts them; an estimate is taken after every scan,
+//! and an empty scan leaves the filter as it is, as in the process. So a recording of a run
+//! that lost nothing and switched no mode is reproduced bit for bit.
+
+use kalmap_ekf::filter::Observation;
+use kalmap_ekf::observation::RangeBearing;
+use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
+use kalmap_logger::Recording;
+use kalmap_protocol::{Association, MotionModel, Odometry, Scan, estimate_flags};
+use kalmap_robot::filter_source::{FilterSource, FilterSourceError};
+use nalgebra::{Matrix3, Vector2, Vector3};
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum McapError {
+    #[error(transparent)]
+    Read(#[from] kalmap_logger::ReadError),
+    #[error("decoding a {topic} message: {source}")]
+    Decode {
+        topic: &'static str,
+        source: serde_json::Error,
+    },
+    #[error("the recording has no `kalmap.run` metadata naming its dataset")]
+    NoDataset,
+    #[error("metadata {key} = {value:?} is not a number")]
+    BadMetadata { key: &'static str, value: String },
+    #[error("the recording has no estimate to take the mode and association from")]
+    NoEstimate,
+    #[error("the first recorded estimate {0}")]
+    Unsupported(String),
+    #[error(transparent)]
+    Source(#[from] FilterSourceError),
+}
+
+/// The pose part of a recorded estimate (the whole message is 112 KiB; this is what is
+/// compared).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+pub struct RecordedPose {
+    pub stamp_ns: u64,
+    pub seq: u64,
+    pub mode: u32,
+    pub association: u32,
+    pub flags: u32,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+    pub pose_cov: [f64; 9],
+}
+
+/// A recorded run, read back.
+#[derive(Debug, Clone)]
+pub struct RecordedRun {
+    pub dataset: String,
+    pub seed: u64,
+    pub robot: u32,
+    pub odometry: Vec<Odometry>,
+    pub scans: Vec<Scan>,
+    pub estimates: Vec<RecordedPose>,
+    pub truth: Vec<(u64, Vector3<f64>)>,
+}
+
+fn decode<T: serde::de::DeserializeOwned>(
+    recording: &Recording,
+    topic: &'static str,
+) -> Result<Vec<T>, McapError> {
+    recording
+        .messages
+        .iter()
+        .filter(|m| m.topic == topic)
+        .map(|m| {
+            m.decode()
+                .map_err(|source| McapError::Decode { topic, source })
+        })
+        .collect()
+}
+
+fn number(
+    meta: Option<&std::collections::BTreeMap<String, String>>,
+    key: &'static str,
+    default: u64,
+) -> Result<u64, McapError> {
+    match meta.and_then(|m| m.get(key)) {
+        None => Ok(default),
+        Some(v) => v.parse().map_err(|_| McapError::BadMetadata {
+            key,
+            value: v.clone(),
+        }),
+    }
+}
+
+/// Reads the inputs, estimates and ground truth of a recording.
+pub fn read(path: &Path) -> Result<RecordedRun, McapError> {
+    let recording = kalmap_logger::read_recording(path)?;
+    let meta = recording
+        .metadata
+        .get(kalmap_logger::recorder::RUN_METADATA);
+    let dataset = meta
+        .and_then(|m| m.get("dataset"))
+        .cloned()
+        .ok_or(McapError::NoDataset)?;
+    let truth = decode::<kalmap_protocol::GroundTruth>(&recording, "/kalmap/ground_truth")?
+        .into_iter()
+        .map(|g| (g.stamp_ns, Vector3::new(g.x_m, g.y_m, g.theta_rad)))
+        .collect();
+    Ok(RecordedRun {
+        seed: number(meta, "seed", 1)?,
+        robot: u32::try_from(number(meta, "robot", 1)?).unwrap_or(u32::MAX),
+        dataset,
+        odometry: decode(&recording, "/kalmap/odometry")?,
+        scans: decode(&recording, "/kalmap/scan")?,
+        estimates: decode(&recording, "/kalmap/estimate")?,
+        truth,
+    })
+}
+
+/// The estimator's inputs in its release order, converted as the process converts them.
+pub fn inputs(run: &RecordedRun, association: AssociationMethod) -> Vec<Input> {
+    // (stamp, stream: odometry 0 / scan 1, seq), as the process's reorder buffer orders them.
+    let mut keyed: Vec<((u64, u8, u64), Input)> = Vec::new();
+    for o in &run.odometry {
+        let second = match o.motion_model() {
+            Ok(MotionModel::Ackermann) => o.steer_rad,
+            _ => o.omega_radps,
+        };
+        if o.v_mps.is_finite() && second.is_finite() {
+            let control = Vector2::new(o.v_mps, second);
+            let input = Input::Control {
+                stamp_ns: o.stamp_ns,
+                control,
+            };
+            keyed.push(((o.stamp_ns, 0, o.seq), input));
+        }
+    }
+    let associates = association != AssociationMethod::Known;
+    for s in &run.scans {
+        let observations = s
+            .observations
+            .iter()
+            .filter(|o| (o.has_id() || associates) && o.range_m.is_finite())
+            .filter(|o| o.bearing_rad.is_finite())
+            .map(|o| Observation {
+                landmark_id: o.landmark_id,
+                z: RangeBearing {
+                    range_m: o.range_m,
+                    bearing_rad: o.bearing_rad,
+                },
+            })
+            .collect();
+        let input = Input::Scan {
+            stamp_ns: s.stamp_ns,
+            observations,
+        };
+        keyed.push(((s.stamp_ns, 1, s.seq), input));
+    }
+    keyed.sort_by_key(|(k, _)| *k);
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// One re-computed estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reestimate {
+    pub stamp_ns: u64,
+    pub pose: Vector3<f64>,
+    pub pose_cov: Matrix3<f64>,
+}
+
+impl Reestimate {
+    /// Pose and covariance equal `recorded` bit for bit.
+    pub fn equals_bitwise(&self, recorded: &RecordedPose) -> bool {
+        let pose = [recorded.x_m, recorded.y_m, recorded.theta_rad];
+        self.stamp_ns == recorded.stamp_ns
+            && (0..3).all(|i| self.pose[i].to_bits() == pose[i].to_bits())
+            && (0..9)
+                .all(|k| self.pose_cov[(k / 3, k % 3)].to_bits() == recorded.pose_cov[k].to_bits())
+    }
+}
+
+/// The mode and association of the recorded run, from its first estimate.
+fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapError> {
+    let first = run.estimates.first().ok_or(McapError::NoEstimate)?;
+    if first.flags & estimate_flags::JOINED_LATE != 0 {
+        return Err(McapError::Unsupported(
+            "is from an estimator that joined late (its start is not in the recording)".into(),
+        ));
+    }
+    let mode = match kalmap_protocol::Mode::try_from(first.mode) {
+        Ok(kalmap_protocol::Mode::Localization) => Mode::Localization,
+        Ok(kalmap_protocol::Mode::Slam) => Mode::Slam,
+        Ok(kalmap_protocol::Mode::PriorSlam) => Mode::PriorSlam,
+        Err(e) => return Err(McapError::Unsupported(e.to_string())),
+    };
+    let association = match Association::try_from(first.association) {
+        Ok(Association::NearestNeighbor) => AssociationMethod::NearestNeighbor,
+        Ok(Association::Jcbb) => AssociationMethod::Jcbb,
+        Ok(Association::Known | Association::Keep) => AssociationMethod::Known,
+        Err(e) => return Err(McapError::Unsupported(e.to_string())),
+    };
+    Ok((mode, association))
+}
+
+/// Re-runs the filter over the recorded inputs: the estimate after every scan, and the final
+/// filter.
+pub fn reestimate(run: &RecordedRun) -> Result<(Vec<Reestimate>, Estimator), McapError> {
+    let (mode, association) = recorded_setup(run)?;
+    let source = FilterSource::open(&run.dataset, run.robot, run.seed)?;
+    let mut estimator = source.initial(mode, association)?;
+    let mut out = Vec::with_capacity(run.estimates.len());
+    for input in inputs(run, association) {
+        let clock_only =
+            matches!(&input, Input::Scan { observations, .. } if observations.is_empty());
+        if !clock_only && estimator.process(&input).is_err() {
+            continue; // the process drops it too
+        }
+        if matches!(input, Input::Scan { .. }) {
+            let state = estimator.ekf().state();
+            out.push(Reestimate {
+                stamp_ns: estimator.last_stamp_ns().unwrap_or(0),
+                pose: state.pose(),
+                pose_cov: state.pose_cov(),
+            });
+        }
+    }
+    Ok((out, estimator))
+}

@@ -1,0 +1,129 @@
+//! A dataset named the way every kalmap process takes it (`--dataset mrclam:<DIR> --robot N`,
+//! `--dataset victoria-park:<DIR>`), read once and set up on demand.
+
+use super::mrclam::{self, MrclamConfig, MrclamData};
+use super::victoria_park::{self, VictoriaConfig, VictoriaData};
+use super::{DatasetSpec, RunSetup};
+use crate::DatasetError;
+use kalmap_ekf::{AssociationConfig, AssociationMethod, LandmarkMap, Mode};
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    #[error(transparent)]
+    Read(#[from] DatasetError),
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// Which recorded dataset.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DatasetRef {
+    /// One robot (1..5) of an MRCLAM `DatasetN` directory.
+    Mrclam { dir: PathBuf, robot: u32 },
+    /// Victoria Park's `rfs_slam_processed` directory.
+    VictoriaPark { dir: PathBuf },
+}
+
+impl DatasetRef {
+    /// `mrclam:<DIR>` (with `robot`) or `victoria-park:<DIR>`; `None` for any other kind
+    /// (`sim:`, `mcap:`), which the caller handles.
+    pub fn parse(spec: &str, robot: u32) -> Option<Self> {
+        if let Some(dir) = spec.strip_prefix("mrclam:") {
+            return Some(Self::Mrclam {
+                dir: dir.into(),
+                robot,
+            });
+        }
+        spec.strip_prefix("victoria-park:")
+            .map(|dir| Self::VictoriaPark { dir: dir.into() })
+    }
+
+    /// Reads the dataset with the documented defaults (the ones `kalmap eval` uses).
+    pub fn load(&self) -> Result<Loaded, DatasetError> {
+        Ok(match self {
+            Self::Mrclam { dir, robot } => {
+                let config = MrclamConfig::default();
+                let data = mrclam::load(dir, *robot, &config)?;
+                Loaded::Mrclam { data, config }
+            }
+            Self::VictoriaPark { dir } => {
+                let config = VictoriaConfig::default();
+                let data = victoria_park::load(dir, &config)?;
+                Loaded::VictoriaPark { data, config }
+            }
+        })
+    }
+}
+
+/// A read dataset with its configuration.
+pub enum Loaded {
+    Mrclam {
+        data: MrclamData,
+        config: MrclamConfig,
+    },
+    VictoriaPark {
+        data: VictoriaData,
+        config: VictoriaConfig,
+    },
+}
+
+impl Loaded {
+    pub fn spec(&self) -> &DatasetSpec {
+        match self {
+            Loaded::Mrclam { data, .. } => &data.spec,
+            Loaded::VictoriaPark { data, .. } => &data.spec,
+        }
+    }
+
+    /// Whether the controls are `(v, ω)` of a unicycle (MRCLAM) rather than `(speed,
+    /// steering)` of a car (Victoria Park).
+    pub fn is_unicycle(&self) -> bool {
+        matches!(self, Loaded::Mrclam { .. })
+    }
+
+    /// The landmark map of localization and the default priors (MRCLAM's surveyed landmarks).
+    pub fn known_map(&self) -> Option<&LandmarkMap> {
+        match self {
+            Loaded::Mrclam { data, .. } => Some(&data.run.landmarks),
+            Loaded::VictoriaPark { .. } => None,
+        }
+    }
+
+    /// The association this dataset runs with: MRCLAM only `known` (barcodes identify the
+    /// landmarks), Victoria Park always `nn` (its detections carry no ids).
+    pub fn association(&self, method: AssociationMethod) -> Result<AssociationConfig, SourceError> {
+        match self {
+            Loaded::Mrclam { .. } if method == AssociationMethod::Known => {
+                Ok(AssociationConfig::default())
+            }
+            Loaded::Mrclam { .. } => Err(SourceError::Unsupported(
+                "mrclam: only --association known (barcodes identify the landmarks)".into(),
+            )),
+            Loaded::VictoriaPark { config, .. } => match method {
+                AssociationMethod::Known | AssociationMethod::NearestNeighbor => {
+                    Ok(config.association)
+                }
+                AssociationMethod::Jcbb => Err(SourceError::Unsupported(
+                    "victoria-park: --association nn (detections carry no ids)".into(),
+                )),
+            },
+        }
+    }
+
+    /// The setup `kalmap eval` uses for `mode` (`map`, `prior`: overrides of the defaults).
+    pub fn setup(
+        &self,
+        mode: Mode,
+        map: Option<LandmarkMap>,
+        prior: Option<LandmarkMap>,
+    ) -> Result<RunSetup, SourceError> {
+        match self {
+            Loaded::Mrclam { data, config } => Ok(mrclam::setup(data, config, mode, map, prior)),
+            Loaded::VictoriaPark { .. } if mode != Mode::Slam => Err(SourceError::Unsupported(
+                "victoria-park has no landmark map or priors: only --mode slam".into(),
+            )),
+            Loaded::VictoriaPark { data, config } => Ok(victoria_park::setup(data, config)),
+        }
+    }
+}
