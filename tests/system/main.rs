@@ -5,6 +5,7 @@
 mod support;
 
 mod crashes;
+mod dataset_replay;
 mod domains;
 mod late_logger;
 mod launch;

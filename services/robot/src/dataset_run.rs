@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{control_period_ns, controls};
 use kalmap_protocol::{GroundTruth, MotionModel, Odometry};
-use kalmap_robot::pacing::Pacer;
+use kalmap_robot::pacing::{Pacer, Rate};
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let loaded = source
@@ -23,7 +23,12 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     };
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;
     let outputs = Outputs::new(&node)?;
-    let lead_ns = args.lead_ticks.saturating_mul(control_period_ns(&controls));
+    let records: Vec<_> = controls
+        .iter()
+        .filter(|c| spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok())
+        .copied()
+        .collect();
+    let lead_ns = args.lead_ticks.saturating_mul(control_period_ns(&records));
     let mut pacer = Pacer::new(&node, args.rate, lead_ns)?;
     if !pacer.wait_for_peers(&node, wait_for_peers(args))? {
         return Ok(());
@@ -31,11 +36,15 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     tracing::info!(dataset = %args.dataset, robot = args.robot, controls = controls.len(), rate = ?args.rate, "robot replaying");
     let mut truth_seq = 0u64;
     for c in &controls {
-        if !pacer.pace(&node, c.stamp_ns - start_ns, c.stamp_ns)? {
+        // At --rate max only the record stamps are paced: the estimator publishes an estimate
+        // at each (the sensor's clock scan), not at the controls in between.
+        let is_record = spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok();
+        if (is_record || args.rate != Rate::Max)
+            && !pacer.pace(&node, c.stamp_ns - start_ns, c.stamp_ns)?
+        {
             tracing::info!(sent = c.index, "robot stopping on request");
             return Ok(());
         }
-        let is_record = spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok();
         if let Some(t) = spec.truth.as_ref().and_then(|t| t.at(c.stamp_ns))
             && is_record
         {

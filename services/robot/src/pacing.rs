@@ -61,6 +61,8 @@ pub struct Pacer {
     scan_service: services::PubSub<kalmap_protocol::Scan>,
     latest_estimate_ns: u64,
     first_stamp_ns: Option<u64>,
+    /// The last stamp `pace` let through.
+    last_paced_ns: Option<u64>,
     progress_service: services::PubSub<kalmap_protocol::Progress>,
     progress: iceoryx2::port::subscriber::Subscriber<Ipc, kalmap_protocol::Progress, ()>,
     progress_listener: iceoryx2::port::listener::Listener<Ipc>,
@@ -92,6 +94,7 @@ impl Pacer {
             scan_service: services::scan_service(node)?,
             latest_estimate_ns: 0,
             first_stamp_ns: None,
+            last_paced_ns: None,
             progress_service: services::progress_service(node)?,
             progress: services::progress_service(node)?
                 .subscriber_builder()
@@ -211,7 +214,8 @@ impl Pacer {
     }
 
     /// Waits until the tick at `sim_elapsed_ns` (stamped `stamp_ns`) may be sent. Returns
-    /// `false` on SIGINT/SIGTERM.
+    /// `false` on SIGINT/SIGTERM. At `--rate max` every tick paced must lead to an estimate
+    /// stamped with it (the caller paces only those), so that "caught up" can be seen.
     pub fn pace(&mut self, node: &Node<Ipc>, sim_elapsed_ns: u64, stamp_ns: u64) -> Result<bool> {
         match self.rate {
             Rate::RealTimeFactor(k) => {
@@ -229,13 +233,20 @@ impl Pacer {
                 self.first_stamp_ns.get_or_insert(stamp_ns);
                 loop {
                     self.drain_estimates()?;
-                    if !self.estimator_present() || stamp_ns <= self.consumed_ns() + self.lead_ns {
+                    // Within the lead, or everyone has caught up with the last tick (a gap in
+                    // the stamps longer than the lead, as recorded data has).
+                    let consumed = self.consumed_ns();
+                    let caught_up = self.last_paced_ns.is_some_and(|p| consumed >= p);
+                    if !self.estimator_present() || stamp_ns <= consumed + self.lead_ns || caught_up
+                    {
+                        self.last_paced_ns = Some(stamp_ns);
                         return Ok(true);
                     }
                     if last_progress.elapsed() > STALL {
                         tracing::warn!(
                             "estimator made no progress for {STALL:?}; not waiting for it"
                         );
+                        self.last_paced_ns = Some(stamp_ns);
                         return Ok(true);
                     }
                     let before = self.consumed_ns();

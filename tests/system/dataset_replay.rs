@@ -1,0 +1,172 @@
+//! A recorded dataset through the launched group: MRCLAM Dataset6 robot 1 (~900 s of data:
+//! 123 517 controls, 1 012 scans) replayed by `kalmap-robot` and `kalmap-sensor` at
+//! `--rate max` into the estimator and the logger. Every recorded estimate equals the offline
+//! pipeline's (`kalmap eval --dataset mrclam:… --robot 1`, the same setup and inputs) bit for bit,
+//! no seq is missing, and re-estimating from the recording (`kalmap eval --dataset mcap:`) gives
+//! the recorded estimates bit for bit again.
+//!
+//! Run time: the whole dataset, not a slice of it; in the debug profile about 100 s for the
+//! group on a loaded 2-core machine, plus ~30 s to read the 65 MB recording back.
+
+use super::support::{Domain, EstimateProbe, Proc, logger_is_up, wait_until};
+use kalmap_cli::dataset::{self, mcap};
+use kalmap_datasets::setup::DatasetRef;
+use kalmap_datasets::setup::replay::{controls, estimate_stamps};
+use kalmap_ekf::Mode;
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn dataset6() -> String {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/mrclam/Dataset6");
+    format!("mrclam:{}", dir.display())
+}
+
+/// Seqs 0, 1, … n−1 in order.
+fn contiguous(seqs: impl Iterator<Item = u64>) -> bool {
+    seqs.enumerate().all(|(i, s)| s == i as u64)
+}
+
+#[test]
+fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
+    let _serial = super::support::exclusive();
+    let spec = dataset6();
+    let loaded = DatasetRef::parse(&spec, 1)
+        .expect("an mrclam spec")
+        .load()
+        .expect("Dataset6 reads");
+    let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
+    let start_ns = setup().start_stamp_ns;
+    // `kalmap eval`: the estimate at every record stamp.
+    let eval = dataset::run(loaded.spec(), setup()).expect("eval");
+    // The same run, the estimate taken wherever the group publishes one.
+    let mut at_estimates = loaded.spec().clone();
+    at_estimates.record_stamps_ns = estimate_stamps(loaded.spec(), start_ns);
+    let offline = dataset::run(&at_estimates, setup()).expect("offline");
+
+    let domain = Domain::new("mrc");
+    let recording = domain.path("run.mcap");
+    let out = recording.to_str().expect("utf-8 path");
+    let mut logger = Proc::spawn(
+        &domain,
+        "logger",
+        "kalmap-logger",
+        &["--out", out, "--dataset", &spec, "--meta", "robot=1"],
+    );
+    // A long stall timeout: on a loaded machine a starved sensor must not make the estimator
+    // give up on it (that would drop its late scans); the tail waits this long once.
+    let mut estimator = Proc::spawn(
+        &domain,
+        "estimator",
+        "kalmap-estimator",
+        &[
+            "--dataset",
+            &spec,
+            "--robot",
+            "1",
+            "--stall-timeout-ms",
+            "3000",
+        ],
+    );
+    let mut sensor = Proc::spawn(
+        &domain,
+        "sensor",
+        "kalmap-sensor",
+        &["--dataset", &spec, "--robot", "1"],
+    );
+    wait_until("the logger to subscribe", Duration::from_secs(10), || {
+        logger_is_up(&domain)
+    });
+    let mut probe = EstimateProbe::new(&domain);
+    let mut robot = Proc::spawn(
+        &domain,
+        "robot",
+        "kalmap-robot",
+        &[
+            "--dataset",
+            &spec,
+            "--robot",
+            "1",
+            "--rate",
+            "max",
+            "--linger-s",
+            "1",
+        ],
+    );
+    assert!(
+        robot.wait(Duration::from_secs(400)).success(),
+        "robot: {}",
+        robot.log()
+    );
+    // The scans after the last control are released once the odometry stream has stalled.
+    let expected = offline.records.len() as u64;
+    wait_until("the last estimates", Duration::from_secs(30), || {
+        probe.poll().latest_seq + 1 >= expected
+    });
+    for p in [&mut sensor, &mut estimator, &mut logger] {
+        assert!(
+            p.stop(Duration::from_secs(30)).success(),
+            "{}: {}",
+            p.name,
+            p.log()
+        );
+    }
+
+    let run = mcap::read(&recording).expect("the recording reads");
+    assert_eq!(
+        run.odometry.len(),
+        controls(loaded.spec(), start_ns).len(),
+        "every control"
+    );
+    assert!(
+        contiguous(run.odometry.iter().map(|o| o.seq)),
+        "odometry seq"
+    );
+    assert!(contiguous(run.scans.iter().map(|s| s.seq)), "scan seq");
+    assert!(
+        contiguous(run.estimates.iter().map(|e| e.seq)),
+        "estimate seq"
+    );
+    assert_eq!(
+        run.estimates.len(),
+        offline.records.len(),
+        "an estimate at every scan and record stamp, none lost"
+    );
+    let same = |e: &mcap::RecordedPose, r: &dataset::PoseRecord| {
+        let pose = [e.x_m, e.y_m, e.theta_rad].map(f64::to_bits);
+        let cov: Vec<u64> = (0..9)
+            .map(|k| r.pose_cov[(k / 3, k % 3)].to_bits())
+            .collect();
+        e.stamp_ns == r.stamp_ns
+            && pose == [r.pose[0], r.pose[1], r.pose[2]].map(f64::to_bits)
+            && e.pose_cov.map(f64::to_bits).as_slice() == cov.as_slice()
+    };
+    for (e, r) in run.estimates.iter().zip(&offline.records) {
+        assert!(
+            same(e, r),
+            "estimate {} at {} ns: {e:?} vs {r:?}",
+            e.seq,
+            e.stamp_ns
+        );
+    }
+    // The trajectory `kalmap eval` reports is among them, bit for bit.
+    let by_stamp: std::collections::HashMap<u64, &mcap::RecordedPose> =
+        run.estimates.iter().map(|e| (e.stamp_ns, e)).collect();
+    for r in &eval.records {
+        let e = by_stamp
+            .get(&r.stamp_ns)
+            .expect("an estimate at every record stamp");
+        assert!(same(e, r), "eval record at {} ns", r.stamp_ns);
+    }
+
+    // Offline re-estimation from the recording's inputs.
+    let (again, _) = mcap::reestimate(&run).expect("re-estimates");
+    assert_eq!(again.len(), run.estimates.len());
+    for (a, e) in again.iter().zip(&run.estimates) {
+        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
+    }
+    eprintln!(
+        "{} estimates, {} eval records, all bit for bit",
+        run.estimates.len(),
+        eval.records.len()
+    );
+}
