@@ -3,7 +3,8 @@
 //! `pipeline`: an estimator process in a domain of its own, fed by this process acting as robot
 //! and sensor: a stationary robot seeing the same `--landmarks` landmarks in every scan. It
 //! measures the time from publishing a scan to receiving the estimate computed from it, and the
-//! round trip of mode switches.
+//! round trip of mode switches. Then the throughput of a recorded dataset replayed through all
+//! processes at `--rate max` (see `bench_replay`).
 
 use anyhow::{Context, Result, bail};
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -42,6 +43,16 @@ pub struct PipelineArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// The MRCLAM `DatasetN` directory replayed for the throughput figure (relative to the
+    /// working directory; the figure is skipped if it is missing).
+    #[arg(long, default_value = "data/mrclam/Dataset6")]
+    pub replay_dataset: std::path::PathBuf,
+    /// Which robot of it.
+    #[arg(long, default_value_t = 1)]
+    pub replay_robot: u32,
+    /// Skip the replay throughput figure.
+    #[arg(long)]
+    pub no_replay: bool,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -53,6 +64,12 @@ struct PipelineReport {
     latency_max_us: f64,
     mode_switch_p50_us: f64,
     mode_switch_p99_us: f64,
+    /// Dataset seconds per wall second, replaying MRCLAM through all processes (null: skipped).
+    mrclam_replay_x_realtime: Option<f64>,
+    mrclam_replay_data_s: Option<f64>,
+    mrclam_replay_wall_s: Option<f64>,
+    /// Messages of that replay missing from the recording.
+    messages_lost: Option<u64>,
 }
 
 /// Kills and reaps the estimator and removes the domain, whatever happens.
@@ -227,6 +244,21 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
             reply_events.timed_wait(|_| {}, Duration::from_millis(10))?;
         }
     }
+    drop(_estimator);
+    let replay = if args.no_replay {
+        None
+    } else if !args.replay_dataset.is_dir() {
+        eprintln!(
+            "{} not found: no replay figure (run from the repository root or pass --replay-dataset)",
+            args.replay_dataset.display()
+        );
+        None
+    } else {
+        Some(super::bench_replay::mrclam_replay(
+            &args.replay_dataset,
+            args.replay_robot,
+        )?)
+    };
     latencies.sort_by(f64::total_cmp);
     switches.sort_by(f64::total_cmp);
     let report = PipelineReport {
@@ -237,6 +269,10 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
         latency_max_us: latencies.last().copied().unwrap_or(f64::NAN),
         mode_switch_p50_us: percentile(&switches, 0.5),
         mode_switch_p99_us: percentile(&switches, 0.99),
+        mrclam_replay_x_realtime: replay.map(|r| r.x_realtime),
+        mrclam_replay_data_s: replay.map(|r| r.data_s),
+        mrclam_replay_wall_s: replay.map(|r| r.wall_s),
+        messages_lost: replay.map(|r| r.messages_lost),
     };
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -253,6 +289,18 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
             "mode switch round trip: p50 {:.1} µs, p99 {:.1} µs",
             report.mode_switch_p50_us, report.mode_switch_p99_us
         );
+        if let Some(r) = replay {
+            println!(
+                "replay {} robot {} through all processes at --rate max: {:.1} s of data in {:.2} s = {:.1}x real time, {} estimates, {} messages lost",
+                args.replay_dataset.display(),
+                args.replay_robot,
+                r.data_s,
+                r.wall_s,
+                r.x_realtime,
+                r.estimates,
+                r.messages_lost
+            );
+        }
     }
     Ok(())
 }

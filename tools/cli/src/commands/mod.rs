@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_ekf;
+pub mod bench_replay;
 pub mod eval;
 pub mod mode;
 pub mod plot;
