@@ -101,13 +101,11 @@ impl ScanSchedule {
             out.push(std::mem::take(&mut self.scans[self.next_scan]));
             self.next_scan += 1;
         }
-        let answered = out.last().is_some_and(|s| s.0 >= control_ns);
+        // A clock scan goes before any later scan of the tail, in stamp order.
+        let at = out.partition_point(|s| s.0 < control_ns);
+        let answered = out.get(at).is_some_and(|s| s.0 == control_ns);
         if !answered && self.record_stamps_ns.binary_search(&control_ns).is_ok() {
-            // A clock scan goes before any later scan of the tail, in stamp order.
-            let at = out.partition_point(|s| s.0 < control_ns);
-            if out.get(at).is_none_or(|s| s.0 != control_ns) {
-                out.insert(at, (control_ns, Vec::new()));
-            }
+            out.insert(at, (control_ns, Vec::new()));
         }
         if let Some(s) = out.last() {
             self.published_ns = Some(self.published_ns.map_or(s.0, |p| p.max(s.0)));
@@ -190,6 +188,6 @@ mod tests {
         );
         assert_eq!(estimate_stamps(&spec, 5), vec![5, 10, 20, 22, 30, 40]);
         assert_eq!(controls(&spec, 5).len(), 4);
-        assert_eq!(control_period_ns(&controls(&spec, 5)), 10);
+        assert_eq!(control_period_ns(&controls(&spec, 5)), 5, "steps 10, 5, 5");
     }
 }
