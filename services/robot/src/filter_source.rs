@@ -32,7 +32,7 @@ type Result<T> = std::result::Result<T, FilterSourceError>;
 
 /// The world a filter is set up for.
 pub enum FilterSource {
-    Sim { scenario: Scenario, seed: u64 },
+    Sim { scenario: Box<Scenario>, seed: u64 },
     Dataset(Box<Loaded>),
 }
 
@@ -46,7 +46,10 @@ impl FilterSource {
             return Ok(Self::Dataset(Box::new(loaded)));
         }
         let scenario = Scenario::from_spec(dataset)?;
-        Ok(Self::Sim { scenario, seed })
+        Ok(Self::Sim {
+            scenario: Box::new(scenario),
+            seed,
+        })
     }
 
     /// The filter a group started together begins with.
