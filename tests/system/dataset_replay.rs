@@ -170,3 +170,17 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
         eval.records.len()
     );
 }
+
+#[test]
+fn a_simulated_run_re_estimates_from_its_recording_bit_for_bit() {
+    let _serial = super::support::exclusive();
+    let domain = Domain::new("mcs");
+    let recording = super::recording_group::record(&domain, "sim:loop", "slam");
+    let run = mcap::read(&recording).expect("the recording reads");
+    let (again, _) = mcap::reestimate(&run).expect("re-estimates");
+    assert!(!run.estimates.is_empty());
+    assert_eq!(again.len(), run.estimates.len(), "one per recorded scan");
+    for (a, e) in again.iter().zip(&run.estimates) {
+        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
+    }
+}
