@@ -250,14 +250,17 @@ impl Pacer {
                         return Ok(true);
                     }
                     let before = self.consumed_ns();
-                    // Woken by an estimate; a logger's progress is drained with it.
-                    if let Err(e) = self
-                        .estimate_listener
-                        .timed_wait(|_| {}, Duration::from_millis(5))
-                    {
-                        tracing::debug!("estimate listener: {e:?}");
+                    // Woken by whichever consumer holds the robot back: the estimator's next
+                    // estimate, or a logger's progress (the other is drained with it).
+                    let (wait_on, drain) = if self.latest_estimate_ns > before {
+                        (&self.progress_listener, &self.estimate_listener)
+                    } else {
+                        (&self.estimate_listener, &self.progress_listener)
+                    };
+                    if let Err(e) = wait_on.timed_wait(|_| {}, Duration::from_millis(5)) {
+                        tracing::debug!("consumer listener: {e:?}");
                     }
-                    let _ = self.progress_listener.try_wait(|_| {});
+                    let _ = drain.try_wait(|_| {});
                     if node.wait(Duration::ZERO).is_err() {
                         return Ok(false);
                     }

@@ -103,6 +103,30 @@ pub fn execute(args: BenchArgs) -> Result<()> {
 }
 
 fn pipeline(args: PipelineArgs) -> Result<()> {
+    // The latency part's estimator and domain are gone before the replay starts.
+    let mut report = pipeline_latency(&args)?;
+    let replay = if args.no_replay {
+        None
+    } else if !args.replay_dataset.is_dir() {
+        eprintln!(
+            "{} not found: no replay figure (run from the repository root or pass --replay-dataset)",
+            args.replay_dataset.display()
+        );
+        None
+    } else {
+        Some(super::bench_replay::mrclam_replay(
+            &args.replay_dataset,
+            args.replay_robot,
+        )?)
+    };
+    report.mrclam_replay_x_realtime = replay.map(|r| r.x_realtime);
+    report.mrclam_replay_data_s = replay.map(|r| r.data_s);
+    report.mrclam_replay_wall_s = replay.map(|r| r.wall_s);
+    report.messages_lost = replay.map(|r| r.messages_lost);
+    print(&args, &report)
+}
+
+fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
     if args.landmarks == 0 || args.landmarks > kalmap_protocol::MAX_OBSERVATIONS {
         bail!(
             "--landmarks must be 1..={}",
@@ -244,21 +268,6 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
             reply_events.timed_wait(|_| {}, Duration::from_millis(10))?;
         }
     }
-    drop(_estimator);
-    let replay = if args.no_replay {
-        None
-    } else if !args.replay_dataset.is_dir() {
-        eprintln!(
-            "{} not found: no replay figure (run from the repository root or pass --replay-dataset)",
-            args.replay_dataset.display()
-        );
-        None
-    } else {
-        Some(super::bench_replay::mrclam_replay(
-            &args.replay_dataset,
-            args.replay_robot,
-        )?)
-    };
     latencies.sort_by(f64::total_cmp);
     switches.sort_by(f64::total_cmp);
     let report = PipelineReport {
@@ -269,11 +278,15 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
         latency_max_us: latencies.last().copied().unwrap_or(f64::NAN),
         mode_switch_p50_us: percentile(&switches, 0.5),
         mode_switch_p99_us: percentile(&switches, 0.99),
-        mrclam_replay_x_realtime: replay.map(|r| r.x_realtime),
-        mrclam_replay_data_s: replay.map(|r| r.data_s),
-        mrclam_replay_wall_s: replay.map(|r| r.wall_s),
-        messages_lost: replay.map(|r| r.messages_lost),
+        mrclam_replay_x_realtime: None,
+        mrclam_replay_data_s: None,
+        mrclam_replay_wall_s: None,
+        messages_lost: None,
     };
+    Ok(report)
+}
+
+fn print(args: &PipelineArgs, report: &PipelineReport) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -289,16 +302,16 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
             "mode switch round trip: p50 {:.1} µs, p99 {:.1} µs",
             report.mode_switch_p50_us, report.mode_switch_p99_us
         );
-        if let Some(r) = replay {
+        if let (Some(x), Some(data_s), Some(wall_s), Some(lost)) = (
+            report.mrclam_replay_x_realtime,
+            report.mrclam_replay_data_s,
+            report.mrclam_replay_wall_s,
+            report.messages_lost,
+        ) {
             println!(
-                "replay {} robot {} through all processes at --rate max: {:.1} s of data in {:.2} s = {:.1}x real time, {} estimates, {} messages lost",
+                "replay {} robot {} through all processes at --rate max: {data_s:.1} s of data in {wall_s:.2} s = {x:.1}x real time, {lost} messages lost",
                 args.replay_dataset.display(),
                 args.replay_robot,
-                r.data_s,
-                r.wall_s,
-                r.x_realtime,
-                r.estimates,
-                r.messages_lost
             );
         }
     }

@@ -2,9 +2,9 @@
 //! default, ~900 s of data) replayed through logger, estimator, sensor and robot at
 //! `--rate max`, as a multiple of real time, and how many messages did not reach the file.
 //!
-//! The clock runs from the robot's start until the logger has recorded the estimate at the last
-//! control; the scans after it (released once the odometry stream has stalled) are not timed
-//! but are counted. Lost = expected minus recorded, per topic (odometry: every control; ground
+//! The clock runs from the robot's start until the logger has recorded the last estimate the
+//! controls bring about (at the last record stamp); the scans after the last control (released
+//! once the odometry stream has stalled) are not timed but are counted. Lost = expected minus recorded, per topic (odometry: every control; ground
 //! truth: every record stamp inside the truth; scans and estimates: one per estimate stamp).
 
 use anyhow::{Context, Result, bail};
@@ -98,7 +98,15 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
     let start_ns = data.inputs.first().map_or(0, |i| i.stamp_ns());
     let controls = controls(data, start_ns);
     let last_control_ns = controls.last().map_or(start_ns, |c| c.stamp_ns);
-    let expected_estimates = estimate_stamps(data, start_ns).len() as u64;
+    let estimate_stamps = estimate_stamps(data, start_ns);
+    let expected_estimates = estimate_stamps.len() as u64;
+    // The last estimate the controls alone bring about (later ones wait for a stall).
+    let timed_until_ns = estimate_stamps
+        .iter()
+        .copied()
+        .filter(|s| *s <= last_control_ns)
+        .max()
+        .unwrap_or(start_ns);
     let expected_truth = data
         .record_stamps_ns
         .iter()
@@ -172,7 +180,7 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
             while let Some(p) = progress.receive()? {
                 recorded_ns = recorded_ns.max(p.stamp_ns);
             }
-            Ok(recorded_ns >= last_control_ns)
+            Ok(recorded_ns >= timed_until_ns)
         },
     )?;
     let wall_s = started.elapsed().as_secs_f64();
@@ -188,7 +196,7 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
         + lost(expected_truth, "/kalmap/ground_truth")
         + lost(expected_estimates, "/kalmap/scan")
         + lost(expected_estimates, "/kalmap/estimate");
-    let data_s = (last_control_ns - start_ns) as f64 * 1e-9;
+    let data_s = (timed_until_ns - start_ns) as f64 * 1e-9;
     Ok(ReplayFigures {
         data_s,
         wall_s,
