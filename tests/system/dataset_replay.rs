@@ -5,8 +5,8 @@
 //! no seq is missing, and re-estimating from the recording (`kalmap eval --dataset mcap:`) gives
 //! the recorded estimates bit for bit again.
 //!
-//! Run time: the whole dataset, not a slice of it; in the debug profile about 100 s for the
-//! group on a loaded 2-core machine, plus ~30 s to read the 65 MB recording back.
+//! Run time: the whole dataset, not a slice of it; both tests of this file take about 23 s in
+//! the debug profile on 2 cores at load ~3 (most of it reading the 65 MB recording back).
 
 use super::support::{Domain, EstimateProbe, Proc, logger_is_up, wait_until};
 use kalmap_cli::dataset::{self, mcap};
