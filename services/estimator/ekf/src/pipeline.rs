@@ -80,6 +80,11 @@ impl Estimator {
     }
 
     /// Direct access, e.g. for mode switches between inputs.
+    /// The filter, without the clock (a checkpoint restores into a freshly built one).
+    pub fn into_ekf(self) -> Ekf {
+        self.ekf
+    }
+
     pub fn ekf_mut(&mut self) -> &mut Ekf {
         &mut self.ekf
     }

@@ -10,14 +10,19 @@ use super::limits::InputLimits;
 use super::reorder::{DropReason, Stream};
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{AssociationMethod, Ekf, Estimator, Input, Mode, UNKNOWN_ID};
+use kalmap_ekf::{AssociationMethod, Ekf, Input, Mode, UNKNOWN_ID};
 use kalmap_protocol::{GroundTruth, Ipc, MotionModel, Odometry, Rejection, Scan};
 use nalgebra::{Vector2, Vector3};
 use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Odometry as a filter input, or why not.
-pub fn validate_odometry(odometry: &Odometry, limits: &InputLimits) -> Result<Input, Rejection> {
+/// Odometry as a filter input, or why not. `unicycle`: the filter's controls are `(v, ω)`;
+/// otherwise `(speed, steering)` of a car.
+pub fn validate_odometry(
+    odometry: &Odometry,
+    limits: &InputLimits,
+    unicycle: bool,
+) -> Result<Input, Rejection> {
     let o = odometry;
     if ![o.v_mps, o.omega_radps, o.steer_rad]
         .iter()
@@ -25,16 +30,26 @@ pub fn validate_odometry(odometry: &Odometry, limits: &InputLimits) -> Result<In
     {
         return Err(Rejection::NonFinite);
     }
-    // The estimator's filter uses the unicycle model (v, ω).
-    if !matches!(o.motion_model(), Ok(MotionModel::Unicycle)) {
+    let expected = if unicycle {
+        MotionModel::Unicycle
+    } else {
+        MotionModel::Ackermann
+    };
+    if !o.motion_model().is_ok_and(|m| m == expected) {
         return Err(Rejection::MotionModelMismatch);
     }
-    if o.v_mps.abs() > limits.max_speed_mps || o.omega_radps.abs() > limits.max_yaw_rate_radps {
+    let second = if unicycle { o.omega_radps } else { o.steer_rad };
+    let second_limit = if unicycle {
+        limits.max_yaw_rate_radps
+    } else {
+        std::f64::consts::FRAC_PI_2
+    };
+    if o.v_mps.abs() > limits.max_speed_mps || second.abs() > second_limit {
         return Err(Rejection::ControlOutOfLimits);
     }
     Ok(Input::Control {
         stamp_ns: o.stamp_ns,
-        control: Vector2::new(o.v_mps, o.omega_radps),
+        control: Vector2::new(o.v_mps, second),
     })
 }
 
@@ -123,7 +138,7 @@ fn reorder_reason(reason: DropReason) -> Rejection {
 /// Validates odometry and queues it for the filter; returns whether it was queued.
 pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) -> bool {
     let seq = odometry.seq;
-    let input = match validate_odometry(odometry, &core.limits) {
+    let input = match validate_odometry(odometry, &core.limits, core.source.is_unicycle()) {
         Ok(input) => input,
         Err(reason) => {
             core.rejections
@@ -192,7 +207,7 @@ pub fn initialise(
     let Some(first) = core.reorder.first_stamp() else {
         return Ok(());
     };
-    if first <= core.scenario.epoch_ns {
+    if first <= core.source.fresh_until_ns() {
         core.initialised = true;
         return Ok(());
     }
@@ -200,16 +215,15 @@ pub fn initialise(
     if !(gt.x_m.is_finite() && gt.y_m.is_finite() && gt.theta_rad.is_finite()) {
         return Ok(());
     }
-    let mut scenario = core.scenario.clone();
-    scenario.initial_pose = [gt.x_m, gt.y_m, gt.theta_rad];
     // Same mode and association as the filter it replaces.
     let (mode, association) = (
         core.estimator.ekf().mode(),
         *core.estimator.ekf().association(),
     );
-    let ekf = scenario.filter_for(mode, core.seed, association, None, None)?;
-    core.estimator = Estimator::new(ekf);
-    core.estimator.start_clock_at(gt.stamp_ns);
+    let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
+    core.estimator = core
+        .source
+        .restart_at(gt.stamp_ns, pose, mode, association)?;
     let dropped = core.reorder.drop_before(gt.stamp_ns);
     core.joined_late = true;
     core.initialised = true;

@@ -16,6 +16,7 @@ use kalmap_protocol::{
     Association, ModeRequest, MotionModel, Odometry, RangeBearing, Rejection, RejectionCounts,
     Scan, UNKNOWN_LANDMARK, Vector,
 };
+use kalmap_robot::filter_source::FilterSource;
 use kalmap_robot::sim::Scenario;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
@@ -206,7 +207,7 @@ impl Files {
         let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let dir = std::env::temp_dir().join(format!("kalmap-fuzz-{}-{n}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temp dir");
-        let map = core.scenario.known_map(1).expect("map");
+        let map = sim_scenario(core).known_map(1).expect("map");
         std::fs::write(dir.join("good.txt"), map.to_text()).expect("write");
         std::fs::write(dir.join("malformed.txt"), "1 0 0 1 0 1\n2 0 zero 1 0 1\n").expect("w");
         std::fs::write(dir.join("npsd.txt"), "3 0 0 1 2 1\n").expect("write");
@@ -266,6 +267,14 @@ fn mode_request(rng: &mut Rng, files: &Files, seq: u64) -> (ModeRequest, Option<
     (request, expect)
 }
 
+/// The simulated world the fuzzed core runs on.
+fn sim_scenario(core: &Core) -> &Scenario {
+    match &core.source {
+        FilterSource::Sim { scenario, .. } => scenario,
+        FilterSource::Dataset(_) => unreachable!("the fuzz core runs on sim:loop"),
+    }
+}
+
 fn core(mode: Mode, method: AssociationMethod) -> Core {
     let scenario = Scenario::builtin("loop").expect("built-in");
     let association = scenario.association_config(method);
@@ -273,8 +282,10 @@ fn core(mode: Mode, method: AssociationMethod) -> Core {
         .filter_for(mode, 1, association, None, None)
         .expect("filter");
     Core {
-        scenario,
-        seed: 1,
+        source: FilterSource::Sim {
+            scenario: Box::new(scenario),
+            seed: 1,
+        },
         estimator: Estimator::new(ekf),
         reorder: ReorderBuffer::new(Duration::from_millis(500)),
         instance: 0,
@@ -309,7 +320,7 @@ fn fuzz(messages: u64, seed: u64, start: (Mode, AssociationMethod), budget: u64)
     let l = core.limits;
     let mut tally = Tally::default();
     let mut streams = Streams {
-        stamp_ns: [core.scenario.epoch_ns; 2],
+        stamp_ns: [sim_scenario(&core).epoch_ns; 2],
         seq: [0; 2],
     };
     let t0 = Instant::now();

@@ -18,7 +18,7 @@ use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::{Estimator, Mode};
 use kalmap_protocol::services;
-use kalmap_robot::sim::Scenario;
+use kalmap_robot::filter_source::FilterSource;
 use reorder::ReorderBuffer;
 use std::time::{Duration, Instant};
 
@@ -29,9 +29,14 @@ pub struct Args {
     /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
     #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
     pub domain: String,
-    /// The world whose noise models, map and priors configure the filter: `sim:<scenario>`.
+    /// The world whose noise models, map and priors configure the filter: `sim:<scenario>`,
+    /// `sim:<file.toml>`, or a recorded dataset, `mrclam:<DatasetN dir>` (with `--robot`) or
+    /// `victoria-park:<dir>`, set up as `kalmap eval` sets it up.
     #[arg(long, default_value = "sim:loop")]
     pub dataset: String,
+    /// MRCLAM: which robot (1..5).
+    #[arg(long, default_value_t = 1)]
+    pub robot: u32,
     /// Seed of the world (its surveyed map and priors derive from it).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -63,8 +68,7 @@ pub struct Args {
 
 /// Everything the loop mutates.
 pub(crate) struct Core {
-    pub scenario: Scenario,
-    pub seed: u64,
+    pub source: FilterSource,
     pub estimator: Estimator,
     pub reorder: ReorderBuffer,
     pub instance: u64,
@@ -91,9 +95,8 @@ fn instance_id() -> u64 {
 
 pub fn run(args: Args) -> Result<()> {
     args.limits.check()?;
-    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
-    let association = scenario.association_config(args.association);
-    let ekf = scenario.filter_for(args.mode, args.seed, association, None, None)?;
+    let source = FilterSource::open(&args.dataset, args.robot, args.seed)?;
+    let estimator = source.initial(args.mode, args.association)?;
     let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
@@ -119,9 +122,8 @@ pub fn run(args: Args) -> Result<()> {
     let mode = mode_server::ModeServer::new(&node)?;
 
     let mut core = Core {
-        scenario,
-        seed: args.seed,
-        estimator: Estimator::new(ekf),
+        source,
+        estimator,
         reorder: ReorderBuffer::new(Duration::from_millis(args.stall_timeout_ms)),
         instance: instance_id(),
         next_estimate_seq: 0,
@@ -141,9 +143,7 @@ pub fn run(args: Args) -> Result<()> {
         )
     });
     if let Some(c) = &checkpointer {
-        let fresh = core
-            .scenario
-            .filter_for(args.mode, args.seed, association, None, None)?;
+        let fresh = core.source.initial(args.mode, args.association)?.into_ekf();
         let loaded = c.load(fresh).with_context(|| {
             format!(
                 "refusing the checkpoint {} (delete it to start fresh)",
@@ -275,7 +275,11 @@ impl Ports {
             };
             let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
             let stamp_ns = input.stamp_ns();
-            if let Err(e) = core.estimator.process(&input) {
+            // An empty scan carries no measurement: it moves the sensor's clock on and gets
+            // the estimate published, but leaves the filter as it is (as in `kalmap eval`,
+            // whose inputs have no empty scans).
+            let clock_only = matches!(&input, kalmap_ekf::Input::Scan { observations, .. } if observations.is_empty());
+            if !clock_only && let Err(e) = core.estimator.process(&input) {
                 // Cannot happen after the reorder buffer; counted like any late input.
                 let reason = kalmap_protocol::Rejection::StampTooOld;
                 core.rejections

@@ -2,9 +2,10 @@
 
 use super::EvalArgs;
 use anyhow::{Context, Result, bail};
-use kalmap_cli::dataset::{self, DatasetReport, DatasetRun, DatasetSpec, mrclam, victoria_park};
+use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
-use kalmap_ekf::{AssociationMethod, LandmarkMap, Mode};
+use kalmap_datasets::setup::DatasetRef;
+use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
 
 fn load_map(path: &Path) -> Result<LandmarkMap> {
@@ -12,26 +13,50 @@ fn load_map(path: &Path) -> Result<LandmarkMap> {
 }
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
-    let (report, run, spec) = if let Some(dir) = args.dataset.strip_prefix("mrclam:") {
-        run_mrclam(args, Path::new(dir))?
-    } else if let Some(dir) = args.dataset.strip_prefix("victoria-park:") {
-        if args.mode != Mode::Slam {
-            bail!("victoria-park has no landmark map or priors: only --mode slam");
-        }
-        if args.association != "nn" && args.association != "known" {
-            bail!("victoria-park: --association nn (detections carry no ids)");
-        }
-        let config = victoria_park::VictoriaConfig::default();
-        let data = victoria_park::load(Path::new(dir), &config)
-            .with_context(|| format!("reading {dir}"))?;
-        let setup = victoria_park::setup(&data, &config);
-        let run = dataset::run(&data.spec, setup)?;
-        (dataset::report::score(&data.spec, &run), run, data.spec)
-    } else {
+    if let Some(file) = args.dataset.strip_prefix("mcap:") {
+        return super::recording::execute(args, Path::new(file));
+    }
+    let Some(source) = DatasetRef::parse(&args.dataset, args.robot) else {
         bail!(
-            "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR> or victoria-park:<DIR>",
+            "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR>, victoria-park:<DIR> or mcap:<FILE.mcap>",
             args.dataset
         );
+    };
+    let method: AssociationMethod = args.association.parse()?;
+    let loaded = source.load().with_context(|| match &source {
+        DatasetRef::Mrclam { dir, robot } => format!("reading robot {robot} of {}", dir.display()),
+        DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
+    })?;
+    let association = loaded.association(method)?;
+    let map = args.map.as_deref().map(load_map).transpose()?;
+    let mut prior = args.prior.as_deref().map(load_map).transpose()?;
+    if let Some(ids) = &args.prior_subset {
+        let Some(mut subset) = prior.or_else(|| loaded.known_map().cloned()) else {
+            bail!("--prior-subset: this dataset has no landmark priors");
+        };
+        if let Some(missing) = ids.iter().find(|id| subset.get(**id).is_none()) {
+            bail!("--prior-subset: landmark {missing} has no prior");
+        }
+        subset.retain_ids(ids);
+        prior = Some(subset);
+    }
+    let mut setup = loaded.setup(args.mode, map, prior)?;
+    let (report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
+        // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
+        setup.association = Some(association);
+        let hidden = hidden_ids::hide(loaded.spec());
+        let scored = hidden_ids::run(&hidden, setup)?;
+        let mut report = dataset::report::score(&hidden.spec, &scored.run);
+        report.core.association = Some(scored.association);
+        report.core.landmark_rmse_m = scored.landmark_rmse_m;
+        report.core.landmarks_mapped = scored.landmarks_mapped;
+        report.aligned_landmark_rmse_m = scored.aligned_landmark_rmse_m;
+        report.landmarks_unmatched = scored.association.spurious_landmarks;
+        (report, scored.run, hidden.spec)
+    } else {
+        let run = dataset::run(loaded.spec(), setup)?;
+        let report = dataset::report::score(loaded.spec(), &run);
+        (report, run, loaded.spec().clone())
     };
     write_outputs(args, &run)?;
     if let Some(out) = &args.figure_out {
@@ -39,39 +64,6 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         super::figure::draw(&spec, &run, out, &title)?;
     }
     print_report(args, &report)
-}
-
-fn run_mrclam(args: &EvalArgs, dir: &Path) -> Result<(DatasetReport, DatasetRun, DatasetSpec)> {
-    let config = mrclam::MrclamConfig::default();
-    let data = mrclam::load(dir, args.robot, &config)
-        .with_context(|| format!("reading robot {} of {}", args.robot, dir.display()))?;
-    let map = args.map.as_deref().map(load_map).transpose()?;
-    let mut prior = args.prior.as_deref().map(load_map).transpose()?;
-    if let Some(ids) = &args.prior_subset {
-        let mut subset = prior.unwrap_or_else(|| data.run.landmarks.clone());
-        if let Some(missing) = ids.iter().find(|id| subset.get(**id).is_none()) {
-            bail!("--prior-subset: landmark {missing} has no prior");
-        }
-        subset.retain_ids(ids);
-        prior = Some(subset);
-    }
-    let mut setup = mrclam::setup(&data, &config, args.mode, map, prior);
-    let method: AssociationMethod = args.association.parse()?;
-    if method == AssociationMethod::Known {
-        let run = dataset::run(&data.spec, setup)?;
-        return Ok((dataset::report::score(&data.spec, &run), run, data.spec));
-    }
-    // Barcodes hidden: the filter associates; the barcodes only score it.
-    setup.association = Some(mrclam::association_config(method));
-    let hidden = hidden_ids::hide(&data.spec);
-    let scored = hidden_ids::run(&hidden, setup)?;
-    let mut report = dataset::report::score(&hidden.spec, &scored.run);
-    report.core.association = Some(scored.association);
-    report.core.landmark_rmse_m = scored.landmark_rmse_m;
-    report.core.landmarks_mapped = scored.landmarks_mapped;
-    report.aligned_landmark_rmse_m = scored.aligned_landmark_rmse_m;
-    report.landmarks_unmatched = scored.association.spurious_landmarks;
-    Ok((report, scored.run, hidden.spec))
 }
 
 fn write_outputs(args: &EvalArgs, run: &DatasetRun) -> Result<()> {
