@@ -7,6 +7,7 @@ use super::{Core, wire};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::LandmarkMap;
+use kalmap_ekf::association::FIRST_CREATED_ID;
 use kalmap_ekf::map::MapError;
 use kalmap_protocol::services;
 use kalmap_protocol::{Ipc, ModeReply, ModeRequest, Rejection, static_str};
@@ -20,26 +21,39 @@ pub struct ModeServer {
 /// Why a request was refused: the counted reason and the words for the reply.
 pub type Refusal = (Rejection, String);
 
+/// Reads a map or prior file named in a request. Its ids must be ones a map may hold: the
+/// filter numbers the landmarks it creates itself from `FIRST_CREATED_ID` up, so a file id
+/// there would collide with (or later be taken for) one of those.
 fn load(path: &str) -> Result<Option<LandmarkMap>, Refusal> {
     if path.is_empty() {
         return Ok(None);
     }
-    LandmarkMap::load(std::path::Path::new(path))
-        .map(Some)
-        .map_err(|e| {
-            let reason = match &e {
-                MapError::Io { .. } => Rejection::UnreadableFile,
-                MapError::NotPsd { .. } => Rejection::NonPsdCovariance,
-                // The map reader names the line; a covariance failure reads like NotPsd.
-                MapError::Malformed { reason, .. }
-                    if reason.contains("not positive semi-definite") =>
-                {
-                    Rejection::NonPsdCovariance
-                }
-                MapError::Malformed { .. } => Rejection::MalformedFile,
-            };
-            (reason, e.to_string())
-        })
+    let map = read(path)?;
+    if let Some(l) = map.iter().find(|l| l.id >= FIRST_CREATED_ID) {
+        return Err((
+            Rejection::UnknownLandmarkId,
+            format!(
+                "{path}: landmark id {} is in the range the filter gives its own landmarks (≥ {FIRST_CREATED_ID})",
+                l.id
+            ),
+        ));
+    }
+    Ok(Some(map))
+}
+
+fn read(path: &str) -> Result<LandmarkMap, Refusal> {
+    LandmarkMap::load(std::path::Path::new(path)).map_err(|e| {
+        let reason = match &e {
+            MapError::Io { .. } => Rejection::UnreadableFile,
+            MapError::NotPsd { .. } => Rejection::NonPsdCovariance,
+            // The map reader names the line; a covariance failure reads like NotPsd.
+            MapError::Malformed { reason, .. } if reason.contains("not positive semi-definite") => {
+                Rejection::NonPsdCovariance
+            }
+            MapError::Malformed { .. } => Rejection::MalformedFile,
+        };
+        (reason, e.to_string())
+    })
 }
 
 /// Applies one request; `Err` is the refusal.
@@ -130,5 +144,39 @@ impl ModeServer {
             let _ = self.reply_notifier.notify();
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A map file of its own (removed on drop).
+    struct MapFile(std::path::PathBuf);
+
+    impl Drop for MapFile {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+
+    fn file(text: &str, name: &str) -> (MapFile, String) {
+        let path = std::env::temp_dir().join(format!("kalmap-{}-{name}", std::process::id()));
+        std::fs::write(&path, text).expect("write");
+        let text_path = path.to_str().expect("utf-8").to_owned();
+        (MapFile(path), text_path)
+    }
+
+    #[test]
+    fn a_file_with_ids_in_the_filters_own_range_is_refused_with_the_reason() {
+        let (_file, path) = file(
+            "7 1 2 0.01 0 0.01\n1000000 3 4 0.01 0 0.01\n",
+            "reserved.txt",
+        );
+        let (reason, words) = load(&path).expect_err("refused");
+        assert_eq!(reason, Rejection::UnknownLandmarkId);
+        assert!(words.contains("1000000"), "{words}");
+        let (_file, path) = file("7 1 2 0.01 0 0.01\n999999 3 4 0.01 0 0.01\n", "plain.txt");
+        assert_eq!(load(&path).expect("accepted").map(|m| m.len()), Some(2));
     }
 }
