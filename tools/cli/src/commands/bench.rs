@@ -7,10 +7,8 @@
 //! processes at `--rate max` (see `bench_replay`).
 
 use anyhow::{Context, Result, bail};
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2_bb_container::vector::Vector;
 use kalmap_protocol::{Association, Mode, ModeRequest, Odometry, RangeBearing, Scan, services};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -75,19 +73,6 @@ struct PipelineReport {
 }
 
 /// Kills and reaps the estimator and removes the domain, whatever happens.
-struct Estimator {
-    child: Child,
-    domain: String,
-}
-
-impl Drop for Estimator {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        let _ = kalmap_protocol::remove_domain_files(&self.domain);
-    }
-}
-
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -136,55 +121,16 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
             kalmap_protocol::MAX_OBSERVATIONS
         );
     }
-    let domain = format!("bench{}", std::process::id());
-    let exe = std::env::current_exe()?.with_file_name("kalmap-estimator");
-    let child = Command::new(&exe)
-        .args(["--domain", &domain, "--dataset", "sim:loop"])
-        .env("RUST_LOG", "warn")
-        .stdin(Stdio::null())
-        .spawn()
-        .with_context(|| format!("starting {}", exe.display()))?;
-    let _estimator = Estimator {
-        child,
-        domain: domain.clone(),
-    };
-
-    let node = kalmap_protocol::create_node(&domain, "bench")?;
-    let odometry = services::odometry_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("odometry")?;
-    let odometry_events = services::odometry_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("odometry events")?;
-    let scans = services::scan_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("scans")?;
-    let scan_events = services::scan_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("scan events")?;
-    let estimates = services::estimate_service(&node)?
-        .subscriber_builder()
-        .create()
-        .context("estimates")?;
-    let estimate_listener = services::estimate_events(&node)?
-        .listener_builder()
-        .create()
-        .context("estimate events")?;
-    let estimate_service = services::estimate_service(&node)?;
-    let deadline = Instant::now() + Duration::from_secs(10);
-    use iceoryx2::prelude::PortFactory;
-    while estimate_service.dynamic_config().number_of_publishers() == 0 {
-        if Instant::now() > deadline {
-            bail!("the estimator did not start");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let _ = odometry.update_connections();
-    let _ = scans.update_connections();
+    let group = super::bench_estimator::BenchEstimator::start("bench", &[])?;
+    let super::bench_estimator::Ports {
+        odometry,
+        odometry_events,
+        scans,
+        scan_events,
+        estimates,
+        estimate_listener,
+        node,
+    } = group.ports();
 
     let epoch = 1_767_225_600_000_000_000u64;
     let period = 100_000_000u64;

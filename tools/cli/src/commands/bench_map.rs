@@ -4,12 +4,9 @@
 //! and reports the estimator's resident memory and the domain's shared-memory files.
 
 use anyhow::{Context, Result, bail};
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::PortFactory;
 use iceoryx2_bb_container::vector::Vector;
-use kalmap_protocol::{Odometry, RangeBearing, Scan, services};
+use kalmap_protocol::{Odometry, RangeBearing, Scan};
 use std::os::unix::fs::MetadataExt;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -56,19 +53,6 @@ struct MapReport {
 }
 
 /// Kills and reaps the estimator and removes the domain, whatever happens.
-struct Guard {
-    child: Child,
-    domain: String,
-}
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        let _ = kalmap_protocol::remove_domain_files(&self.domain);
-    }
-}
-
 const MIB: f64 = 1024.0 * 1024.0;
 
 /// `VmRSS`, `VmHWM`, `RssAnon`, `RssShmem` of a process, MiB.
@@ -141,55 +125,21 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
             kalmap_protocol::MAX_LANDMARKS
         );
     }
-    let domain = format!("benchmap{}", std::process::id());
-    let exe = std::env::current_exe()?.with_file_name("kalmap-estimator");
-    let child = Command::new(&exe)
-        .args(["--domain", &domain, "--dataset", "sim:loop"])
-        .args(["--state-every", &args.state_every.to_string()])
-        .env("RUST_LOG", "warn")
-        .stdin(Stdio::null())
-        .spawn()
-        .with_context(|| format!("starting {}", exe.display()))?;
-    let guard = Guard {
-        child,
-        domain: domain.clone(),
-    };
-
-    let node = kalmap_protocol::create_node(&domain, "bench-map")?;
-    let odometry = services::odometry_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("odometry")?;
-    let odometry_events = services::odometry_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("odometry events")?;
-    let scans = services::scan_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("scans")?;
-    let scan_events = services::scan_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("scan events")?;
-    let estimate_service = services::estimate_service(&node)?;
-    let estimates = estimate_service
-        .subscriber_builder()
-        .create()
-        .context("estimates")?;
-    let estimate_listener = services::estimate_events(&node)?
-        .listener_builder()
-        .create()
-        .context("estimate events")?;
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while estimate_service.dynamic_config().number_of_publishers() == 0 {
-        if Instant::now() > deadline {
-            bail!("the estimator did not start");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let _ = odometry.update_connections();
-    let _ = scans.update_connections();
+    let state_every = args.state_every.to_string();
+    let group = super::bench_estimator::BenchEstimator::start(
+        "benchmap",
+        &["--state-every", &state_every],
+    )?;
+    let domain = group.domain.clone();
+    let super::bench_estimator::Ports {
+        odometry,
+        odometry_events,
+        scans,
+        scan_events,
+        estimates,
+        estimate_listener,
+        ..
+    } = group.ports();
 
     let epoch = 1_767_225_600_000_000_000u64;
     let period = 100_000_000u64;
@@ -252,7 +202,7 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
             args.map_landmarks
         );
     }
-    let [rss, peak, anon, shmem] = memory_of(guard.child.id())?;
+    let [rss, peak, anon, shmem] = memory_of(group.pid())?;
     let (files, apparent, used, largest, largest_used) = shm_of(&domain, !args.json)?;
     latencies.sort_by(f64::total_cmp);
     let pct = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];

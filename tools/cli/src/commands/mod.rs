@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_ekf;
+pub mod bench_estimator;
 pub mod bench_map;
 pub mod bench_replay;
 pub mod eval;
