@@ -180,14 +180,14 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
         }
     }
 
-    let client = services::mode_service(&node)?
+    let client = services::mode_service(node)?
         .client_builder()
         .create()
         .context("mode client")?;
-    let request_events = services::mode_request_events(&node)?
+    let request_events = services::mode_request_events(node)?
         .notifier_builder()
         .create()?;
-    let reply_events = services::mode_reply_events(&node)?
+    let reply_events = services::mode_reply_events(node)?
         .listener_builder()
         .create()?;
     let mut switches = Vec::with_capacity(args.switches);
