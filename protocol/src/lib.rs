@@ -14,6 +14,7 @@
 
 pub mod domain;
 pub mod error;
+pub mod event_loop;
 pub mod loan;
 pub mod messages;
 pub mod mode;

@@ -6,7 +6,7 @@
 //! how many; the robot is paused first so that number is final when the logger dies).
 
 use super::recording_group::start;
-use super::support::{Domain, read, wait_until};
+use super::support::{Domain, Tap, read, wait_until};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -82,31 +82,26 @@ fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
 
 /// The logger's progress reports: how many messages it has recorded.
 struct ProgressProbe {
-    _node: iceoryx2::prelude::Node<kalmap_protocol::Ipc>,
-    subscriber:
-        iceoryx2::port::subscriber::Subscriber<kalmap_protocol::Ipc, kalmap_protocol::Progress, ()>,
+    tap: Tap<kalmap_protocol::Progress>,
     written: u64,
 }
 
 impl ProgressProbe {
     fn new(domain: &Domain) -> Self {
-        let node = kalmap_protocol::create_node(&domain.name, "progress-probe").expect("node");
-        let subscriber = kalmap_protocol::services::progress_service(&node)
-            .expect("service")
-            .subscriber_builder()
-            .create()
-            .expect("subscriber");
         Self {
-            _node: node,
-            subscriber,
+            tap: Tap::new(
+                domain,
+                "progress-probe",
+                kalmap_protocol::services::progress_service,
+            ),
             written: 0,
         }
     }
 
     fn poll(&mut self) -> u64 {
-        while let Ok(Some(p)) = self.subscriber.receive() {
-            self.written = self.written.max(p.messages_written);
-        }
+        let written = &mut self.written;
+        self.tap
+            .drain(|p| *written = (*written).max(p.messages_written));
         self.written
     }
 

@@ -306,19 +306,25 @@ pub fn topic<T: serde::de::DeserializeOwned>(recording: &Recording, topic: &str)
         .collect()
 }
 
-/// Watches a domain's estimates from the test process: how many arrived, and the newest seq.
-pub struct EstimateProbe {
+/// A subscriber of the test process's own on one of a domain's services.
+pub struct Tap<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static> {
     _node: iceoryx2::prelude::Node<kalmap_protocol::Ipc>,
-    subscriber:
-        iceoryx2::port::subscriber::Subscriber<kalmap_protocol::Ipc, kalmap_protocol::Estimate, ()>,
-    pub count: u64,
-    pub latest_seq: u64,
+    subscriber: iceoryx2::port::subscriber::Subscriber<kalmap_protocol::Ipc, T, ()>,
 }
 
-impl EstimateProbe {
-    pub fn new(domain: &Domain) -> Self {
-        let node = kalmap_protocol::create_node(&domain.name, "probe").expect("node");
-        let subscriber = kalmap_protocol::services::estimate_service(&node)
+impl<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static> Tap<T> {
+    pub fn new(
+        domain: &Domain,
+        name: &str,
+        service: impl FnOnce(
+            &iceoryx2::prelude::Node<kalmap_protocol::Ipc>,
+        ) -> Result<
+            kalmap_protocol::services::PubSub<T>,
+            kalmap_protocol::ProtocolError,
+        >,
+    ) -> Self {
+        let node = kalmap_protocol::create_node(&domain.name, name).expect("node");
+        let subscriber = service(&node)
             .expect("service")
             .subscriber_builder()
             .create()
@@ -326,6 +332,28 @@ impl EstimateProbe {
         Self {
             _node: node,
             subscriber,
+        }
+    }
+
+    /// Calls `f` on everything that arrived since the last call.
+    pub fn drain(&mut self, mut f: impl FnMut(&T)) {
+        while let Ok(Some(sample)) = self.subscriber.receive() {
+            f(sample.payload());
+        }
+    }
+}
+
+/// Watches a domain's estimates from the test process: how many arrived, and the newest seq.
+pub struct EstimateProbe {
+    tap: Tap<kalmap_protocol::Estimate>,
+    pub count: u64,
+    pub latest_seq: u64,
+}
+
+impl EstimateProbe {
+    pub fn new(domain: &Domain) -> Self {
+        Self {
+            tap: Tap::new(domain, "probe", kalmap_protocol::services::estimate_service),
             count: 0,
             latest_seq: 0,
         }
@@ -333,10 +361,11 @@ impl EstimateProbe {
 
     /// Takes everything that arrived since the last call.
     pub fn poll(&mut self) -> &mut Self {
-        while let Ok(Some(e)) = self.subscriber.receive() {
-            self.count += 1;
-            self.latest_seq = self.latest_seq.max(e.seq);
-        }
+        let (count, latest_seq) = (&mut self.count, &mut self.latest_seq);
+        self.tap.drain(|e| {
+            *count += 1;
+            *latest_seq = (*latest_seq).max(e.seq);
+        });
         self
     }
 }

@@ -5,10 +5,9 @@
 use super::Args;
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
-use iceoryx2_bb_container::vector::Vector;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::ScanSchedule;
-use kalmap_protocol::{MAX_OBSERVATIONS, RangeBearing, Scan, services};
+use kalmap_protocol::{RangeBearing, services};
 use std::time::Duration;
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
@@ -48,57 +47,32 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
         .attach_interval(Duration::from_millis(100))
         .context("attach interval")?;
     let mut seq = 0u64;
-    let mut failure = None;
-    let result = waitset.wait_and_process(|id| {
+    let result = kalmap_protocol::event_loop::run_until_error(&waitset, |id| -> Result<()> {
         if id.has_event_from(&guard) {
             let _ = odometry_listener.try_wait(|_| {});
         }
-        let outcome = (|| -> Result<()> {
-            let mut sent = false;
-            while let Some(o) = odometry.receive().context("receiving odometry")? {
-                for (stamp_ns, observations) in schedule.answer(o.stamp_ns) {
-                    // More than one message's worth goes out as several scans, same stamp.
-                    let mut chunks: Vec<&[_]> = observations.chunks(MAX_OBSERVATIONS).collect();
-                    if chunks.is_empty() {
-                        chunks.push(&[]);
-                    }
-                    for chunk in chunks {
-                        let mut scan = Scan {
-                            stamp_ns,
-                            seq,
-                            ..Scan::default()
-                        };
-                        for ob in chunk {
-                            let _ = scan.observations.push(RangeBearing {
-                                landmark_id: ob.landmark_id,
-                                range_m: ob.z.range_m,
-                                bearing_rad: ob.z.bearing_rad,
-                                ..RangeBearing::default()
-                            });
-                        }
-                        scans.send_copy(scan).context("sending a scan")?;
-                        seq += 1;
-                        sent = true;
-                    }
-                }
-            }
-            if sent {
-                let _ = scan_notifier.notify();
-            }
-            Ok(())
-        })();
-        match outcome {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
+        let mut sent = false;
+        while let Some(o) = odometry.receive().context("receiving odometry")? {
+            for (stamp_ns, observations) in schedule.answer(o.stamp_ns) {
+                let observations: Vec<RangeBearing> = observations
+                    .iter()
+                    .map(|ob| RangeBearing {
+                        landmark_id: ob.landmark_id,
+                        range_m: ob.z.range_m,
+                        bearing_rad: ob.z.bearing_rad,
+                        ..RangeBearing::default()
+                    })
+                    .collect();
+                super::scan_out::send_scans(&scans, stamp_ns, &observations, &mut seq)?;
+                sent = true;
             }
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let result = result.context("waitset")?;
+        if sent {
+            let _ = scan_notifier.notify();
+        }
+        Ok(())
+    })?
+    .context("waitset")?;
     tracing::info!(?result, scans = seq, "sensor stopping");
     Ok(())
 }

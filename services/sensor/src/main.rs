@@ -7,12 +7,12 @@
 //! scans up to its stamp (see `kalmap_datasets::setup::replay`).
 
 mod dataset_run;
+mod scan_out;
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
-use iceoryx2_bb_container::vector::Vector;
-use kalmap_protocol::{MAX_OBSERVATIONS, RangeBearing, Scan, services};
+use kalmap_protocol::{RangeBearing, services};
 use kalmap_robot::sim::{Scenario, SensorSim};
 use nalgebra::Vector3;
 use std::process::ExitCode;
@@ -98,64 +98,36 @@ fn run(args: Args) -> Result<()> {
     let _tick = waitset
         .attach_interval(Duration::from_millis(100))
         .context("attach interval")?;
-    let mut failure = None;
-    let result = waitset.wait_and_process(|id| {
+    let result = kalmap_protocol::event_loop::run_until_error(&waitset, |id| -> Result<()> {
         if id.has_event_from(&truth_guard) {
             let _ = truth_listener.try_wait(|_| {});
         }
-        let outcome = (|| -> Result<()> {
-            while let Some(gt) = truth.receive().context("receiving truth")? {
-                let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
-                if !pose.iter().all(|v| v.is_finite())
-                    || last_stamp.is_some_and(|s| gt.stamp_ns <= s)
-                {
-                    tracing::warn!(
-                        seq = gt.seq,
-                        "ignored ground truth that is non-finite or not newer"
-                    );
-                    continue;
-                }
-                last_stamp = Some(gt.stamp_ns);
-                let observations = sensor.observe(gt.stamp_ns, &pose).unwrap_or_default();
-                // More than one message's worth goes out as several scans with the same stamp.
-                let mut chunks: Vec<&[_]> = observations.chunks(MAX_OBSERVATIONS).collect();
-                if chunks.is_empty() {
-                    chunks.push(&[]);
-                }
-                for chunk in chunks {
-                    let mut scan = Scan {
-                        stamp_ns: gt.stamp_ns,
-                        seq,
-                        ..Scan::default()
-                    };
-                    for o in chunk {
-                        let rb = RangeBearing {
-                            landmark_id: o.landmark_id,
-                            range_m: o.range_m,
-                            bearing_rad: o.bearing_rad,
-                            ..RangeBearing::default()
-                        };
-                        let _ = scan.observations.push(rb); // chunk length ≤ capacity
-                    }
-                    scans.send_copy(scan).context("sending a scan")?;
-                    seq += 1;
-                }
-                let _ = scan_notifier.notify();
+        while let Some(gt) = truth.receive().context("receiving truth")? {
+            let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
+            if !pose.iter().all(|v| v.is_finite()) || last_stamp.is_some_and(|s| gt.stamp_ns <= s) {
+                tracing::warn!(
+                    seq = gt.seq,
+                    "ignored ground truth that is non-finite or not newer"
+                );
+                continue;
             }
-            Ok(())
-        })();
-        match outcome {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
-            }
+            last_stamp = Some(gt.stamp_ns);
+            let observations = sensor.observe(gt.stamp_ns, &pose).unwrap_or_default();
+            let observations: Vec<RangeBearing> = observations
+                .iter()
+                .map(|o| RangeBearing {
+                    landmark_id: o.landmark_id,
+                    range_m: o.range_m,
+                    bearing_rad: o.bearing_rad,
+                    ..RangeBearing::default()
+                })
+                .collect();
+            scan_out::send_scans(&scans, gt.stamp_ns, &observations, &mut seq)?;
+            let _ = scan_notifier.notify();
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let result = result.context("waitset")?;
+        Ok(())
+    })?
+    .context("waitset")?;
     tracing::info!(?result, scans = seq, "sensor stopping");
     Ok(())
 }

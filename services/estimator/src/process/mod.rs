@@ -183,42 +183,29 @@ pub fn run(args: Args) -> Result<()> {
     let tick_guard = waitset
         .attach_interval(Duration::from_millis(50))
         .context("attach interval")?;
-    let mut failure: Option<anyhow::Error> = None;
     let ports = Ports {
         odometry,
         scans,
         truth,
     };
 
-    let result = waitset.wait_and_process(|id| {
-        let outcome = (|| -> Result<()> {
-            if id.has_event_from(&odometry_guard) {
-                odometry_listener
-                    .try_wait(|_| {})
-                    .context("odometry listener")?;
-            }
-            if id.has_event_from(&scan_guard) {
-                scan_listener.try_wait(|_| {}).context("scan listener")?;
-            }
-            // Requests first: a switch lands between the inputs processed before and after it.
-            if id.has_event_from(&mode_guard) || id.has_event_from(&tick_guard) {
-                mode.serve(&mut core)?;
-                publisher.update_connections();
-            }
-            ports.step(&mut core, &mut publisher, checkpointer.as_mut())
-        })();
-        match outcome {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
-            }
+    let result = kalmap_protocol::event_loop::run_until_error(&waitset, |id| -> Result<()> {
+        if id.has_event_from(&odometry_guard) {
+            odometry_listener
+                .try_wait(|_| {})
+                .context("odometry listener")?;
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let result = result.context("waitset")?;
+        if id.has_event_from(&scan_guard) {
+            scan_listener.try_wait(|_| {}).context("scan listener")?;
+        }
+        // Requests first: a switch lands between the inputs processed before and after it.
+        if id.has_event_from(&mode_guard) || id.has_event_from(&tick_guard) {
+            mode.serve(&mut core)?;
+            publisher.update_connections();
+        }
+        ports.step(&mut core, &mut publisher, checkpointer.as_mut())
+    })?
+    .context("waitset")?;
     if let Some(c) = checkpointer.as_mut().filter(|_| core.initialised) {
         c.write(&core)?;
         tracing::info!(checkpoint = %c.path.display(), written = c.written, "final checkpoint written");
