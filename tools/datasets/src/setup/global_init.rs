@@ -32,16 +32,6 @@ const MIN_EXTENT_M: f64 = 1.0;
 /// Enough sightings that a few outliers are trimmed rather than fitted.
 const MIN_SIGHTINGS: usize = 20;
 
-fn extent_m(sightings: &[Sighting]) -> f64 {
-    let mut extent: f64 = 0.0;
-    for a in sightings {
-        for b in sightings {
-            extent = extent.max((a.landmark - b.landmark).norm());
-        }
-    }
-    extent
-}
-
 struct Sighting {
     landmark: Vector2<f64>,
     rel: Vector3<f64>,
@@ -147,7 +137,9 @@ fn locate_from(
     // Stamp of the first sighting (the fix's stamp) and of the last dead-reckoning step.
     let mut anchor: Option<(u64, u64)> = None;
     let mut sightings = Vec::new();
-    let mut ids = std::collections::BTreeSet::new();
+    // Distinct landmarks seen, and their extent (largest pairwise distance).
+    let mut seen: Vec<(u32, Vector2<f64>)> = Vec::new();
+    let mut extent_m: f64 = 0.0;
     for input in inputs {
         let t = input.stamp_ns();
         if let Some((start_ns, last_ns)) = anchor.as_mut() {
@@ -165,7 +157,12 @@ fn locate_from(
                 for o in observations {
                     if let Some(l) = map.get(o.landmark_id) {
                         anchor.get_or_insert((t, t));
-                        ids.insert(o.landmark_id);
+                        if seen.iter().all(|(id, _)| *id != o.landmark_id) {
+                            for (_, p) in &seen {
+                                extent_m = extent_m.max((p - l.position_m).norm());
+                            }
+                            seen.push((o.landmark_id, l.position_m));
+                        }
                         sightings.push(Sighting {
                             landmark: l.position_m,
                             rel,
@@ -176,14 +173,14 @@ fn locate_from(
                 }
             }
         }
-        if ids.len() >= min_landmarks
+        if seen.len() >= min_landmarks
             && sightings.len() >= MIN_SIGHTINGS
-            && extent_m(&sightings) >= MIN_EXTENT_M
+            && extent_m >= MIN_EXTENT_M
         {
             break;
         }
     }
-    if ids.len() < min_landmarks || extent_m(&sightings) < MIN_EXTENT_M {
+    if seen.len() < min_landmarks || extent_m < MIN_EXTENT_M {
         return None;
     }
     let all: Vec<&Sighting> = sightings.iter().collect();
