@@ -69,14 +69,7 @@ pub fn run(hidden: &HiddenIds, setup: RunSetup) -> Result<HiddenRun, RunError> {
             .collect(),
         None => Vec::new(),
     };
-    let landmark_rmse_m = (!pairs.is_empty()).then(|| {
-        (pairs
-            .iter()
-            .map(|(e, t)| (e - t).norm_squared())
-            .sum::<f64>()
-            / pairs.len() as f64)
-            .sqrt()
-    });
+    let landmark_rmse_m = crate::dataset::report::rms(pairs.iter().map(|(e, t)| (e - t).norm()));
     Ok(HiddenRun {
         landmarks_mapped: ekf.confirmed_landmarks().count(),
         landmark_rmse_m,

@@ -24,7 +24,8 @@ pub struct DatasetReport {
     pub landmarks_unmatched: usize,
 }
 
-fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
+/// Root mean square; `None` for no values.
+pub(crate) fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (mut sum, mut n) = (0.0, 0usize);
     for v in values {
         sum += v * v;
