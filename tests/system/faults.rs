@@ -5,9 +5,9 @@
 //! its estimate seqs unique, and its position error is back under the run's bound within 5 s
 //! of simulated time.
 //!
-//! A resumed estimator gets no controls from before it subscribed except the newest one
-//! (inputs have history 1), so it predicts across the gap with the last control of its
-//! checkpoint; the test checks that it did (the gap is not filled with inputs).
+//! A resumed estimator gets the inputs it missed from the inputs' history: it re-processes
+//! what its predecessor did after the last checkpoint and reproduces those estimates bit for
+//! bit, then goes on with the inputs sent while no estimator ran; no estimate tick is skipped.
 
 use super::support::{Domain, Proc, read, topic, wait_until};
 use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, Supervision, estimate_flags};
@@ -18,6 +18,22 @@ use std::time::Duration;
 const POSITION_BOUND_M: f64 = 2.5;
 const RECOVERY_NS: u64 = 5_000_000_000;
 const CHECKPOINT_EVERY: u64 = 10;
+/// The simulator's control (and ground-truth) period: one scan, one estimate per tick.
+const TICK_NS: u64 = 100_000_000;
+
+/// One estimate as the test saw it.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    stamp_ns: u64,
+    seq: u64,
+    instance: u64,
+    flags: u32,
+    x_m: f64,
+    y_m: f64,
+    steps: u64,
+    /// The newest ground-truth stamp the test had when the estimate arrived.
+    newest_truth_ns: u64,
+}
 
 /// Reads the launcher's table and the estimates and truth live, from the test process.
 struct Watch {
@@ -26,8 +42,7 @@ struct Watch {
     estimates: iceoryx2::port::subscriber::Subscriber<Ipc, Estimate, ()>,
     truth: iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>,
     latest: Option<Supervision>,
-    /// (stamp, seq, instance, flags, x, y, steps)
-    seen: Vec<(u64, u64, u64, u32, f64, f64, u64)>,
+    seen: Vec<Seen>,
     true_pose: BTreeMap<u64, (f64, f64)>,
 }
 
@@ -52,19 +67,23 @@ impl Watch {
         while let Ok(Some(t)) = self.table.receive() {
             self.latest = Some(*t);
         }
-        while let Ok(Some(e)) = self.estimates.receive() {
-            self.seen.push((
-                e.stamp_ns,
-                e.seq,
-                e.estimator_instance,
-                e.flags,
-                e.x_m,
-                e.y_m,
-                e.steps,
-            ));
-        }
+        // Truth first: an estimate's newest-truth figure is then a lower bound of how far the
+        // robot had got when the estimate arrived.
         while let Ok(Some(g)) = self.truth.receive() {
             self.true_pose.insert(g.stamp_ns, (g.x_m, g.y_m));
+        }
+        let newest_truth = self.true_pose.keys().next_back().copied().unwrap_or(0);
+        while let Ok(Some(e)) = self.estimates.receive() {
+            self.seen.push(Seen {
+                stamp_ns: e.stamp_ns,
+                seq: e.seq,
+                instance: e.estimator_instance,
+                flags: e.flags,
+                x_m: e.x_m,
+                y_m: e.y_m,
+                steps: e.steps,
+                newest_truth_ns: newest_truth,
+            });
         }
         self
     }
@@ -230,7 +249,7 @@ restart_delay_s = 0.2
     let old = seen[estimator_kill_at.saturating_sub(1)];
     let resumed: Vec<_> = seen
         .iter()
-        .filter(|e| e.3 & estimate_flags::RESUMED_FROM_CHECKPOINT != 0)
+        .filter(|e| e.flags & estimate_flags::RESUMED_FROM_CHECKPOINT != 0)
         .copied()
         .collect();
     let first = *resumed
@@ -239,46 +258,81 @@ restart_delay_s = 0.2
     assert!(
         resumed
             .iter()
-            .all(|e| e.3 & estimate_flags::JOINED_LATE == 0),
+            .all(|e| e.flags & estimate_flags::JOINED_LATE == 0),
         "resumed, not re-initialised from ground truth"
     );
-    assert_ne!(first.2, old.2, "a new estimator instance");
+    assert_ne!(first.instance, old.instance, "a new estimator instance");
     let last_old_seq = seen
         .iter()
-        .filter(|e| e.2 == old.2)
-        .map(|e| e.1)
+        .filter(|e| e.instance == old.instance)
+        .map(|e| e.seq)
         .max()
         .expect("old estimates");
     assert!(
-        first.1 > last_old_seq,
+        first.seq > last_old_seq,
         "seqs stay unique: resumed at {} after {last_old_seq}",
-        first.1
+        first.seq
     );
-    // It predicted across the gap instead of processing inputs it never got: far fewer
-    // filter steps than two per tick (odometry + scan) of the gap.
-    let last_old = seen.iter().rev().find(|e| e.2 == old.2).expect("old");
-    let gap_ticks = (first.0 - last_old.0) / 100_000_000;
-    let t0 = seen[0].0;
+    // It processed the inputs it missed instead of predicting across them: where both
+    // instances published an estimate for the same stamp (the old one after its last
+    // checkpoint), they agree bit for bit, and the resumed one starts at most one tick after
+    // the old one's last estimate.
+    let last_old = seen
+        .iter()
+        .rev()
+        .find(|e| e.instance == old.instance)
+        .expect("old");
+    let t0 = seen[0].stamp_ns;
     eprintln!(
-        "estimator gap: last estimate of the old instance at {:.1} s, first resumed at {:.1} s ({gap_ticks} ticks), steps {} -> {}",
-        (last_old.0 - t0) as f64 * 1e-9,
-        (first.0 - t0) as f64 * 1e-9,
-        last_old.6,
-        first.6
+        "estimator gap: last estimate of the old instance at {:.1} s, first resumed at {:.1} s (the robot was at {:.1} s by then), steps {} -> {}",
+        (last_old.stamp_ns - t0) as f64 * 1e-9,
+        (first.stamp_ns - t0) as f64 * 1e-9,
+        (first.newest_truth_ns - t0) as f64 * 1e-9,
+        last_old.steps,
+        first.steps
     );
-    assert!(gap_ticks >= 1, "the kill left a gap");
     assert!(
-        first.6 < last_old.6 + gap_ticks,
-        "the missed controls were not processed (history holds only the newest)"
+        first.newest_truth_ns >= first.stamp_ns + 3 * TICK_NS,
+        "the robot ran on while no estimator listened (the gap the history fills is real)"
+    );
+    assert!(
+        first.stamp_ns <= last_old.stamp_ns + TICK_NS,
+        "the resumed estimator skipped ticks: first at {} ns, old last at {} ns",
+        first.stamp_ns,
+        last_old.stamp_ns
+    );
+    let old_by_stamp: BTreeMap<u64, _> = seen
+        .iter()
+        .filter(|e| e.instance == old.instance)
+        .map(|e| (e.stamp_ns, (e.x_m.to_bits(), e.y_m.to_bits(), e.steps)))
+        .collect();
+    let mut overlap = 0;
+    for e in resumed.iter().filter(|e| e.instance == first.instance) {
+        if let Some(o) = old_by_stamp.get(&e.stamp_ns) {
+            assert_eq!(
+                *o,
+                (e.x_m.to_bits(), e.y_m.to_bits(), e.steps),
+                "stamp {}: the resumed estimate differs from its predecessor's",
+                e.stamp_ns
+            );
+            overlap += 1;
+        }
+    }
+    eprintln!("{overlap} estimates re-computed after the resume equal the old instance's");
+    assert!(
+        resumed
+            .iter()
+            .all(|e| e.flags & estimate_flags::CONTROLS_MISSED == 0),
+        "the inputs' history covered the gap"
     );
     let mut worst_after = 0.0_f64;
     let mut worst_before = 0.0_f64;
     for e in &resumed {
-        let Some(&(x, y)) = watch.true_pose.get(&e.0) else {
+        let Some(&(x, y)) = watch.true_pose.get(&e.stamp_ns) else {
             continue;
         };
-        let error = (e.4 - x).hypot(e.5 - y);
-        if e.0 < first.0 + RECOVERY_NS {
+        let error = (e.x_m - x).hypot(e.y_m - y);
+        if e.stamp_ns < first.stamp_ns + RECOVERY_NS {
             worst_before = worst_before.max(error);
         } else {
             worst_after = worst_after.max(error);
@@ -288,7 +342,9 @@ restart_delay_s = 0.2
         "resumed estimator: worst position error {worst_before:.3} m in its first 5 s, {worst_after:.3} m after (bound {POSITION_BOUND_M} m)"
     );
     assert!(
-        resumed.iter().any(|e| e.0 >= first.0 + RECOVERY_NS),
+        resumed
+            .iter()
+            .any(|e| e.stamp_ns >= first.stamp_ns + RECOVERY_NS),
         "ran 5 s past the resume"
     );
     assert!(

@@ -28,6 +28,9 @@ pub mod estimate_flags {
     pub const JOINED_LATE: u32 = 1 << 6;
     /// The estimator resumed from its checkpoint (`--checkpoint`) after a restart.
     pub const RESUMED_FROM_CHECKPOINT: u32 = 1 << 7;
+    /// A resumed estimator missed controls sent while it was down (they had left the inputs'
+    /// history): it predicted across them with the control before the gap.
+    pub const CONTROLS_MISSED: u32 = 1 << 8;
 }
 
 /// Marginal estimate of one landmark in `map`.
@@ -98,7 +101,7 @@ pub struct Estimate {
 const VALIDATION_HEALTH_BYTES: usize = size_of::<RejectionCounts>() + size_of::<HealthReport>();
 const _: () =
     assert!(size_of::<Estimate>() == 184 + VALIDATION_HEALTH_BYTES + MAX_LANDMARKS * 56 + 8);
-const _: () = assert!(size_of::<Estimate>() == 114_880 + 136 + 56);
+const _: () = assert!(size_of::<Estimate>() == 114_880 + 144 + 56);
 
 impl Estimate {
     /// The decoded mode.

@@ -62,6 +62,9 @@ rejections! {
     StampTooOld => stamp_too_old,
     /// A `seq` that does not advance on its stream, at a stamp that does not advance either.
     DuplicateSeq => duplicate_seq,
+    /// Stamped too far after every input so far (`--max-stamp-jump-s`), not confirmed by the
+    /// next input.
+    StampJump => stamp_jump,
     /// A control (|v| or |ω|) beyond the configured limits.
     ControlOutOfLimits => control_out_of_limits,
     /// Odometry whose motion model code is unknown or not the filter's model (unicycle).
@@ -113,7 +116,7 @@ impl core::fmt::Display for Rejection {
     }
 }
 
-const _: () = assert!(size_of::<RejectionCounts>() == 17 * 8);
+const _: () = assert!(size_of::<RejectionCounts>() == 18 * 8);
 
 #[cfg(test)]
 mod tests {

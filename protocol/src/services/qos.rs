@@ -19,9 +19,15 @@ pub struct PubSubQos {
     pub max_nodes: usize,
 }
 
-/// Inputs (odometry, ground truth, scans): a logger at full rate must not drop, so the
-/// queue covers ~1 s at 256 Hz. Subscribers: estimator, sensor, 2 loggers, tests, status
-/// tool, spare.
+/// Inputs (odometry, ground truth, scans): the last [`INPUT_HISTORY`] samples stay available,
+/// so an estimator resuming from its checkpoint gets the inputs it missed while it was down
+/// (51 s of the simulator's 10 Hz controls, 3.7 s of MRCLAM's ~137 Hz odometry). Every other
+/// subscriber asks for the newest sample only (`history_request(1)`). The queue is as long as
+/// the history (a subscriber's queue must hold what it asks for) and covers ~2 s at 256 Hz,
+/// so a logger at full rate does not drop. Subscribers: estimator, sensor, 2 loggers, tests,
+/// status tool, spare.
+pub const INPUT_HISTORY: usize = 512;
+
 /// Loggers' progress: a few publishers (loggers), few subscribers (robots, tests).
 pub const PROGRESS_QOS: PubSubQos = PubSubQos {
     history: 1,
@@ -42,9 +48,10 @@ pub const SUPERVISION_QOS: PubSubQos = PubSubQos {
     max_nodes: 20,
 };
 
+/// Inputs: see [`INPUT_HISTORY`].
 pub const INPUT_QOS: PubSubQos = PubSubQos {
-    history: 1,
-    buffer: 256,
+    history: INPUT_HISTORY,
+    buffer: INPUT_HISTORY,
     borrowed: 2,
     max_subscribers: 8,
     max_publishers: 2,

@@ -217,6 +217,9 @@ where
     let subscriber = service
         .subscriber_builder()
         .buffer_size(buffer)
+        // A recording starts at the newest sample (the inputs' history is for resuming
+        // estimators).
+        .history_request(1)
         .create()
         .map_err(|e| ipc_err("subscriber")(&e))?;
     let listener = events

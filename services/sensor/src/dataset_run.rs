@@ -21,6 +21,8 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     // Subscribe before publishing: the robot waits for our publisher as the sign we listen.
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
+        // The newest sample only: the history is for resuming estimators.
+        .history_request(1)
         .create()
         .context("odometry subscriber")?;
     let odometry_listener = services::odometry_events(&node)?

@@ -71,6 +71,8 @@ fn run(args: Args) -> Result<()> {
     // Subscribe before publishing: the robot waits for our publisher as the sign we listen.
     let truth = services::ground_truth_service(&node)?
         .subscriber_builder()
+        // The newest sample only: the history is for resuming estimators.
+        .history_request(1)
         .create()
         .context("truth subscriber")?;
     let truth_listener = services::ground_truth_events(&node)?

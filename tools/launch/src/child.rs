@@ -71,6 +71,18 @@ pub fn spawn(spec: &Spec) -> anyhow::Result<Child> {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .process_group(0);
+    // If the launcher dies without stopping its children (kill -9, a panic), the kernel sends
+    // them SIGTERM, so a group is never left running without its supervisor. Spawns happen on
+    // the supervisor's (main) thread, whose exit is the launcher's.
+    // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) == -1 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
     let mut child = cmd
         .spawn()
         .with_context(|| format!("starting {} ({})", spec.name, spec.program.display()))?;

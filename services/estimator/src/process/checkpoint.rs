@@ -29,6 +29,9 @@ pub struct ProcessState {
     pub last_input_seq: u64,
     /// `(stamp_ns, stream, seq)` of the last input processed (stream 0 odometry, 1 scan).
     pub last_input: Option<(u64, u8, u64)>,
+    /// `seq` of the last control processed: a resumed estimator compares the first control the
+    /// inputs' history gives it with this to know whether it missed any.
+    pub last_odometry_seq: Option<u64>,
     pub inputs_refused: u64,
     pub dropped_too_late: u64,
     pub dropped_duplicate: u64,
@@ -91,6 +94,7 @@ fn layout_hash() -> u64 {
             next_estimate_seq: 23,
             last_input_seq: 24,
             last_input: Some((25, 1, 26)),
+            last_odometry_seq: Some(35),
             inputs_refused: 27,
             dropped_too_late: 28,
             dropped_duplicate: 29,
@@ -219,6 +223,7 @@ impl Checkpointer {
                 next_estimate_seq: core.next_estimate_seq,
                 last_input_seq: core.last_input_seq,
                 last_input: core.resume.last_input,
+                last_odometry_seq: core.resume.last_odometry_seq,
                 inputs_refused: core.rejections.messages,
                 dropped_too_late: core.reorder.dropped_too_late,
                 dropped_duplicate: core.reorder.dropped_duplicate,
@@ -283,9 +288,28 @@ pub struct Resume {
     /// from history) are skipped.
     pub last_input: Option<(u64, u8, u64)>,
     pub skip_until: Option<(u64, u8, u64)>,
+    /// `seq` of the last control processed, kept current.
+    pub last_odometry_seq: Option<u64>,
+    /// Controls the checkpoint's successor never got (sent while no estimator listened and
+    /// already out of the inputs' history): `None` until the first new control arrives. The
+    /// filter predicts across them with the control before the gap.
+    pub controls_missed: Option<u64>,
 }
 
 impl Resume {
+    /// Notes a control that was not in the checkpoint; the first one after a resume tells
+    /// whether the inputs' history reached back to the checkpoint. Returns the number of
+    /// controls missed when this is that first one.
+    pub fn first_new_control(&mut self, seq: u64) -> Option<u64> {
+        if !self.resumed || self.controls_missed.is_some() {
+            return None;
+        }
+        let expected = self.last_odometry_seq.map_or(0, |s| s + 1);
+        let missed = seq.saturating_sub(expected);
+        self.controls_missed = Some(missed);
+        Some(missed)
+    }
+
     /// Whether an input was already processed before the checkpoint.
     pub fn already_processed(&self, stamp_ns: u64, stream: u8, seq: u64) -> bool {
         self.skip_until
@@ -313,6 +337,8 @@ pub fn apply(core: &mut Core, body: Body, estimator: Estimator) {
         resumes: p.resumes + 1,
         last_input: p.last_input,
         skip_until: p.last_input,
+        last_odometry_seq: p.last_odometry_seq,
+        controls_missed: None,
     };
 }
 
@@ -339,6 +365,7 @@ mod tests {
                 next_estimate_seq: 5,
                 last_input_seq: 4,
                 last_input: Some((100, 1, 4)),
+                last_odometry_seq: Some(3),
                 inputs_refused: 0,
                 dropped_too_late: 0,
                 dropped_duplicate: 0,

@@ -132,6 +132,7 @@ fn reorder_reason(reason: DropReason) -> Rejection {
     match reason {
         DropReason::TooLate => Rejection::StampTooOld,
         DropReason::DuplicateSeq => Rejection::DuplicateSeq,
+        DropReason::StampJump => Rejection::StampJump,
     }
 }
 

@@ -91,6 +91,7 @@ fn limits() -> InputLimits {
         max_yaw_rate_radps: 2.0,
         // Below the 64 a message can hold, so over-long scans can be sent.
         max_observations: 48,
+        max_stamp_jump_s: 60.0,
     }
 }
 
@@ -180,7 +181,8 @@ struct Streams {
 }
 
 impl Streams {
-    /// Mostly advancing stamps and seqs, sometimes a step back or a repeat.
+    /// Mostly advancing stamps and seqs, sometimes a step back, a repeat, or one stamp far in
+    /// the future (a corrupt clock: refused, and the stream goes on at its own time).
     fn next(&mut self, rng: &mut Rng, k: usize) -> (u64, u64) {
         let r = rng.below(100);
         if r < 2 {
@@ -190,6 +192,10 @@ impl Streams {
         }
         if r < 4 {
             return (self.stamp_ns[k], self.seq[k]); // a repeat: same seq, same stamp
+        }
+        if r < 5 {
+            let ahead = 61_000_000_000 + rng.below(u64::MAX / 2);
+            return (self.stamp_ns[k].saturating_add(ahead), self.seq[k] + 1);
         }
         self.stamp_ns[k] += 1 + rng.below(200_000_000);
         self.seq[k] += 1;
@@ -287,7 +293,7 @@ fn core(mode: Mode, method: AssociationMethod) -> Core {
             seed: 1,
         },
         estimator: Estimator::new(ekf),
-        reorder: ReorderBuffer::new(Duration::from_millis(500)),
+        reorder: ReorderBuffer::new(Duration::from_millis(500), Duration::from_secs(60)),
         instance: 0,
         next_estimate_seq: 0,
         last_input_seq: 0,
@@ -555,7 +561,7 @@ fn check_planted(
         None if !queued => assert!(
             matches!(
                 reason,
-                Some(Rejection::StampTooOld | Rejection::DuplicateSeq)
+                Some(Rejection::StampTooOld | Rejection::DuplicateSeq | Rejection::StampJump)
             ),
             "a valid {what} refused for {reason:?}"
         ),

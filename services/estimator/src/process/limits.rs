@@ -19,6 +19,11 @@ pub struct InputLimits {
     /// Most observations accepted in one scan; a longer scan is refused whole.
     #[arg(long, default_value_t = kalmap_protocol::MAX_OBSERVATIONS)]
     pub max_observations: usize,
+    /// Largest step forward in time accepted, s: an input stamped more than this after the
+    /// newest one so far is refused (`stamp_jump`) unless the next input confirms the new
+    /// time. Guards the clock against one corrupt stamp.
+    #[arg(long, default_value_t = 60.0)]
+    pub max_stamp_jump_s: f64,
 }
 
 impl Default for InputLimits {
@@ -28,6 +33,7 @@ impl Default for InputLimits {
             max_speed_mps: 20.0,
             max_yaw_rate_radps: std::f64::consts::TAU,
             max_observations: kalmap_protocol::MAX_OBSERVATIONS,
+            max_stamp_jump_s: 60.0,
         }
     }
 }
@@ -39,6 +45,7 @@ impl InputLimits {
             ("--max-range-m", self.max_range_m),
             ("--max-speed-mps", self.max_speed_mps),
             ("--max-yaw-rate-radps", self.max_yaw_rate_radps),
+            ("--max-stamp-jump-s", self.max_stamp_jump_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 bail!("{name} must be a positive number, not {v}");

@@ -56,9 +56,11 @@ pub struct Args {
     pub limits: limits::InputLimits,
     /// Checkpoint file: the full filter state is written there atomically every
     /// `--checkpoint-every` updates and on shutdown. If the file exists at start, the
-    /// estimator resumes from it (predicting across the gap with the last control it had) and
-    /// says so in its estimates; a corrupt or mismatched file is refused and the estimator
-    /// exits with the reason (delete the file to start fresh).
+    /// estimator resumes from it and says so in its estimates: it processes the inputs it
+    /// missed while it was down from the inputs' history (the last 512 of each), and if that
+    /// does not reach back to the checkpoint, predicts across the rest with the last control
+    /// and flags it (`controls_missed`). A corrupt or mismatched file is refused and the
+    /// estimator exits with the reason (delete the file to start fresh).
     #[arg(long, value_name = "FILE")]
     pub checkpoint: Option<std::path::PathBuf>,
     /// Updates (estimates) between two checkpoints.
@@ -98,18 +100,6 @@ pub fn run(args: Args) -> Result<()> {
     let source = FilterSource::open(&args.dataset, args.robot, args.seed)?;
     let estimator = source.initial(args.mode, args.association)?;
     let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
-    let odometry = services::odometry_service(&node)?
-        .subscriber_builder()
-        .create()
-        .context("odometry subscriber")?;
-    let scans = services::scan_service(&node)?
-        .subscriber_builder()
-        .create()
-        .context("scan subscriber")?;
-    let truth = services::ground_truth_service(&node)?
-        .subscriber_builder()
-        .create()
-        .context("truth subscriber")?;
     let odometry_listener = services::odometry_events(&node)?
         .listener_builder()
         .create()
@@ -124,7 +114,10 @@ pub fn run(args: Args) -> Result<()> {
     let mut core = Core {
         source,
         estimator,
-        reorder: ReorderBuffer::new(Duration::from_millis(args.stall_timeout_ms)),
+        reorder: ReorderBuffer::new(
+            Duration::from_millis(args.stall_timeout_ms),
+            Duration::from_secs_f64(args.limits.max_stamp_jump_s),
+        ),
         instance: instance_id(),
         next_estimate_seq: 0,
         last_input_seq: 0,
@@ -167,6 +160,29 @@ pub fn run(args: Args) -> Result<()> {
     if !core.resume.resumed {
         tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
     }
+    // A resumed estimator takes the inputs' whole history: it holds what was sent while no
+    // estimator listened (what the checkpoint already has is skipped). A fresh one starts from
+    // the newest input, as it has no state the older ones could update.
+    let history = if core.resume.resumed {
+        services::qos::INPUT_HISTORY
+    } else {
+        1
+    };
+    let odometry = services::odometry_service(&node)?
+        .subscriber_builder()
+        .history_request(history)
+        .create()
+        .context("odometry subscriber")?;
+    let scans = services::scan_service(&node)?
+        .subscriber_builder()
+        .history_request(history)
+        .create()
+        .context("scan subscriber")?;
+    let truth = services::ground_truth_service(&node)?
+        .subscriber_builder()
+        .history_request(1)
+        .create()
+        .context("truth subscriber")?;
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -239,6 +255,20 @@ impl Ports {
                 .resume
                 .already_processed(sample.stamp_ns, 0, sample.seq)
             {
+                if let Some(missed) = core.resume.first_new_control(sample.seq) {
+                    if missed == 0 {
+                        tracing::info!(
+                            seq = sample.seq,
+                            "the inputs' history covers the gap since the checkpoint"
+                        );
+                    } else {
+                        tracing::warn!(
+                            seq = sample.seq,
+                            missed,
+                            "controls sent after the checkpoint are no longer in the inputs' history: predicting across them with the last control"
+                        );
+                    }
+                }
                 convert::queue_odometry(core, &sample, now);
             }
         }
@@ -275,6 +305,9 @@ impl Ports {
             }
             core.last_input_seq = seq;
             core.resume.last_input = Some((stamp_ns, u8::from(is_scan), seq));
+            if !is_scan {
+                core.resume.last_odometry_seq = Some(seq);
+            }
             if is_scan {
                 publisher.publish(core)?;
                 if let Some(c) = checkpointer.as_deref_mut() {

@@ -135,6 +135,9 @@ impl Publisher {
         if core.resume.resumed {
             e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
         }
+        if core.resume.controls_missed.is_some_and(|n| n > 0) {
+            e.flags |= estimate_flags::CONTROLS_MISSED;
+        }
         sample.send().context("sending an estimate")?;
         let _ = self.estimate_notifier.notify();
         if seq.is_multiple_of(self.state_every) {

@@ -5,7 +5,11 @@
 //! filter sees exactly the order `kalmap eval` uses: by stamp, control before scan at equal
 //! stamps, then by `seq`. A stream that has not advanced for `stall_timeout` (wall clock) while
 //! the other has inputs waiting stops holding the other back; anything it sends later that is
-//! older than what was already released is dropped and counted.
+//! older than what was already released is dropped and counted. An input stamped more than
+//! `max_jump` after the newest stamp accepted on any stream is refused unless the next input
+//! (of either stream) confirms the new time: one corrupt stamp cannot move the clock so far
+//! that everything after it is "too old", while a real jump (a robot paused for a while) costs
+//! one input.
 
 use kalmap_ekf::Input;
 use std::collections::BTreeMap;
@@ -25,6 +29,8 @@ pub enum DropReason {
     TooLate,
     /// A `seq` not above the stream's last one.
     DuplicateSeq,
+    /// Too far after the newest stamp accepted so far, not (yet) confirmed.
+    StampJump,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -41,13 +47,19 @@ pub struct ReorderBuffer {
     released_ns: Option<u64>,
     first_input_at: Option<Instant>,
     stall_timeout: Duration,
+    max_jump_ns: u64,
+    /// The stamp of the last input refused as a jump: an input within `max_jump` after it
+    /// confirms the new time.
+    jump_candidate: Option<u64>,
     pub dropped_too_late: u64,
     pub dropped_duplicate: u64,
 }
 
 impl ReorderBuffer {
-    pub fn new(stall_timeout: Duration) -> Self {
+    pub fn new(stall_timeout: Duration, max_jump: Duration) -> Self {
         Self {
+            max_jump_ns: u64::try_from(max_jump.as_nanos()).unwrap_or(u64::MAX),
+            jump_candidate: None,
             pending: BTreeMap::new(),
             marks: [StreamMark::default(); 2],
             released_ns: None,
@@ -76,6 +88,18 @@ impl ReorderBuffer {
             self.dropped_duplicate += 1;
             return Err(DropReason::DuplicateSeq);
         }
+        let newest = self.marks.iter().filter_map(|m| m.stamp_ns).max();
+        if newest.is_some_and(|n| stamp > n.saturating_add(self.max_jump_ns)) {
+            let confirmed = self
+                .jump_candidate
+                .is_some_and(|c| stamp >= c && stamp - c <= self.max_jump_ns);
+            if !confirmed {
+                self.jump_candidate = Some(stamp);
+                return Err(DropReason::StampJump);
+            }
+        }
+        self.jump_candidate = None;
+        let mark = &mut self.marks[stream as usize];
         if self.released_ns.is_some_and(|r| stamp < r) {
             self.dropped_too_late += 1;
             mark.seq = Some(seq);
@@ -162,7 +186,7 @@ mod tests {
     #[test]
     fn releases_in_stamp_order_once_both_streams_reach_it() {
         let now = Instant::now();
-        let mut b = ReorderBuffer::new(Duration::from_secs(1));
+        let mut b = ReorderBuffer::new(Duration::from_secs(1), Duration::from_secs(60));
         b.push(Stream::Odometry, 0, control(10), now)
             .expect("queued");
         b.push(Stream::Odometry, 1, control(20), now)
@@ -190,9 +214,49 @@ mod tests {
     }
 
     #[test]
+    fn one_corrupt_stamp_cannot_move_the_clock_but_a_confirmed_jump_does() {
+        let now = Instant::now();
+        let s = 1_000_000_000;
+        let mut b = ReorderBuffer::new(Duration::from_secs(1), Duration::from_secs(60));
+        b.push(Stream::Odometry, 0, control(10 * s), now)
+            .expect("queued");
+        b.push(Stream::Scan, 0, scan(10 * s), now).expect("queued");
+        assert_eq!(
+            b.push(Stream::Odometry, 1, control(u64::MAX), now),
+            Err(DropReason::StampJump)
+        );
+        // The next inputs are at the old time: the corrupt one was alone.
+        b.push(Stream::Odometry, 2, control(11 * s), now)
+            .expect("queued");
+        b.push(Stream::Scan, 1, scan(11 * s), now).expect("queued");
+        let released: Vec<_> = std::iter::from_fn(|| b.pop_ready(now)).collect();
+        assert_eq!(released.len(), 4, "{released:?}");
+        // A real jump (a robot paused for two minutes): the first input after it is refused,
+        // the second confirms it, from the other stream too.
+        assert_eq!(
+            b.push(Stream::Odometry, 3, control(131 * s), now),
+            Err(DropReason::StampJump)
+        );
+        b.push(Stream::Scan, 2, scan(131 * s), now)
+            .expect("confirmed");
+        b.push(Stream::Odometry, 4, control(132 * s), now)
+            .expect("queued");
+        b.push(Stream::Scan, 3, scan(132 * s), now).expect("queued");
+        let after: Vec<_> = std::iter::from_fn(|| b.pop_ready(now)).collect();
+        assert_eq!(
+            after,
+            vec![
+                (2, scan(131 * s)),
+                (4, control(132 * s)),
+                (3, scan(132 * s))
+            ]
+        );
+    }
+
+    #[test]
     fn a_stalled_stream_stops_holding_and_late_inputs_are_dropped() {
         let t0 = Instant::now();
-        let mut b = ReorderBuffer::new(Duration::from_millis(100));
+        let mut b = ReorderBuffer::new(Duration::from_millis(100), Duration::from_secs(60));
         b.push(Stream::Scan, 0, scan(5), t0).expect("queued");
         b.push(Stream::Odometry, 0, control(5), t0).expect("queued");
         assert_eq!(b.pop_ready(t0), Some((0, control(5))));

@@ -52,6 +52,8 @@ struct EstimatorStatus {
     // --- Restarts and checkpoints (issue 8, supervision) ---
     /// This estimator continued from its `--checkpoint` file after a restart.
     resumed_from_checkpoint: bool,
+    /// It resumed but some controls sent while it was down had left the inputs' history.
+    controls_missed: bool,
 }
 
 /// The estimator's windowed NIS test, as `kalmap status` shows it.
@@ -163,16 +165,20 @@ fn nodes(domain: &str) -> Result<NodeCounts> {
 pub fn execute(args: StatusArgs) -> Result<()> {
     let node_counts = nodes(&args.domain)?;
     let node = kalmap_protocol::create_node(&args.domain, "kalmap-status")?;
+    // Rates count from now: the newest input only, not the inputs' history.
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
+        .history_request(1)
         .create()
         .context("odometry")?;
     let truth = services::ground_truth_service(&node)?
         .subscriber_builder()
+        .history_request(1)
         .create()
         .context("truth")?;
     let scans = services::scan_service(&node)?
         .subscriber_builder()
+        .history_request(1)
         .create()
         .context("scans")?;
     let estimates = services::estimate_service(&node)?
@@ -234,6 +240,7 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         rejected: rejected(&e.rejected),
         health: health_status(&e.health),
         resumed_from_checkpoint: e.has_flag(estimate_flags::RESUMED_FROM_CHECKPOINT),
+        controls_missed: e.has_flag(estimate_flags::CONTROLS_MISSED),
     });
     let supervision = table.map(|t| {
         t.processes()
@@ -271,7 +278,9 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             "  estimator {} (instance {:x}{}): estimate {} at {} ns, {} observations used, {} rejected, {} inputs dropped, {} landmarks",
             e.mode,
             e.estimator_instance,
-            if e.resumed_from_checkpoint {
+            if e.controls_missed {
+                ", resumed from checkpoint, controls missed"
+            } else if e.resumed_from_checkpoint {
                 ", resumed from checkpoint"
             } else if e.joined_late {
                 ", joined late"
