@@ -8,6 +8,7 @@ mod crashes;
 mod dataset_replay;
 mod domains;
 mod faults;
+mod late_join;
 mod late_logger;
 mod launch;
 mod logger_kill9;

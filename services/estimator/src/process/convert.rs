@@ -11,8 +11,8 @@ use super::reorder::{DropReason, Stream};
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Ekf, Input, Mode, UNKNOWN_ID};
-use kalmap_protocol::{GroundTruth, Ipc, MotionModel, Odometry, Rejection, Scan};
-use nalgebra::{Vector2, Vector3};
+use kalmap_protocol::{MotionModel, Odometry, Rejection, Scan};
+use nalgebra::Vector2;
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -191,48 +191,4 @@ pub fn queue_scan(core: &mut Core, scan: &Scan, now: Instant) -> bool {
             false
         }
     }
-}
-
-/// Decides where the filter starts. A group started together begins at the scenario's start,
-/// exactly like `kalmap eval`. An estimator that joins a running group (a restart) has no idea
-/// where the robot is; in simulation it takes the pose from ground truth once, says so, and
-/// tracks from there (a real robot would relocalise against the map).
-pub fn initialise(
-    core: &mut Core,
-    truth: &iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>,
-) -> anyhow::Result<()> {
-    let mut latest: Option<GroundTruth> = None;
-    while let Some(sample) = truth.receive()? {
-        latest = Some(*sample);
-    }
-    let Some(first) = core.reorder.first_stamp() else {
-        return Ok(());
-    };
-    if first <= core.source.fresh_until_ns() {
-        core.initialised = true;
-        return Ok(());
-    }
-    let Some(gt) = latest else { return Ok(()) };
-    if !(gt.x_m.is_finite() && gt.y_m.is_finite() && gt.theta_rad.is_finite()) {
-        return Ok(());
-    }
-    // Same mode and association as the filter it replaces.
-    let (mode, association) = (
-        core.estimator.ekf().mode(),
-        *core.estimator.ekf().association(),
-    );
-    let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
-    core.estimator = core
-        .source
-        .restart_at(gt.stamp_ns, pose, mode, association)?;
-    let dropped = core.reorder.drop_before(gt.stamp_ns);
-    core.joined_late = true;
-    core.initialised = true;
-    tracing::info!(
-        stamp_ns = gt.stamp_ns,
-        pose = ?Vector3::new(gt.x_m, gt.y_m, gt.theta_rad),
-        dropped,
-        "joined a running group: started fresh at the ground-truth pose"
-    );
-    Ok(())
 }

@@ -7,6 +7,7 @@ mod checkpoint;
 mod convert;
 #[cfg(test)]
 mod fuzz;
+mod join;
 mod limits;
 mod mode_server;
 mod publish;
@@ -86,6 +87,8 @@ pub(crate) struct Core {
     pub rejections: rejections::Rejections,
     /// Checkpoint bookkeeping (resumed or not, the last input processed).
     pub resume: checkpoint::Resume,
+    /// Warnings given so far that a late joiner cannot start without ground truth.
+    pub no_truth_warnings: u128,
 }
 
 fn instance_id() -> u64 {
@@ -126,6 +129,7 @@ pub fn run(args: Args) -> Result<()> {
         limits: args.limits,
         rejections: rejections::Rejections::default(),
         resume: checkpoint::Resume::default(),
+        no_truth_warnings: 0,
     };
     let mut checkpointer = args.checkpoint.as_ref().map(|path| {
         checkpoint::Checkpointer::new(
@@ -281,7 +285,7 @@ impl Ports {
             }
         }
         if !core.initialised {
-            convert::initialise(core, &self.truth)?;
+            join::initialise(core, &self.truth)?;
         } else {
             // Keep the truth buffer drained; only a late join reads it.
             while self.truth.receive().context("receiving truth")?.is_some() {}

@@ -145,6 +145,11 @@ impl ReorderBuffer {
         Some((key.2, input))
     }
 
+    /// When the first input arrived (wall clock).
+    pub fn first_input_at(&self) -> Option<Instant> {
+        self.first_input_at
+    }
+
     /// The oldest queued stamp.
     pub fn first_stamp(&self) -> Option<u64> {
         self.pending.keys().next().map(|k| k.0)

@@ -1,0 +1,99 @@
+//! Where the filter starts: at the scenario's start, or, for an estimator that joins a running
+//! group without a checkpoint, from ground truth or (SLAM without ground truth) a new frame.
+
+use super::Core;
+use kalmap_protocol::{GroundTruth, Ipc};
+use nalgebra::Vector3;
+use std::time::Duration;
+
+/// Decides where the filter starts. A group started together begins at the scenario's start,
+/// exactly like `kalmap eval`. An estimator that joins a running group (a restart) has no idea
+/// where the robot is; in simulation it takes the pose from ground truth once, says so, and
+/// tracks from there (a real robot would relocalise against the map). Where no ground truth
+/// comes within [`NO_TRUTH_AFTER`] (a dataset without it), SLAM starts a new map at the origin
+/// of a new frame, as a fresh SLAM run on such a dataset does; localization and prior-SLAM
+/// need the world frame and keep waiting, saying why every [`NO_TRUTH_AFTER`].
+pub fn initialise(
+    core: &mut Core,
+    truth: &iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>,
+) -> anyhow::Result<()> {
+    let mut latest: Option<GroundTruth> = None;
+    while let Some(sample) = truth.receive()? {
+        latest = Some(*sample);
+    }
+    let Some(first) = core.reorder.first_stamp() else {
+        return Ok(());
+    };
+    if first <= core.source.fresh_until_ns() {
+        core.initialised = true;
+        return Ok(());
+    }
+    let waited = core
+        .reorder
+        .first_input_at()
+        .map_or(Duration::ZERO, |t| t.elapsed());
+    let Some(gt) = latest else {
+        if waited < NO_TRUTH_AFTER {
+            return Ok(());
+        }
+        return start_without_truth(core, first, waited);
+    };
+    if !(gt.x_m.is_finite() && gt.y_m.is_finite() && gt.theta_rad.is_finite()) {
+        return Ok(());
+    }
+    // Same mode and association as the filter it replaces.
+    let (mode, association) = (
+        core.estimator.ekf().mode(),
+        *core.estimator.ekf().association(),
+    );
+    let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
+    core.estimator = core
+        .source
+        .restart_at(gt.stamp_ns, pose, mode, association)?;
+    let dropped = core.reorder.drop_before(gt.stamp_ns);
+    core.joined_late = true;
+    core.initialised = true;
+    tracing::info!(
+        stamp_ns = gt.stamp_ns,
+        pose = ?Vector3::new(gt.x_m, gt.y_m, gt.theta_rad),
+        dropped,
+        "joined a running group: started fresh at the ground-truth pose"
+    );
+    Ok(())
+}
+
+/// How long a late joiner waits for a ground-truth pose before deciding there is none.
+pub const NO_TRUTH_AFTER: Duration = Duration::from_secs(2);
+
+/// A late joiner in a group without ground truth: SLAM starts over at the origin; the other
+/// modes cannot place the robot in their map and wait (a checkpoint would have avoided this).
+fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow::Result<()> {
+    let (mode, association) = (
+        core.estimator.ekf().mode(),
+        *core.estimator.ekf().association(),
+    );
+    if mode != kalmap_ekf::Mode::Slam {
+        let periods = waited.as_millis() / NO_TRUTH_AFTER.as_millis().max(1);
+        if periods > core.no_truth_warnings {
+            core.no_truth_warnings = periods;
+            tracing::warn!(
+                %mode,
+                waited_s = waited.as_secs(),
+                "joined a running group that publishes no ground truth, without a checkpoint: {mode} cannot place the robot in its map, so no estimate is published (restart the estimator with --checkpoint, or switch it to slam)"
+            );
+        }
+        return Ok(());
+    }
+    core.estimator = core
+        .source
+        .restart_at(first, Vector3::zeros(), mode, association)?;
+    let dropped = core.reorder.drop_before(first);
+    core.joined_late = true;
+    core.initialised = true;
+    tracing::warn!(
+        stamp_ns = first,
+        dropped,
+        "joined a running group that publishes no ground truth, without a checkpoint: slam starts a new map at the origin of a new frame"
+    );
+    Ok(())
+}
