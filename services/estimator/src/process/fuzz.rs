@@ -302,6 +302,7 @@ fn core(mode: Mode, method: AssociationMethod) -> Core {
         limits: limits(),
         rejections: Rejections::default(),
         resume: super::checkpoint::Resume::default(),
+        no_truth_warnings: 0,
     }
 }
 
