@@ -191,6 +191,11 @@ fn soak_at_rate_max_with_many_landmarks() {
             "slam",
             "--state-every",
             &every,
+            // At --rate max the producers wait for the estimator, so waiting for a starved
+            // sensor costs nothing, while giving up on it after the default 500 ms would drop
+            // its late scans (as every --rate max run in the project does).
+            "--stall-timeout-ms",
+            "3000",
         ],
     );
     let mut sensor = Proc::spawn(&domain, "sensor", "kalmap-sensor", &["--dataset", &dataset]);
@@ -281,6 +286,7 @@ fn soak_at_rate_max_with_many_landmarks() {
     eprintln!(
         "soak: inputs the estimator dropped (its last estimate's inputs_dropped): {inputs_dropped}"
     );
+    assert_eq!(inputs_dropped, 0, "the estimator used every input");
     assert_eq!(worst_asym, 0.0, "P exactly symmetric at every check");
     assert!(min_eig >= 0.0, "smallest eigenvalue {min_eig:e}");
     assert!(

@@ -50,7 +50,11 @@ pub struct Args {
     /// Publish the full state (mean + covariance) after every N-th estimate.
     #[arg(long, default_value_t = 10)]
     pub state_every: u64,
-    /// Wall-clock time a silent input stream may hold the other back, in ms.
+    /// Wall-clock time a silent input stream may hold the other back, in ms; inputs it sends
+    /// later than what was released meanwhile are dropped (`stamp_too_old`). Live, this is
+    /// how long a dead sensor delays the estimate. Under `--rate max`, where the producers
+    /// wait for the estimator anyway, use a few seconds (3000) so a starved sensor on a loaded
+    /// machine loses nothing.
     #[arg(long, default_value_t = 500)]
     pub stall_timeout_ms: u64,
     #[command(flatten)]
