@@ -13,6 +13,8 @@ pub use controller::WaypointController;
 pub use filter_setup::SetupError;
 pub use rng::{Stream, stream_rng};
 pub use robot::{RobotSim, RobotTick};
-pub use scenario::{PathConfig, PriorConfig, Scenario, ScenarioError, SensorConfig, WorldConfig};
+pub use scenario::{
+    PathConfig, PriorConfig, RangeBias, Scenario, ScenarioError, SensorConfig, WorldConfig,
+};
 pub use sensor::{SensorSim, TrueObservation};
 pub use world::World;

@@ -84,6 +84,18 @@ pub struct SensorConfig {
     pub miss_probability: f64,
     /// Report no landmark ids (unknown data association); the scan order is shuffled.
     pub hide_ids: bool,
+    /// A fault to inject: every range measured in a time window is off by a bias.
+    pub range_bias: Option<RangeBias>,
+}
+
+/// A sensor fault: `bias_m` added to every range measured from `from_s` until `until_s`
+/// (seconds after the epoch). `[sensor.range_bias]` in a scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeBias {
+    pub bias_m: f64,
+    pub from_s: f64,
+    pub until_s: f64,
 }
 
 impl Default for SensorConfig {
@@ -98,6 +110,7 @@ impl Default for SensorConfig {
             clutter_per_scan: 0.0,
             miss_probability: 0.0,
             hide_ids: false,
+            range_bias: None,
         }
     }
 }
@@ -245,6 +258,17 @@ impl Scenario {
         }
         if !(0.0..=1.0).contains(&s.miss_probability) {
             return Err(self.invalid("sensor miss_probability must be in [0, 1]"));
+        }
+        if let Some(b) = s.range_bias
+            && !(b.bias_m.is_finite()
+                && b.from_s.is_finite()
+                && b.until_s.is_finite()
+                && b.from_s >= 0.0
+                && b.from_s < b.until_s)
+        {
+            return Err(
+                self.invalid("sensor range_bias needs a finite bias_m and 0 ≤ from_s < until_s")
+            );
         }
         let ratio = s.period_s / self.control_period_s;
         if !(ratio >= 1.0 - 1e-9 && (ratio - ratio.round()).abs() < 1e-6) {

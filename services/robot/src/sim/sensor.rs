@@ -1,5 +1,5 @@
 //! The simulated range-bearing sensor: range and field-of-view limits, Gaussian noise, a fixed
-//! scan period, true landmark ids.
+//! scan period, true landmark ids; optional clutter, misses, hidden ids and a range-bias fault.
 
 use super::rng::{Stream, stream_rng};
 use super::scenario::SensorConfig;
@@ -57,6 +57,15 @@ impl SensorSim {
             && (stamp_ns - self.epoch_ns).is_multiple_of(self.period_ns.max(1))
     }
 
+    /// The injected range bias at `stamp_ns` (0 outside the configured window).
+    fn range_bias_at(&self, stamp_ns: u64) -> f64 {
+        let t_s = stamp_ns.saturating_sub(self.epoch_ns) as f64 * 1e-9;
+        self.config
+            .range_bias
+            .filter(|b| (b.from_s..b.until_s).contains(&t_s))
+            .map_or(0.0, |b| b.bias_m)
+    }
+
     /// Scans from the true pose, if a scan is due at `stamp_ns`. Landmarks in id order.
     pub fn observe(&mut self, stamp_ns: u64, truth: &Vector3<f64>) -> Option<Vec<TrueObservation>> {
         if !self.is_due(stamp_ns) {
@@ -64,6 +73,7 @@ impl SensorSim {
         }
         let mut scan = Vec::new();
         let half_fov = 0.5 * self.config.fov_rad;
+        let bias_m = self.range_bias_at(stamp_ns);
         for (id, position) in &self.world.landmarks {
             let Some(pred) = self.model.predict(truth, position) else {
                 continue;
@@ -73,7 +83,7 @@ impl SensorSim {
                 continue;
             }
             // Draw both numbers for every visible landmark so the stream stays aligned.
-            let noisy_range = range + self.config.range_sigma_m * gaussian(&mut self.rng);
+            let noisy_range = range + self.config.range_sigma_m * gaussian(&mut self.rng) + bias_m;
             let noisy_bearing =
                 wrap_angle(bearing + self.config.bearing_sigma_rad * gaussian(&mut self.rng));
             // A miss is drawn only when misses are configured, so runs without them keep their stream.

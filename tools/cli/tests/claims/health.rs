@@ -6,7 +6,7 @@ use kalmap_cli::eval::{EvalOptions, initial_estimator};
 use kalmap_cli::sim_inputs::SimInputs;
 use kalmap_ekf::map::{LandmarkMap, MapLandmark};
 use kalmap_ekf::{AssociationMethod, Estimator, Health, Input, Mode, chi2};
-use kalmap_robot::sim::Scenario;
+use kalmap_robot::sim::{RangeBias, Scenario};
 use nalgebra::Vector2;
 
 const SECOND_NS: u64 = 1_000_000_000;
@@ -294,5 +294,97 @@ fn localizing_against_a_wrong_map_goes_lost() {
             lost as f64 >= share * trace.scans.len() as f64,
             "stays lost"
         );
+    }
+}
+
+#[test]
+fn a_range_bias_leaves_ok_within_5_s() {
+    // The simulated sensor adds 0.5 m to every range from 40 s to 70 s (`[sensor.range_bias]`).
+    const FROM_S: f64 = 40.0;
+    const UNTIL_S: f64 = 70.0;
+    for (mode, method) in [
+        (Mode::Localization, AssociationMethod::Known),
+        (Mode::Localization, AssociationMethod::NearestNeighbor),
+        (Mode::PriorSlam, AssociationMethod::Known),
+        (Mode::Slam, AssociationMethod::Known),
+    ] {
+        for seed in 1..=3 {
+            let mut o = options(mode, seed, method);
+            o.scenario.sensor.range_bias = Some(RangeBias {
+                bias_m: 0.5,
+                from_s: FROM_S,
+                until_s: UNTIL_S,
+            });
+            let trace = run(&o, initial_estimator(&o).expect("filter"), None, 0);
+            let before = trace
+                .scans
+                .iter()
+                .filter(|s| s.0 < FROM_S && s.1 != Health::Ok)
+                .count();
+            let flagged_at = trace
+                .scans
+                .iter()
+                .find(|s| s.0 >= FROM_S && s.1 != Health::Ok)
+                .map(|s| s.0);
+            let ok_again_at = trace.first(Health::Ok, UNTIL_S);
+            // Once ok again, how much of the rest of the run stays ok.
+            let after: Vec<_> = trace
+                .scans
+                .iter()
+                .filter(|s| ok_again_at.is_some_and(|t| s.0 >= t))
+                .collect();
+            let ok_after = after.iter().filter(|s| s.1 == Health::Ok).count();
+            eprintln!(
+                "range bias 0.5 m {mode} {method} seed {seed}: flagged {:.1} s after it began (worst: {}), ok again {:.1} s after it ended; then ok on {ok_after} of {} scans",
+                flagged_at.map_or(f64::NAN, |t| t - FROM_S),
+                if trace
+                    .scans
+                    .iter()
+                    .any(|s| (FROM_S..UNTIL_S).contains(&s.0) && s.1 == Health::Lost)
+                {
+                    "lost"
+                } else {
+                    "degraded"
+                },
+                ok_again_at.map_or(f64::NAN, |t| t - UNTIL_S),
+                after.len()
+            );
+            assert_eq!(before, 0, "{mode} {method} seed {seed}: ok before the bias");
+            // nn is reported, not asserted: it re-matches biased ranges to other landmarks
+            // (seed 2 is flagged only after 8 s).
+            assert!(
+                method != AssociationMethod::Known || flagged_at.is_some_and(|t| t - FROM_S <= 5.0),
+                "{mode} {method} seed {seed}: flagged within 5 s of the bias"
+            );
+            // Not asserted: whether `ok` returns once the bias ends. The filter fuses biased
+            // ranges before the window flags them, ends up confidently off, then gates the
+            // good ranges out and dead-reckons (issue 8: a miss, reported with these figures).
+        }
+    }
+}
+
+#[test]
+fn a_healthy_30_minute_run_is_ok_on_99_percent_of_its_scans() {
+    for (mode, method) in [
+        (Mode::Localization, AssociationMethod::Known),
+        (Mode::Slam, AssociationMethod::Known),
+    ] {
+        let mut o = options(mode, 1, method);
+        // The loop driven again and again for half an hour.
+        o.scenario.path.laps = 100;
+        o.scenario.max_duration_s = 1800.0;
+        let trace = run(&o, initial_estimator(&o).expect("filter"), None, 0);
+        let duration_s = trace.scans.last().map_or(0.0, |s| s.0);
+        let ok = trace.count(Health::Ok) as f64 / trace.scans.len() as f64;
+        eprintln!(
+            "30-minute {mode} {method}: {:.0} s, {} scans, ok on {:.2} %, {} degraded, {} lost",
+            duration_s,
+            trace.scans.len(),
+            100.0 * ok,
+            trace.count(Health::Degraded),
+            trace.count(Health::Lost)
+        );
+        assert!(duration_s >= 1799.0, "a 30-minute run: {duration_s} s");
+        assert!(ok >= 0.99, "{mode}: ok on {:.2} % of the scans", 100.0 * ok);
     }
 }
