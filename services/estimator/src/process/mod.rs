@@ -106,17 +106,6 @@ pub fn run(args: Args) -> Result<()> {
     args.limits.check()?;
     let source = FilterSource::open(&args.dataset, args.robot, args.seed)?;
     let estimator = source.initial(args.mode, args.association)?;
-    let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
-    let odometry_listener = services::odometry_events(&node)?
-        .listener_builder()
-        .create()
-        .context("odometry listener")?;
-    let scan_listener = services::scan_events(&node)?
-        .listener_builder()
-        .create()
-        .context("scan listener")?;
-    let mut publisher = publish::Publisher::new(&node, args.state_every)?;
-    let mode = mode_server::ModeServer::new(&node)?;
 
     let mut core = Core {
         source,
@@ -176,6 +165,9 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         1
     };
+    // The checkpoint is read before the node exists, so the input subscribers can be the first
+    // ports created: the group's producers may already be sending.
+    let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
         .history_request(history)
@@ -191,6 +183,16 @@ pub fn run(args: Args) -> Result<()> {
         .history_request(1)
         .create()
         .context("truth subscriber")?;
+    let odometry_listener = services::odometry_events(&node)?
+        .listener_builder()
+        .create()
+        .context("odometry listener")?;
+    let scan_listener = services::scan_events(&node)?
+        .listener_builder()
+        .create()
+        .context("scan listener")?;
+    let mut publisher = publish::Publisher::new(&node, args.state_every)?;
+    let mode = mode_server::ModeServer::new(&node)?;
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
