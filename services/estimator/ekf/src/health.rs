@@ -38,6 +38,12 @@ pub struct HealthConfig {
     pub lost_after_s: f64,
     /// ... while at least this many observations were offered.
     pub lost_after_offered: u64,
+    /// Re-acquire when lost that way: after each further scan whose observations are all
+    /// gated out, the pose covariance is scaled by this factor (1 = off), so the gate widens
+    /// until the observations fit again. A filter that fused bad data (a sensor fault, a
+    /// kidnap) is confidently wrong and would otherwise gate out every good observation after
+    /// it and dead-reckon for ever.
+    pub lost_pose_inflation: f64,
 }
 
 impl Default for HealthConfig {
@@ -48,6 +54,7 @@ impl Default for HealthConfig {
             lost_probability: 1.0 - 1e-12,
             lost_after_s: 5.0,
             lost_after_offered: 10,
+            lost_pose_inflation: 2.0,
         }
     }
 }
@@ -142,6 +149,12 @@ impl HealthMonitor {
 
     pub fn config(&self) -> &HealthConfig {
         &self.config
+    }
+
+    /// Nothing fused for `lost_after_s` although observations keep coming.
+    pub fn starved(&self) -> bool {
+        self.status().since_accepted_s >= self.config.lost_after_s
+            && self.offered_since_accepted >= self.config.lost_after_offered
     }
 
     /// Takes in the fates of one scan processed at `stamp_ns`.

@@ -51,6 +51,8 @@ pub struct Estimator {
     pub(crate) inputs_refused: u64,
     /// Windowed NIS test over every scan's innovations.
     pub(crate) health: HealthMonitor,
+    /// Scans after which the pose covariance was inflated to re-acquire.
+    pub(crate) pose_inflations: u64,
 }
 
 impl Estimator {
@@ -62,7 +64,14 @@ impl Estimator {
             inputs_processed: 0,
             inputs_refused: 0,
             health: HealthMonitor::default(),
+            pose_inflations: 0,
         }
+    }
+
+    /// Scans after which the pose covariance was inflated to re-acquire (see
+    /// [`HealthConfig::lost_pose_inflation`]).
+    pub fn pose_inflations(&self) -> u64 {
+        self.pose_inflations
     }
 
     /// Replaces the health test's window and thresholds (and forgets its window).
@@ -135,6 +144,13 @@ impl Estimator {
             } => {
                 let fates = self.ekf.update_scan(observations);
                 self.health.observe_scan(*stamp_ns, &fates);
+                let inflation = self.health.config().lost_pose_inflation;
+                let all_gated =
+                    !fates.is_empty() && fates.iter().all(|f| matches!(f, Fate::Rejected { .. }));
+                if inflation > 1.0 && all_gated && self.health.starved() {
+                    self.ekf.inflate_pose_covariance(inflation);
+                    self.pose_inflations += 1;
+                }
                 fates
             }
         })

@@ -172,6 +172,7 @@ impl Estimator {
             inputs_refused: snapshot.inputs_refused,
             // The health window starts afresh: it judges the innovations seen from here on.
             health: HealthMonitor::default(),
+            pose_inflations: 0,
         })
     }
 }

@@ -298,7 +298,7 @@ fn localizing_against_a_wrong_map_goes_lost() {
 }
 
 #[test]
-fn a_range_bias_leaves_ok_within_5_s() {
+fn a_range_bias_leaves_ok_within_5_s_and_ok_returns_after_it_ends() {
     // The simulated sensor adds 0.5 m to every range from 40 s to 70 s (`[sensor.range_bias]`).
     const FROM_S: f64 = 40.0;
     const UNTIL_S: f64 = 70.0;
@@ -356,9 +356,13 @@ fn a_range_bias_leaves_ok_within_5_s() {
                 method != AssociationMethod::Known || flagged_at.is_some_and(|t| t - FROM_S <= 5.0),
                 "{mode} {method} seed {seed}: flagged within 5 s of the bias"
             );
-            // Not asserted: whether `ok` returns once the bias ends. The filter fuses biased
-            // ranges before the window flags them, ends up confidently off, then gates the
-            // good ranges out and dead-reckons (issue 8: a miss, reported with these figures).
+            // The filter fused biased ranges before the window flagged them and is confidently
+            // off when the bias ends; localization then gates every good range out until the
+            // pose covariance is inflated to re-acquire (`HealthConfig::lost_pose_inflation`).
+            assert!(
+                method != AssociationMethod::Known || ok_again_at.is_some(),
+                "{mode} {method} seed {seed}: ok again after the bias ended"
+            );
         }
     }
 }

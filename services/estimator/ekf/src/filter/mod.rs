@@ -256,6 +256,17 @@ impl Ekf {
         self.mode
     }
 
+    /// Scales the pose block of P by `factor` ≥ 1, cross-covariances unchanged: P plus
+    /// (factor − 1)·P_pose in the corner, a sum of two PSD matrices, so P stays PSD.
+    pub fn inflate_pose_covariance(&mut self, factor: f64) {
+        let cov = &mut self.state.cov;
+        for row in 0..3 {
+            for col in 0..=row {
+                cov.set(row, col, cov.get(row, col) * factor);
+            }
+        }
+    }
+
     pub fn state(&self) -> &EkfState {
         &self.state
     }

@@ -8,4 +8,5 @@ mod iterated;
 mod jacobians;
 mod long_run;
 mod modes;
+mod reacquire;
 mod snapshot;

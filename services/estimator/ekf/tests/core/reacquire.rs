@@ -1,0 +1,61 @@
+//! Re-acquisition when lost: the pose covariance is inflated in place (cross-covariances kept,
+//! P stays PSD), and only while every observation is gated out after `lost_after_s` without a
+//! fused one.
+
+use super::common::{circle_inputs, new_ekf, ring_landmarks};
+use kalmap_ekf::{Estimator, Input};
+
+#[test]
+fn inflating_scales_the_pose_block_only_and_keeps_p_psd() {
+    let mut estimator = Estimator::new(new_ekf());
+    for input in circle_inputs(200, &ring_landmarks(12), 6, 3) {
+        estimator.process(&input).expect("in order");
+    }
+    let before = estimator.ekf().state().cov().to_dense();
+    let mut ekf = estimator.into_ekf();
+    ekf.inflate_pose_covariance(2.0);
+    let after = ekf.state().cov().to_dense();
+    let n = before.nrows();
+    assert!(n > 3, "landmarks mapped");
+    for i in 0..n {
+        for j in 0..n {
+            let factor = if i < 3 && j < 3 { 2.0 } else { 1.0 };
+            assert_eq!(after[(i, j)], factor * before[(i, j)], "({i}, {j})");
+        }
+    }
+    let smallest = after.clone().symmetric_eigen().eigenvalues.min();
+    assert!(smallest >= 0.0, "smallest eigenvalue {smallest:e}");
+}
+
+#[test]
+fn a_consistent_run_never_inflates_and_a_fault_that_gates_everything_out_does() {
+    let landmarks = ring_landmarks(12);
+    let mut healthy = Estimator::new(new_ekf());
+    for input in circle_inputs(600, &landmarks, 6, 4) {
+        healthy.process(&input).expect("in order");
+    }
+    assert_eq!(healthy.pose_inflations(), 0);
+
+    // From 20 s on every range is 3 m long: gated out, nothing fused, the filter inflates its
+    // pose covariance scan after scan until the (still wrong) ranges pass the gate.
+    let mut faulty = Estimator::new(new_ekf());
+    for input in circle_inputs(600, &landmarks, 6, 4) {
+        let input = match input {
+            Input::Scan {
+                stamp_ns,
+                mut observations,
+            } if stamp_ns >= 20_000_000_000 => {
+                for o in &mut observations {
+                    o.z.range_m += 3.0;
+                }
+                Input::Scan {
+                    stamp_ns,
+                    observations,
+                }
+            }
+            other => other,
+        };
+        faulty.process(&input).expect("in order");
+    }
+    assert!(faulty.pose_inflations() > 0, "inflated while lost");
+}
