@@ -198,13 +198,18 @@ impl SymmetricCov {
         debug_assert!(index + count <= self.dim);
         let cap = self.capacity;
         let dim = self.dim - count;
-        let old_index = |k: usize| if k < index { k } else { k + count };
-        // Destinations never pass their sources (both indices only shrink), so copying in
-        // increasing destination order reads every source before it is overwritten.
+        // Column by column in increasing order: a column before `index` keeps its rows above
+        // `index` and takes the rest from `count` rows further down; a later column takes the
+        // column `count` to its right, shifted up by `count` rows. Destinations never pass their
+        // sources, so every source is read before it is overwritten.
         for col in 0..dim {
-            let src_col = old_index(col);
-            for row in col..dim {
-                self.data[col * cap + row] = self.data[src_col * cap + old_index(row)];
+            if col < index {
+                let base = col * cap;
+                self.data
+                    .copy_within(base + index + count..base + dim + count, base + index);
+            } else {
+                let src = (col + count) * cap + col + count;
+                self.data.copy_within(src..src + dim - col, col * cap + col);
             }
         }
         self.dim = dim;

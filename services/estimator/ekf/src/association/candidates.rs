@@ -28,13 +28,18 @@ impl Ekf {
     pub fn association_candidates(&self, z: &RangeBearing, skip: &[u32]) -> Vec<Candidate> {
         let state = &self.state;
         let pose = state.pose();
-        let p = &state.cov;
         let sensor = self.config.sensor;
         let r = self.measurement_cov();
         let guess = sensor.initialise(&pose, z).position;
         // Conservative radius: 3σ of robot position, of heading times range, of the measurement.
+        // P through any downdates held back in this scan.
+        let entry = |r: usize, c: usize| self.cov_entry(r, c);
+        let block = |r0: usize, c0: usize| {
+            nalgebra::SMatrix::<f64, 2, 2>::from_fn(|r, c| entry(r0 + r, c0 + c))
+        };
+        let p_rr = nalgebra::Matrix3::from_fn(|r, c| entry(r, c));
         let robot_sigma =
-            (p[(0, 0)] + p[(1, 1)]).max(0.0).sqrt() + z.range_m * p[(2, 2)].max(0.0).sqrt();
+            (entry(0, 0) + entry(1, 1)).max(0.0).sqrt() + z.range_m * entry(2, 2).max(0.0).sqrt();
         let meas_sigma = self.config.range_sigma_m + z.range_m * self.config.bearing_sigma_rad;
         let base_radius = self.association.search_margin_m + 3.0 * (robot_sigma + meas_sigma);
         let z_vec = z.as_vector();
@@ -52,12 +57,11 @@ impl Ekf {
                     return;
                 };
                 let (hr, hl) = (pred.jac_pose, pred.jac_landmark);
-                let p_rr = p.block::<3, 3>(0, 0);
                 let mut s = hr * p_rr * hr.transpose() + r;
                 match index {
                     Some(i) => {
-                        let p_rl = p.block::<3, 2>(0, i);
-                        let p_ll = p.block::<2, 2>(i, i);
+                        let p_rl = nalgebra::Matrix3x2::from_fn(|r, c| entry(r, i + c));
+                        let p_ll = block(i, i);
                         let cross = hr * p_rl * hl.transpose();
                         s += cross + cross.transpose() + hl * p_ll * hl.transpose();
                     }
@@ -92,7 +96,7 @@ impl Ekf {
                 for (slot, &id) in state.landmark_ids().iter().enumerate() {
                     let i = POSE_DIM + 2 * slot;
                     let position = Vector2::new(state.mean[i], state.mean[i + 1]);
-                    let cov = p.block::<2, 2>(i, i);
+                    let cov = block(i, i);
                     consider(id, position, cov, Some(i));
                 }
             }

@@ -14,6 +14,9 @@ impl Ekf {
         let (match_gate, new_gate) = (config.match_gate(), config.new_landmark_gate());
         let mut taken: Vec<u32> = Vec::new();
         let mut fates = Vec::with_capacity(observations.len());
+        // One pass over P for the scan's updates (the estimate is unchanged, see
+        // `filter::pending`).
+        self.hold_downdates = true;
         for o in observations {
             let candidates = self.association_candidates(&o.z, &taken);
             for c in &candidates {
@@ -52,6 +55,8 @@ impl Ekf {
             };
             fates.push(fate);
         }
+        self.hold_downdates = false;
+        self.flush_downdates();
         fates
     }
 

@@ -1,60 +1,184 @@
 //! Covariance downdates `P ← P − U Vᵀ` over the stored lower triangle.
 //!
-//! Both kernels make one pass over the triangle, each element read and written once. Rank 2 (one
-//! observation) is a plain loop, memory-bound; rank 2m (a batch of m observations) is
-//! compute-bound, so it goes through a blocked matrix product (nalgebra's `gemm`, which calls
-//! `matrixmultiply` with runtime SIMD dispatch) column panel by column panel.
+//! Both kernels make one pass over the triangle, each element read and written once. A sequence
+//! of rank-2 downdates (one observation each, possibly several held back over a scan) applies
+//! them element by element in their order, so it equals the separate passes bit for bit; rank 2m
+//! of a batch (m observations linearised together) goes through a blocked matrix product
+//! (nalgebra's `gemm`, which calls `matrixmultiply` with runtime SIMD dispatch) column panel by
+//! column panel.
 
 use crate::covariance::SymmetricCov;
 use nalgebra::{DMatrixView, DMatrixViewMut};
 
 /// `P[i][j] −= a[i]·va[j] + b[i]·vb[j]` for `i ≥ j`. The caller makes `a vaᵀ + b vbᵀ` symmetric.
-///
-/// Four columns at a time share each load of `a[i]`, `b[i]`, so the loop is bound by streaming
-/// P rather than by re-reading the factors.
 pub(crate) fn rank2(p: &mut SymmetricCov, a: &[f64], b: &[f64], va: &[f64], vb: &[f64]) {
-    const GROUP: usize = 4;
     let n = p.dim();
-    assert!(a.len() == n && b.len() == n && va.len() == n && vb.len() == n);
-    let (data, cap) = p.storage_mut();
-    let update = |column: &mut [f64], rows: std::ops::Range<usize>, j: usize| {
-        let (cj, dj) = (va[j], vb[j]);
-        let column = &mut column[rows.clone()];
-        for ((x, &ai), &bi) in column.iter_mut().zip(&a[rows.clone()]).zip(&b[rows]) {
-            *x -= ai * cj + bi * dj;
+    rank2_sequence(
+        p,
+        Rank2Terms {
+            n,
+            m: 1,
+            a,
+            b,
+            va,
+            vb,
+        },
+    );
+}
+
+/// `m` rank-2 downdates `(a_k, b_k, va_k, vb_k)`, each a column-major `n × m` buffer (term `k`
+/// at `k·n..(k+1)·n`).
+#[derive(Clone, Copy)]
+pub(crate) struct Rank2Terms<'a> {
+    pub n: usize,
+    pub m: usize,
+    pub a: &'a [f64],
+    pub b: &'a [f64],
+    pub va: &'a [f64],
+    pub vb: &'a [f64],
+}
+
+impl Rank2Terms<'_> {
+    /// What the terms make of the stored element `x = P[i][j]`, `i ≥ j`: for each term in order,
+    /// `x −= a[i]·va[j] + b[i]·vb[j]`. Every kernel below applies exactly this sequence, so the
+    /// result is the same bit for bit as `m` separate [`rank2`] passes.
+    #[inline(always)]
+    pub fn apply(&self, mut x: f64, i: usize, j: usize) -> f64 {
+        for k in 0..self.m {
+            let o = k * self.n;
+            x -= self.a[o + i] * self.va[o + j] + self.b[o + i] * self.vb[o + j];
         }
+        x
+    }
+}
+
+/// The terms applied in order to every stored element, in one pass over the triangle: each
+/// element is loaded and stored once and takes all `m` terms in registers, so a scan's updates
+/// cost one memory pass instead of `m` (the arithmetic per element is unchanged).
+pub(crate) fn rank2_sequence(p: &mut SymmetricCov, terms: Rank2Terms<'_>) {
+    let n = p.dim();
+    assert!(terms.n == n, "terms of length n");
+    let len = n * terms.m;
+    assert!(terms.a.len() >= len && terms.b.len() >= len);
+    assert!(terms.va.len() >= len && terms.vb.len() >= len);
+    if n == 0 || terms.m == 0 {
+        return;
+    }
+    let (data, cap) = p.storage_mut();
+    // Lane-wise vector arithmetic is the scalar arithmetic (no fused multiply-add is formed),
+    // so the wider kernels give the same bits as the baseline one.
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the feature (checked just above).
+            return unsafe { sequence_avx512(data, cap, &terms) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { sequence_avx2(data, cap, &terms) };
+        }
+    }
+    sequence_kernel::<3>(data, cap, &terms);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn sequence_avx512(data: &mut [f64], cap: usize, terms: &Rank2Terms<'_>) {
+    sequence_kernel::<3>(data, cap, terms);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sequence_avx2(data: &mut [f64], cap: usize, terms: &Rank2Terms<'_>) {
+    sequence_kernel::<3>(data, cap, terms);
+}
+
+/// Four columns at a time, taking up to `T` terms per sweep down the group's rows: each row's
+/// four elements are loaded once per sweep, take the sweep's terms in order in registers, and
+/// are stored once; each load of `a[i]`, `b[i]` serves the four columns.
+#[inline(always)]
+fn sequence_kernel<const T: usize>(data: &mut [f64], cap: usize, t: &Rank2Terms<'_>) {
+    const GROUP: usize = 4;
+    let (n, m) = (t.n, t.m);
+    let term = |k: usize| {
+        let o = k * n;
+        (
+            &t.a[o..o + n],
+            &t.b[o..o + n],
+            &t.va[o..o + n],
+            &t.vb[o..o + n],
+        )
     };
     let mut j = 0;
     while j + GROUP <= n {
         let [c0, c1, c2, c3] = data[j * cap..(j + GROUP) * cap]
             .get_disjoint_mut([0..cap, cap..2 * cap, 2 * cap..3 * cap, 3 * cap..4 * cap])
             .expect("four whole columns");
-        // The group's own small triangle, then the rows below it for all four columns at once.
-        for (k, column) in [&mut *c0, &mut *c1, &mut *c2, &mut *c3]
+        // The group's own small triangle, element by element.
+        for (g, column) in [&mut *c0, &mut *c1, &mut *c2, &mut *c3]
             .into_iter()
             .enumerate()
         {
-            update(column, j + k..j + GROUP, j + k);
+            for (i, x) in column.iter_mut().enumerate().take(j + GROUP).skip(j + g) {
+                *x = t.apply(*x, i, j + g);
+            }
         }
         let below = j + GROUP..n;
-        let (v, w) = (&va[j..j + GROUP], &vb[j..j + GROUP]);
-        let rows = c0[below.clone()]
-            .iter_mut()
-            .zip(&mut c1[below.clone()])
-            .zip(&mut c2[below.clone()])
-            .zip(&mut c3[below.clone()])
-            .zip(&a[below.clone()])
-            .zip(&b[below]);
-        for (((((x0, x1), x2), x3), &ai), &bi) in rows {
-            *x0 -= ai * v[0] + bi * w[0];
-            *x1 -= ai * v[1] + bi * w[1];
-            *x2 -= ai * v[2] + bi * w[2];
-            *x3 -= ai * v[3] + bi * w[3];
+        let len = below.len();
+        let (c0, c1) = (&mut c0[below.clone()], &mut c1[below.clone()]);
+        let (c2, c3) = (&mut c2[below.clone()], &mut c3[below.clone()]);
+        let mut k = 0;
+        while k < m {
+            let sweep = T.min(m - k);
+            let mut a: [&[f64]; T] = [&[]; T];
+            let mut b: [&[f64]; T] = [&[]; T];
+            let mut v = [[0.0; GROUP]; T];
+            let mut w = [[0.0; GROUP]; T];
+            for s in 0..sweep {
+                let (ak, bk, vak, vbk) = term(k + s);
+                a[s] = &ak[below.clone()];
+                b[s] = &bk[below.clone()];
+                v[s].copy_from_slice(&vak[j..j + GROUP]);
+                w[s].copy_from_slice(&vbk[j..j + GROUP]);
+            }
+            if sweep == T {
+                for r in 0..len {
+                    let mut x = [c0[r], c1[r], c2[r], c3[r]];
+                    for s in 0..T {
+                        let (ai, bi) = (a[s][r], b[s][r]);
+                        for g in 0..GROUP {
+                            x[g] -= ai * v[s][g] + bi * w[s][g];
+                        }
+                    }
+                    (c0[r], c1[r], c2[r], c3[r]) = (x[0], x[1], x[2], x[3]);
+                }
+            } else {
+                for s in 0..sweep {
+                    let rows = c0
+                        .iter_mut()
+                        .zip(c1.iter_mut())
+                        .zip(c2.iter_mut())
+                        .zip(c3.iter_mut())
+                        .zip(a[s])
+                        .zip(b[s]);
+                    let (v, w) = (&v[s], &w[s]);
+                    for (((((x0, x1), x2), x3), &ai), &bi) in rows {
+                        *x0 -= ai * v[0] + bi * w[0];
+                        *x1 -= ai * v[1] + bi * w[1];
+                        *x2 -= ai * v[2] + bi * w[2];
+                        *x3 -= ai * v[3] + bi * w[3];
+                    }
+                }
+            }
+            k += sweep;
         }
         j += GROUP;
     }
     for j in j..n {
-        update(&mut data[j * cap..(j + 1) * cap], j..n, j);
+        for i in j..n {
+            let x = &mut data[j * cap + i];
+            *x = t.apply(*x, i, j);
+        }
     }
 }
 
@@ -141,5 +265,39 @@ mod tests {
         let expected = p.to_dense() - &am * am.transpose();
         rank2(&mut p, &a, &b, &a, &b);
         assert!((p.to_dense() - expected).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn a_sequence_equals_its_terms_one_by_one_bit_for_bit() {
+        let m = 5;
+        for n in [1, 7, 37, 64] {
+            let mut p = spd(n);
+            let mut reference = p.clone();
+            let col = |s: usize| {
+                (0..n * m)
+                    .map(|i| (((i * s) % 13) as f64 - 6.0) * 0.037)
+                    .collect::<Vec<_>>()
+            };
+            let (a, b, va, vb) = (col(3), col(5), col(7), col(11));
+            for k in 0..m {
+                let o = k * n;
+                for j in 0..n {
+                    for i in j..n {
+                        let x = reference.get(i, j);
+                        reference.set(i, j, x - (a[o + i] * va[o + j] + b[o + i] * vb[o + j]));
+                    }
+                }
+            }
+            let terms = Rank2Terms {
+                n,
+                m,
+                a: &a,
+                b: &b,
+                va: &va,
+                vb: &vb,
+            };
+            rank2_sequence(&mut p, terms);
+            assert_eq!(p, reference, "n {n}");
+        }
     }
 }

@@ -14,6 +14,7 @@ mod batch;
 mod downdate;
 pub mod iterated;
 mod mode;
+mod pending;
 mod predict;
 mod update;
 
@@ -118,6 +119,9 @@ struct Scratch {
     w1: Vec<f64>,
     v0: Vec<f64>,
     v1: Vec<f64>,
+    /// Two columns of P read through held-back downdates.
+    col0: Vec<f64>,
+    col1: Vec<f64>,
     /// Batch: the linearised observations, `W` (N × 2m, column-major), S and its factor.
     rows: Vec<batch::Row>,
     w: Vec<f64>,
@@ -138,6 +142,11 @@ pub struct Ekf {
     pub(crate) counters: Counters,
     /// Buffers reused by every update, so the hot path does not allocate.
     scratch: Scratch,
+    /// Downdates of P held back while `hold_downdates` (nn over one scan), and P read through
+    /// them: the same estimate bit for bit, with one pass over P per scan instead of one per
+    /// observation.
+    pub(crate) pending: pending::PendingDowndates,
+    pub(crate) hold_downdates: bool,
     scan_update: ScanUpdate,
     pub(crate) association: AssociationConfig,
     /// Tentative landmarks (nn / jcbb with provisional landmarks on).
@@ -172,6 +181,8 @@ impl Ekf {
             fixed_map: LandmarkMap::new(),
             counters: Counters::default(),
             scratch: Scratch::default(),
+            pending: pending::PendingDowndates::default(),
+            hold_downdates: false,
             scan_update: ScanUpdate::default(),
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
@@ -190,6 +201,17 @@ impl Ekf {
         let mut r = self.config.measurement_cov();
         r[(1, 1)] += (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
         r
+    }
+
+    /// Applies the held-back downdates to P (before anything reads P directly or changes its
+    /// dimension).
+    pub(crate) fn flush_downdates(&mut self) {
+        self.pending.flush(&mut self.state.cov);
+    }
+
+    /// `P[r][c]`, through any held-back downdates.
+    pub(crate) fn cov_entry(&self, r: usize, c: usize) -> f64 {
+        self.pending.entry(&self.state.cov, r, c)
     }
 
     /// Makes room for `landmarks` in the state, so initialising one up to there is O(N) (beyond

@@ -119,6 +119,7 @@ impl Ekf {
         target: Target,
         r: &Matrix2<f64>,
     ) -> UpdateOutcome {
+        self.flush_downdates();
         let iterations = self.config.update_iterations;
         let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
             return UpdateOutcome::Degenerate;
@@ -162,6 +163,7 @@ impl Ekf {
             AssociationMethod::NearestNeighbor => self.associate_nn(observations, &config),
             AssociationMethod::Jcbb => self.associate_jcbb(observations, &config),
         };
+        self.flush_downdates();
         self.scans_seen += 1;
         // Votes count only in consecutive scans.
         let voted = std::mem::take(&mut self.reacquire_votes_this_scan);
@@ -200,6 +202,8 @@ impl Ekf {
     /// Undelayed initialisation from the inverse observation model, with the full
     /// cross-covariance: `P_ll = G_r P_rr G_rᵀ + G_z R G_zᵀ`, `P_l· = G_r P_r·`.
     fn initialise_landmark(&mut self, observation: &Observation) -> UpdateOutcome {
+        // The state grows: P must be current.
+        self.flush_downdates();
         let pose = self.state.pose();
         let init = self.config.sensor.initialise(&pose, &observation.z);
         if !init.position.iter().all(|v| v.is_finite()) {
@@ -251,13 +255,42 @@ impl Ekf {
         let p = &self.state.cov;
 
         // W = P Hᵀ, one column of P per non-zero column of H.
-        if let Some(h) = jac_pose {
-            for c in 0..POSE_DIM {
-                p.add_scaled_column(c, h[(0, c)], h[(1, c)], w0, w1);
+        if self.pending.is_empty() {
+            if let Some(h) = jac_pose {
+                for c in 0..POSE_DIM {
+                    p.add_scaled_column(c, h[(0, c)], h[(1, c)], w0, w1);
+                }
             }
-        }
-        if let Some((k, h)) = jac_landmark {
-            p.add_scaled_column_pair(k, &h, w0, w1);
+            if let Some((k, h)) = jac_landmark {
+                p.add_scaled_column_pair(k, &h, w0, w1);
+            }
+        } else {
+            // The same products of the columns as the held-back downdates leave them.
+            let (col0, col1) = (&mut self.scratch.col0, &mut self.scratch.col1);
+            if let Some(h) = jac_pose {
+                for c in 0..POSE_DIM {
+                    self.pending.column(p, c, col0);
+                    let (h0, h1) = (h[(0, c)], h[(1, c)]);
+                    for ((&p, a), b) in col0.iter().zip(w0.iter_mut()).zip(w1.iter_mut()) {
+                        *a += p * h0;
+                        *b += p * h1;
+                    }
+                }
+            }
+            if let Some((k, h)) = jac_landmark {
+                self.pending.column(p, k, col0);
+                self.pending.column(p, k + 1, col1);
+                let (h00, h01, h10, h11) = (h[(0, 0)], h[(0, 1)], h[(1, 0)], h[(1, 1)]);
+                let rows = col0
+                    .iter()
+                    .zip(col1.iter())
+                    .zip(w0.iter_mut())
+                    .zip(w1.iter_mut());
+                for (((&p0, &p1), a), b) in rows {
+                    *a += p0 * h00 + p1 * h01;
+                    *b += p0 * h10 + p1 * h11;
+                }
+            }
         }
 
         // S = H W + R.
@@ -305,8 +338,13 @@ impl Ekf {
         }
         mean[2] = wrap_angle(mean[2]);
 
-        // P −= W Kᵀ over the lower triangle, one pass.
-        super::downdate::rank2(&mut self.state.cov, w0, w1, v0, v1);
+        // P −= W Kᵀ over the lower triangle, one pass (or held back with the scan's others).
+        if self.hold_downdates {
+            self.pending.push(&self.state.cov, w0, w1, v0, v1);
+        } else {
+            debug_assert!(self.pending.is_empty(), "held-back downdates not applied");
+            super::downdate::rank2(&mut self.state.cov, w0, w1, v0, v1);
+        }
         UpdateOutcome::Used { nis }
     }
 }

@@ -1,0 +1,197 @@
+//! Held-back covariance downdates: the rank-2 downdates of one scan's observations, applied to P
+//! in one pass at the end of the scan ([`downdate::rank2_sequence`]) instead of one pass each.
+//!
+//! While downdates are held back, P is read through [`PendingDowndates::entry`] and
+//! [`PendingDowndates::column`], which apply the held-back terms to the stored value in the order
+//! the passes would have. Every read, and so the whole filter, is then the same bit for bit as
+//! downdating P after each observation; only the memory traffic changes.
+
+use super::downdate::{self, Rank2Terms};
+use crate::covariance::SymmetricCov;
+
+/// Rank-2 downdates not yet applied to the stored P, oldest first.
+#[derive(Debug, Default)]
+pub(crate) struct PendingDowndates {
+    /// State dimension the terms were computed for (fixed while any is held back).
+    n: usize,
+    /// Number of terms.
+    m: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    va: Vec<f64>,
+    vb: Vec<f64>,
+    /// P's diagonal and first sub-diagonal (`P[i][i]`, `P[i+1][i]`) with the terms applied:
+    /// every landmark's 2×2 block, read for every landmark by every association, kept current
+    /// at O(N) per term instead of O(m) per read.
+    diagonal: Vec<f64>,
+    sub_diagonal: Vec<f64>,
+    /// `P[2][0]`, the one robot-block entry off those two diagonals.
+    p20: f64,
+}
+
+impl PendingDowndates {
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
+    }
+
+    fn terms(&self) -> Rank2Terms<'_> {
+        let len = self.n * self.m;
+        Rank2Terms {
+            n: self.n,
+            m: self.m,
+            a: &self.a[..len],
+            b: &self.b[..len],
+            va: &self.va[..len],
+            vb: &self.vb[..len],
+        }
+    }
+
+    /// Holds back `P −= a vaᵀ + b vbᵀ` (lower triangle, as [`downdate::rank2`]).
+    pub fn push(&mut self, p: &SymmetricCov, a: &[f64], b: &[f64], va: &[f64], vb: &[f64]) {
+        let n = p.dim();
+        assert!(a.len() == n && b.len() == n && va.len() == n && vb.len() == n);
+        if self.m == 0 {
+            self.n = n;
+            for v in [&mut self.a, &mut self.b, &mut self.va, &mut self.vb] {
+                v.clear();
+            }
+            self.diagonal.clear();
+            self.diagonal.extend((0..n).map(|i| p.get(i, i)));
+            self.sub_diagonal.clear();
+            self.sub_diagonal
+                .extend((0..n.saturating_sub(1)).map(|i| p.get(i + 1, i)));
+            self.p20 = if n > 2 { p.get(2, 0) } else { 0.0 };
+        }
+        assert_eq!(
+            n, self.n,
+            "the state dimension is fixed while downdates are held"
+        );
+        self.a.extend_from_slice(a);
+        self.b.extend_from_slice(b);
+        self.va.extend_from_slice(va);
+        self.vb.extend_from_slice(vb);
+        // The new term on the cached entries, in the same arithmetic as `Rank2Terms::apply`.
+        for (i, x) in self.diagonal.iter_mut().enumerate() {
+            *x -= a[i] * va[i] + b[i] * vb[i];
+        }
+        for (i, x) in self.sub_diagonal.iter_mut().enumerate() {
+            *x -= a[i + 1] * va[i] + b[i + 1] * vb[i];
+        }
+        if n > 2 {
+            self.p20 -= a[2] * va[0] + b[2] * vb[0];
+        }
+        self.m += 1;
+    }
+
+    /// `P[r][c]` as the held-back downdates leave it.
+    pub fn entry(&self, p: &SymmetricCov, r: usize, c: usize) -> f64 {
+        if self.m == 0 {
+            return p.get(r, c);
+        }
+        debug_assert_eq!(p.dim(), self.n);
+        let (i, j) = if r >= c { (r, c) } else { (c, r) };
+        match i - j {
+            0 => self.diagonal[i],
+            1 => self.sub_diagonal[j],
+            2 if j == 0 => self.p20,
+            _ => self.terms().apply(p.get(i, j), i, j),
+        }
+    }
+
+    /// Column `col` of P (all `dim` rows) as the held-back downdates leave it, into `out`.
+    /// Term by term over the whole column (vectorised), each element taking the terms in the
+    /// order of [`Rank2Terms::apply`].
+    pub fn column(&self, p: &SymmetricCov, col: usize, out: &mut Vec<f64>) {
+        debug_assert!(self.m == 0 || p.dim() == self.n);
+        out.clear();
+        // Rows above `col` are row `col` of the stored triangle (element (col, j)), the rest
+        // the stored column (element (i, col)).
+        out.extend((0..col).map(|j| p.get(col, j)));
+        out.extend_from_slice(p.lower_column(col));
+        let t = self.terms();
+        let n = self.n;
+        for k in 0..self.m {
+            let o = k * n;
+            let (a, b, va, vb) = (
+                &t.a[o..o + n],
+                &t.b[o..o + n],
+                &t.va[o..o + n],
+                &t.vb[o..o + n],
+            );
+            let (above, below) = out.split_at_mut(col);
+            let (c, d) = (a[col], b[col]);
+            for ((x, &vaj), &vbj) in above.iter_mut().zip(&va[..col]).zip(&vb[..col]) {
+                *x -= c * vaj + d * vbj;
+            }
+            let (c, d) = (va[col], vb[col]);
+            for ((x, &ai), &bi) in below.iter_mut().zip(&a[col..]).zip(&b[col..]) {
+                *x -= ai * c + bi * d;
+            }
+        }
+    }
+
+    /// Applies the held-back downdates to P, in one pass.
+    pub fn flush(&mut self, p: &mut SymmetricCov) {
+        if self.m == 0 {
+            return;
+        }
+        downdate::rank2_sequence(p, self.terms());
+        self.m = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn filled(n: usize) -> SymmetricCov {
+        let mut p = SymmetricCov::zeros(n, n + 3);
+        for r in 0..n {
+            for c in 0..=r {
+                p.set(
+                    r,
+                    c,
+                    if r == c {
+                        5.0
+                    } else {
+                        0.3 / (1 + r - c) as f64
+                    },
+                );
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn reads_while_held_and_the_flush_equal_passes_after_each_term_bit_for_bit() {
+        let n = 11;
+        let mut held = filled(n);
+        let mut passes = held.clone();
+        let mut pending = PendingDowndates::default();
+        let (mut column, mut expected_column) = (Vec::new(), Vec::new());
+        for k in 0..4 {
+            let v = |s: usize| {
+                (0..n)
+                    .map(|i| (((i + k) * s % 7) as f64 - 3.0) * 0.01)
+                    .collect::<Vec<_>>()
+            };
+            let (a, b, va, vb) = (v(2), v(3), v(5), v(1));
+            pending.push(&held, &a, &b, &va, &vb);
+            downdate::rank2(&mut passes, &a, &b, &va, &vb);
+            for r in 0..n {
+                for c in 0..n {
+                    assert_eq!(pending.entry(&held, r, c), passes.get(r, c), "({r}, {c})");
+                }
+            }
+            for col in [0, 4, n - 1] {
+                pending.column(&held, col, &mut column);
+                expected_column.clear();
+                expected_column.extend((0..n).map(|r| passes.get(r, col)));
+                assert_eq!(column, expected_column);
+            }
+        }
+        pending.flush(&mut held);
+        assert!(pending.is_empty());
+        assert_eq!(held, passes);
+    }
+}
