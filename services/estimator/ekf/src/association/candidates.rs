@@ -31,13 +31,10 @@ impl Ekf {
         let sensor = self.config.sensor;
         let r = self.measurement_cov();
         let guess = sensor.initialise(&pose, z).position;
-        // Conservative radius: 3σ of robot position, of heading times range, of the measurement.
         // P through any downdates held back in this scan.
         let entry = |r: usize, c: usize| self.cov_entry(r, c);
-        let block = |r0: usize, c0: usize| {
-            nalgebra::SMatrix::<f64, 2, 2>::from_fn(|r, c| entry(r0 + r, c0 + c))
-        };
         let p_rr = nalgebra::Matrix3::from_fn(|r, c| entry(r, c));
+        // Conservative radius: 3σ of robot position, of heading times range, of the measurement.
         let robot_sigma =
             (entry(0, 0) + entry(1, 1)).max(0.0).sqrt() + z.range_m * entry(2, 2).max(0.0).sqrt();
         let meas_sigma = self.config.range_sigma_m + z.range_m * self.config.bearing_sigma_rad;
@@ -61,7 +58,7 @@ impl Ekf {
                 match index {
                     Some(i) => {
                         let p_rl = nalgebra::Matrix3x2::from_fn(|r, c| entry(r, i + c));
-                        let p_ll = block(i, i);
+                        let p_ll = self.cov_diagonal_block(i);
                         let cross = hr * p_rl * hl.transpose();
                         s += cross + cross.transpose() + hl * p_ll * hl.transpose();
                     }
@@ -93,10 +90,29 @@ impl Ekf {
                 }
             }
             Mode::Slam | Mode::PriorSlam => {
-                for (slot, &id) in state.landmark_ids().iter().enumerate() {
-                    let i = POSE_DIM + 2 * slot;
+                let ids = state.landmark_ids();
+                let index = |slot: usize| POSE_DIM + 2 * slot;
+                // No landmark's radius exceeds the one of the largest marginal, so beyond twice
+                // that (squared: 4×, exact) the test in `consider` rejects too: skip the
+                // covariance there. A NaN trace turns the shortcut off.
+                let mut largest_trace: f64 = 0.0;
+                for slot in 0..ids.len() {
+                    let trace = self.cov_diagonal_block(index(slot)).trace();
+                    largest_trace = if trace.is_nan() {
+                        f64::INFINITY
+                    } else {
+                        largest_trace.max(trace)
+                    };
+                }
+                let reach = base_radius + 3.0 * largest_trace.sqrt();
+                let reach_squared = 4.0 * reach * reach;
+                for (slot, &id) in ids.iter().enumerate() {
+                    let i = index(slot);
                     let position = Vector2::new(state.mean[i], state.mean[i + 1]);
-                    let cov = block(i, i);
+                    if (position - guess).norm_squared() > reach_squared {
+                        continue;
+                    }
+                    let cov = self.cov_diagonal_block(i);
                     consider(id, position, cov, Some(i));
                 }
             }

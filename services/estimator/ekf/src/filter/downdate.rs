@@ -78,24 +78,25 @@ pub(crate) fn rank2_sequence(p: &mut SymmetricCov, terms: Rank2Terms<'_>) {
             return unsafe { sequence_avx2(data, cap, &terms) };
         }
     }
-    sequence_kernel::<3>(data, cap, &terms);
+    sequence_kernel::<2>(data, cap, &terms);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn sequence_avx512(data: &mut [f64], cap: usize, terms: &Rank2Terms<'_>) {
-    sequence_kernel::<3>(data, cap, terms);
+    sequence_kernel::<2>(data, cap, terms);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn sequence_avx2(data: &mut [f64], cap: usize, terms: &Rank2Terms<'_>) {
-    sequence_kernel::<3>(data, cap, terms);
+    sequence_kernel::<2>(data, cap, terms);
 }
 
 /// Four columns at a time, taking up to `T` terms per sweep down the group's rows: each row's
 /// four elements are loaded once per sweep, take the sweep's terms in order in registers, and
-/// are stored once; each load of `a[i]`, `b[i]` serves the four columns.
+/// are stored once; each load of `a[i]`, `b[i]` serves the four columns. (`T` = 2 keeps the
+/// sweep's multipliers in AVX-512 registers.)
 #[inline(always)]
 fn sequence_kernel<const T: usize>(data: &mut [f64], cap: usize, t: &Rank2Terms<'_>) {
     const GROUP: usize = 4;
@@ -114,16 +115,10 @@ fn sequence_kernel<const T: usize>(data: &mut [f64], cap: usize, t: &Rank2Terms<
         let [c0, c1, c2, c3] = data[j * cap..(j + GROUP) * cap]
             .get_disjoint_mut([0..cap, cap..2 * cap, 2 * cap..3 * cap, 3 * cap..4 * cap])
             .expect("four whole columns");
-        // The group's own small triangle, element by element.
-        for (g, column) in [&mut *c0, &mut *c1, &mut *c2, &mut *c3]
-            .into_iter()
-            .enumerate()
-        {
-            for (i, x) in column.iter_mut().enumerate().take(j + GROUP).skip(j + g) {
-                *x = t.apply(*x, i, j + g);
-            }
-        }
-        let below = j + GROUP..n;
+        // Rows from the group's first column down, for all four columns: the group's own small
+        // triangle included, whose entries above the diagonal are storage the triangle never
+        // reads (what lands there is never used).
+        let below = j..n;
         let len = below.len();
         let (c0, c1) = (&mut c0[below.clone()], &mut c1[below.clone()]);
         let (c2, c3) = (&mut c2[below.clone()], &mut c3[below.clone()]);

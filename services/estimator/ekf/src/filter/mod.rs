@@ -119,9 +119,9 @@ struct Scratch {
     w1: Vec<f64>,
     v0: Vec<f64>,
     v1: Vec<f64>,
-    /// Two columns of P read through held-back downdates.
-    col0: Vec<f64>,
-    col1: Vec<f64>,
+    /// Columns of P read through held-back downdates: the robot's three, a landmark's two.
+    robot_columns: [Vec<f64>; 3],
+    landmark_columns: [Vec<f64>; 2],
     /// Batch: the linearised observations, `W` (N × 2m, column-major), S and its factor.
     rows: Vec<batch::Row>,
     w: Vec<f64>,
@@ -212,6 +212,11 @@ impl Ekf {
     /// `P[r][c]`, through any held-back downdates.
     pub(crate) fn cov_entry(&self, r: usize, c: usize) -> f64 {
         self.pending.entry(&self.state.cov, r, c)
+    }
+
+    /// `P[i.., i..]` (2×2), through any held-back downdates.
+    pub(crate) fn cov_diagonal_block(&self, i: usize) -> Matrix2<f64> {
+        self.pending.diagonal_block(&self.state.cov, i)
     }
 
     /// Makes room for `landmarks` in the state, so initialising one up to there is O(N) (beyond

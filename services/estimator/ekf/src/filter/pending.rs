@@ -8,6 +8,7 @@
 
 use super::downdate::{self, Rank2Terms};
 use crate::covariance::SymmetricCov;
+use nalgebra::Matrix2;
 
 /// Rank-2 downdates not yet applied to the stored P, oldest first.
 #[derive(Debug, Default)]
@@ -98,34 +99,54 @@ impl PendingDowndates {
         }
     }
 
-    /// Column `col` of P (all `dim` rows) as the held-back downdates leave it, into `out`.
-    /// Term by term over the whole column (vectorised), each element taking the terms in the
-    /// order of [`Rank2Terms::apply`].
-    pub fn column(&self, p: &SymmetricCov, col: usize, out: &mut Vec<f64>) {
+    /// The 2×2 block `P[i.., i..]` as the held-back downdates leave it (from the kept diagonals).
+    pub fn diagonal_block(&self, p: &SymmetricCov, i: usize) -> Matrix2<f64> {
+        if self.m == 0 {
+            return p.block::<2, 2>(i, i);
+        }
+        let (d0, s, d1) = (self.diagonal[i], self.sub_diagonal[i], self.diagonal[i + 1]);
+        Matrix2::new(d0, s, s, d1)
+    }
+
+    /// Columns `cols` of P (all `dim` rows each) as the held-back downdates leave them, into
+    /// `out`. Term by term over whole columns (vectorised), each element taking the terms in
+    /// the order of [`Rank2Terms::apply`].
+    pub fn columns<const C: usize>(&self, p: &SymmetricCov, first: usize, out: &mut [Vec<f64>; C]) {
         debug_assert!(self.m == 0 || p.dim() == self.n);
-        out.clear();
-        // Rows above `col` are row `col` of the stored triangle (element (col, j)), the rest
-        // the stored column (element (i, col)).
-        out.extend((0..col).map(|j| p.get(col, j)));
-        out.extend_from_slice(p.lower_column(col));
+        let n = p.dim();
+        for v in out.iter_mut() {
+            v.clear();
+        }
+        // Rows above `first`: row `first + c` of the stored triangle (elements (first + c, j)),
+        // read together since they share cache lines.
+        for j in 0..first {
+            for (c, v) in out.iter_mut().enumerate() {
+                v.push(p.get(first + c, j));
+            }
+        }
+        for (c, v) in out.iter_mut().enumerate() {
+            let col = first + c;
+            // Rows first..col: row `col` of the triangle; then the stored column.
+            v.extend((first..col).map(|j| p.get(col, j)));
+            v.extend_from_slice(p.lower_column(col));
+            debug_assert_eq!(v.len(), n);
+        }
         let t = self.terms();
-        let n = self.n;
         for k in 0..self.m {
             let o = k * n;
-            let (a, b, va, vb) = (
-                &t.a[o..o + n],
-                &t.b[o..o + n],
-                &t.va[o..o + n],
-                &t.vb[o..o + n],
-            );
-            let (above, below) = out.split_at_mut(col);
-            let (c, d) = (a[col], b[col]);
-            for ((x, &vaj), &vbj) in above.iter_mut().zip(&va[..col]).zip(&vb[..col]) {
-                *x -= c * vaj + d * vbj;
-            }
-            let (c, d) = (va[col], vb[col]);
-            for ((x, &ai), &bi) in below.iter_mut().zip(&a[col..]).zip(&b[col..]) {
-                *x -= ai * c + bi * d;
+            let (a, b) = (&t.a[o..o + n], &t.b[o..o + n]);
+            let (va, vb) = (&t.va[o..o + n], &t.vb[o..o + n]);
+            for (c, v) in out.iter_mut().enumerate() {
+                let col = first + c;
+                let (above, below) = v.split_at_mut(col);
+                let (c, d) = (a[col], b[col]);
+                for ((x, &vaj), &vbj) in above.iter_mut().zip(&va[..col]).zip(&vb[..col]) {
+                    *x -= c * vaj + d * vbj;
+                }
+                let (c, d) = (va[col], vb[col]);
+                for ((x, &ai), &bi) in below.iter_mut().zip(&a[col..]).zip(&b[col..]) {
+                    *x -= ai * c + bi * d;
+                }
             }
         }
     }
@@ -168,7 +189,8 @@ mod tests {
         let mut held = filled(n);
         let mut passes = held.clone();
         let mut pending = PendingDowndates::default();
-        let (mut column, mut expected_column) = (Vec::new(), Vec::new());
+        let mut columns = [Vec::new(), Vec::new()];
+        let mut expected_column = Vec::new();
         for k in 0..4 {
             let v = |s: usize| {
                 (0..n)
@@ -183,11 +205,16 @@ mod tests {
                     assert_eq!(pending.entry(&held, r, c), passes.get(r, c), "({r}, {c})");
                 }
             }
-            for col in [0, 4, n - 1] {
-                pending.column(&held, col, &mut column);
-                expected_column.clear();
-                expected_column.extend((0..n).map(|r| passes.get(r, col)));
-                assert_eq!(column, expected_column);
+            for first in [0, 4, n - 2] {
+                pending.columns(&held, first, &mut columns);
+                for (c, column) in columns.iter().enumerate() {
+                    expected_column.clear();
+                    expected_column.extend((0..n).map(|r| passes.get(r, first + c)));
+                    assert_eq!(*column, expected_column);
+                }
+            }
+            for i in [3, 7] {
+                assert_eq!(pending.diagonal_block(&held, i), passes.block::<2, 2>(i, i));
             }
         }
         pending.flush(&mut held);

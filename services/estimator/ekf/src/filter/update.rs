@@ -266,21 +266,22 @@ impl Ekf {
             }
         } else {
             // The same products of the columns as the held-back downdates leave them.
-            let (col0, col1) = (&mut self.scratch.col0, &mut self.scratch.col1);
             if let Some(h) = jac_pose {
-                for c in 0..POSE_DIM {
-                    self.pending.column(p, c, col0);
+                let robot = &mut self.scratch.robot_columns;
+                self.pending.columns(p, 0, robot);
+                for (c, column) in robot.iter().enumerate() {
                     let (h0, h1) = (h[(0, c)], h[(1, c)]);
-                    for ((&p, a), b) in col0.iter().zip(w0.iter_mut()).zip(w1.iter_mut()) {
+                    for ((&p, a), b) in column.iter().zip(w0.iter_mut()).zip(w1.iter_mut()) {
                         *a += p * h0;
                         *b += p * h1;
                     }
                 }
             }
             if let Some((k, h)) = jac_landmark {
-                self.pending.column(p, k, col0);
-                self.pending.column(p, k + 1, col1);
+                let pair = &mut self.scratch.landmark_columns;
+                self.pending.columns(p, k, pair);
                 let (h00, h01, h10, h11) = (h[(0, 0)], h[(0, 1)], h[(1, 0)], h[(1, 1)]);
+                let [col0, col1] = &*pair;
                 let rows = col0
                     .iter()
                     .zip(col1.iter())
