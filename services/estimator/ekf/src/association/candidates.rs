@@ -33,7 +33,7 @@ impl Ekf {
         let guess = sensor.initialise(&pose, z).position;
         // P through any downdates held back in this scan.
         let entry = |r: usize, c: usize| self.cov_entry(r, c);
-        let p_rr = nalgebra::Matrix3::from_fn(|r, c| entry(r, c));
+        let p_rr = nalgebra::Matrix3::from_fn(entry);
         // Conservative radius: 3σ of robot position, of heading times range, of the measurement.
         let robot_sigma =
             (entry(0, 0) + entry(1, 1)).max(0.0).sqrt() + z.range_m * entry(2, 2).max(0.0).sqrt();

@@ -291,6 +291,11 @@ mod tests {
                 va: &va,
                 vb: &vb,
             };
+            // The baseline kernel as well as the one the CPU dispatches to.
+            let mut baseline = p.clone();
+            let (data, cap) = baseline.storage_mut();
+            sequence_kernel::<2>(data, cap, &terms);
+            assert_eq!(baseline, reference, "baseline kernel, n {n}");
             rank2_sequence(&mut p, terms);
             assert_eq!(p, reference, "n {n}");
         }
