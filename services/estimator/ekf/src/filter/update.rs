@@ -4,7 +4,8 @@
 //! and the covariance update `P ← P − W S⁻¹ Wᵀ` is a symmetric rank-2 downdate costing O(N²):
 //! one pass over the stored lower triangle, each element read and written once (P is symmetric
 //! by construction). With the optimal gain this equals the Joseph form
-//! `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic.
+//! `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic. Under `nn` association the downdates
+//! of a scan are held back and applied in one pass at its end (see [`super::pending`]).
 
 use super::iterated::Target;
 use super::{Ekf, Mode, Observation, ScanUpdate};
