@@ -286,6 +286,7 @@ impl Ekf {
     /// Scales the pose block of P by `factor` ≥ 1, cross-covariances unchanged: P plus
     /// (factor − 1)·P_pose in the corner, a sum of two PSD matrices, so P stays PSD.
     pub fn inflate_pose_covariance(&mut self, factor: f64) {
+        self.flush_downdates();
         let cov = &mut self.state.cov;
         for row in 0..3 {
             for col in 0..=row {
