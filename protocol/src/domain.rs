@@ -87,11 +87,48 @@ pub fn create_node(domain: &str, name: &str) -> Result<Node<Ipc>, ProtocolError>
         detail,
     };
     let node_name = NodeName::new(name).map_err(|e| node_err(format!("{e:?}")))?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&node_name)
         .config(&config)
         .create::<Ipc>()
-        .map_err(|e| node_err(format!("{e:?}")))
+        .map_err(|e| node_err(format!("{e:?}")))?;
+    restrict_shared_memory(domain)?;
+    Ok(node)
+}
+
+/// Makes every shared-memory file of the domain private to its owner (mode 0600).
+///
+/// iceoryx2 creates its per-domain node counter (`…_node.<version>.global_mgmt`, 16 bytes)
+/// world-writable so that other users could create nodes in the domain; a kalmap group is one
+/// user's, so each process takes that away once its node exists (it only needs its own
+/// access). Every other segment iceoryx2 already creates 0600 or 0400.
+fn restrict_shared_memory(domain: &str) -> Result<(), ProtocolError> {
+    use std::os::unix::fs::PermissionsExt;
+    let prefix = domain_prefix(domain)?;
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        if !entry.file_name().to_string_lossy().starts_with(&prefix) {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        let mode = meta.permissions().mode();
+        if mode & 0o077 != 0 {
+            let private = std::fs::Permissions::from_mode(mode & 0o700);
+            match std::fs::set_permissions(entry.path(), private) {
+                Ok(()) => {}
+                // Gone meanwhile, or another user's file (opening its services fails clearly).
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::NotFound | std::io::ErrorKind::PermissionDenied
+                    ) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Delete every file of a domain: `/dev/shm/<prefix>*` and the root directory.

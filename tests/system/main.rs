@@ -13,6 +13,7 @@ mod late_logger;
 mod launch;
 mod logger_kill9;
 mod mode_switch;
+mod private;
 mod recording_group;
 mod recordings;
 mod replay;
