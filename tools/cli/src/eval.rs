@@ -1,11 +1,11 @@
 //! `kalmap eval`: run the filter in-process over a scenario and score it against the truth.
 
-use crate::association_stats::{AssociationReport, AssociationTally};
 use crate::sim_inputs::{SimInputs, TickInputs};
 use crate::tum::tum_line;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::map::LandmarkMap;
 use kalmap_ekf::{AssociationConfig, Estimator, Mode};
+use kalmap_ekf::{AssociationReport, AssociationTally};
 use kalmap_robot::sim::{Scenario, World};
 use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;

@@ -2,9 +2,9 @@
 //! the ids are kept aside to score the association and to name each mapped landmark after the
 //! landmark whose sighting created it, so the map error is taken against the right truth.
 
-use crate::association_stats::{AssociationReport, AssociationTally};
 use crate::dataset::align::rigid_align;
 use crate::dataset::{DatasetRun, DatasetSpec, RunError, RunSetup};
+use kalmap_ekf::{AssociationReport, AssociationTally};
 use kalmap_ekf::{Input, UNKNOWN_ID};
 
 /// A spec whose observations carry no ids, and the ids it hid.

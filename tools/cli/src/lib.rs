@@ -1,7 +1,6 @@
 //! The operator tool's library: evaluation runs, simulated inputs and file formats, shared by
 //! the `kalmap` binary and the tests.
 
-pub mod association_stats;
 pub mod dataset;
 pub mod eval;
 pub mod hidden_ids;

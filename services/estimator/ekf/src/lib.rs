@@ -18,7 +18,9 @@ pub mod pipeline;
 pub mod snapshot;
 pub mod state;
 
-pub use association::{AssociationConfig, AssociationMethod, Fate};
+pub use association::{
+    AssociationConfig, AssociationMethod, AssociationReport, AssociationTally, Fate,
+};
 pub use filter::{
     Counters, Ekf, FilterConfig, Mode, Observation, ScanUpdate, UNKNOWN_ID, UpdateOutcome,
 };

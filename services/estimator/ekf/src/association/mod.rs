@@ -16,9 +16,11 @@ mod candidates;
 mod jcbb;
 mod nn;
 pub mod provisional;
+mod tally;
 
 pub use candidates::Candidate;
 pub use provisional::ProvisionalConfig;
+pub use tally::{AssociationReport, AssociationTally};
 
 use crate::chi2;
 

@@ -9,3 +9,4 @@ mod jacobians;
 mod long_run;
 mod modes;
 mod snapshot;
+mod tally;

@@ -1,4 +1,5 @@
-//! Association scored against the simulator's truth.
+//! Association scored against the truth (simulator ids, MRCLAM barcodes), shared by
+//! `kalmap eval` and the estimator process.
 //!
 //! Each landmark the filter holds is *owned* by the true landmark (or the clutter) whose
 //! observation created it. An observation of true landmark `t`
@@ -10,10 +11,11 @@
 //! At the end, confirmed landmarks owned by clutter are spurious, and extra confirmed
 //! landmarks owned by the same true landmark are duplicates.
 
-use kalmap_ekf::{Ekf, Fate};
+use super::Fate;
+use crate::Ekf;
 use std::collections::HashMap;
 
-/// The `association` object of `kalmap eval --json`.
+/// The `association` object of `kalmap eval --json` (and of the estimator's status).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct AssociationReport {
     pub method: &'static str,
@@ -32,7 +34,8 @@ pub struct AssociationReport {
     pub false_confirmations: u64,
 }
 
-#[derive(Debug, Default)]
+/// Running association counts; feed it every scan's fates with the scan's truth.
+#[derive(Debug, Default, Clone)]
 pub struct AssociationTally {
     owners: HashMap<u32, Option<u32>>,
     true_matches: u64,
