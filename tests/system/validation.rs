@@ -52,7 +52,7 @@ fn malformed_inputs_are_counted_per_reason_in_status() {
         .expect("landmarks");
     let good = RangeBearing {
         landmark_id: id,
-        _pad: 0,
+        truth_id: kalmap_protocol::UNKNOWN_LANDMARK,
         range_m: dx.hypot(dy),
         bearing_rad: kalmap_ekf::angle::wrap_angle(dy.atan2(dx) - theta),
     };

@@ -4,7 +4,7 @@ use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use iceoryx2_bb_container::vector::StaticVec;
 use serde::{Deserialize, Serialize};
 
-use crate::{Association, HealthReport, Mode, ProtocolError, RejectionCounts};
+use crate::{Association, AssociationStats, HealthReport, Mode, ProtocolError, RejectionCounts};
 
 /// Capacity of [`Estimate::landmarks`]. A bigger map sets
 /// [`estimate_flags::LANDMARKS_TRUNCATED`]; `landmarks_total` still counts all of them.
@@ -91,14 +91,21 @@ pub struct Estimate {
     #[serde(default)]
     pub health: HealthReport,
     // --- end of validation and health ---
+    /// Association scored against the truth the scans carry (issue 5).
+    /// (Absent in recordings made before it existed: read as zeros.)
+    #[serde(default)]
+    pub association_stats: AssociationStats,
     pub landmarks: StaticVec<LandmarkEstimate, MAX_LANDMARKS>,
 }
 
-// 184 B of scalars + the validation/health block + 2048 * 56 B + 8 B vector length.
+// 184 B of scalars + the validation/health block + the association block + 2048 * 56 B + 8 B
+// vector length.
 const VALIDATION_HEALTH_BYTES: usize = size_of::<RejectionCounts>() + size_of::<HealthReport>();
-const _: () =
-    assert!(size_of::<Estimate>() == 184 + VALIDATION_HEALTH_BYTES + MAX_LANDMARKS * 56 + 8);
-const _: () = assert!(size_of::<Estimate>() == 114_880 + 136 + 56);
+const _: () = assert!(
+    size_of::<Estimate>()
+        == 184 + VALIDATION_HEALTH_BYTES + size_of::<AssociationStats>() + MAX_LANDMARKS * 56 + 8
+);
+const _: () = assert!(size_of::<Estimate>() == 114_880 + 136 + 56 + 96);
 
 impl Estimate {
     /// The decoded mode.

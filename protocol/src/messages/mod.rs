@@ -14,6 +14,7 @@
 //! * Types containing a `StaticVec` cannot be `Copy` (the vector has a `Drop`), they are
 //!   `Clone`. Big types (`Estimate`) must be built in place via [`crate::loan_default`].
 
+pub mod association_stats;
 pub mod estimate;
 pub mod ground_truth;
 pub mod health;
@@ -25,6 +26,7 @@ pub mod scan;
 pub mod state;
 pub mod supervision;
 
+pub use association_stats::AssociationStats;
 pub use estimate::{Estimate, LandmarkEstimate, MAX_LANDMARKS, estimate_flags};
 pub use ground_truth::GroundTruth;
 pub use health::{Health, HealthReport};
@@ -32,7 +34,7 @@ pub use mode_service::{ModeReply, ModeRequest, PATH_CAPACITY, REASON_CAPACITY, s
 pub use odometry::Odometry;
 pub use progress::Progress;
 pub use rejection::{Rejection, RejectionCounts};
-pub use scan::{MAX_OBSERVATIONS, RangeBearing, Scan, UNKNOWN_LANDMARK};
+pub use scan::{FALSE_DETECTION, MAX_OBSERVATIONS, RangeBearing, Scan, UNKNOWN_LANDMARK};
 pub use state::{StateHeader, state_dim, state_len, state_n_landmarks};
 pub use supervision::{MAX_SUPERVISED, SupervisedProcess, Supervision, process_state};
 

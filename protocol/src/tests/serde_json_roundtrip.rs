@@ -66,7 +66,12 @@ fn scan() {
             s.observations
                 .push(RangeBearing {
                     landmark_id: if i == 0 { UNKNOWN_LANDMARK } else { i as u32 },
-                    _pad: 0,
+                    truth_id: match i {
+                        0 => 7,
+                        1 => FALSE_DETECTION,
+                        2 => UNKNOWN_LANDMARK,
+                        _ => i as u32,
+                    },
                     range_m: *f,
                     bearing_rad: -f,
                 })
@@ -76,8 +81,19 @@ fn scan() {
     let back = roundtrip(&s);
     assert_eq!(back.observations.len(), F.len());
     assert!(!back.observations[0].has_id());
+    assert_eq!(back.observations[0].truth(), Some(Some(7)));
+    assert_eq!(back.observations[1].truth(), Some(None));
+    assert_eq!(back.observations[2].truth(), None);
     let json = serde_json::to_value(&s).expect("value");
     assert!(json["observations"].is_array());
+}
+
+#[test]
+fn a_scan_recorded_before_truth_ids_reads_its_truth_as_unknown() {
+    let text = r#"{"stamp_ns": 1, "seq": 0, "observations": [{"landmark_id": 3, "range_m": 1.0, "bearing_rad": 0.5}]}"#;
+    let s: Scan = serde_json::from_str(text).expect("old scan");
+    assert_eq!(s.observations[0].landmark_id, 3);
+    assert_eq!(s.observations[0].truth(), None);
 }
 
 #[test]
@@ -125,6 +141,20 @@ fn estimate() {
             lost_above: F[3],
             since_accepted_s: F[0],
             lost_after_s: 5.0,
+        },
+        association_stats: AssociationStats {
+            scored_observations: 30,
+            precision: F[0],
+            recall: F[1],
+            spurious_landmarks: 1,
+            duplicate_landmarks: 2,
+            true_matches: 20,
+            false_matches: 3,
+            missed_matches: 4,
+            landmarks_created: 5,
+            ambiguous: 6,
+            confirmations: 7,
+            false_confirmations: u64::MAX,
         },
         landmarks: StaticVec::new(),
     });

@@ -81,7 +81,10 @@ pub fn scan() -> Value {
     let obs = json!({
         "type": "object",
         "properties": {
-            "landmark_id": u32_("true id, 4294967295 = unknown"),
+            "landmark_id": u32_("reported id, 4294967295 = unknown (hidden or clutter)"),
+            "truth_id": u32_("for scoring only: the landmark that caused it (also when \
+                              landmark_id is hidden), 4294967294 = false detection, \
+                              4294967295 = unknown; absent in older recordings"),
             "range_m": f64_("m"),
             "bearing_rad": f64_("rad, counter-clockwise from +x of base_link"),
         },
@@ -131,6 +134,41 @@ fn health() -> Value {
     })
 }
 
+/// Association scored against the scans' truth ids.
+fn association_stats() -> Value {
+    let keys = [
+        "scored_observations",
+        "spurious_landmarks",
+        "duplicate_landmarks",
+        "true_matches",
+        "false_matches",
+        "missed_matches",
+        "landmarks_created",
+        "ambiguous",
+        "confirmations",
+        "false_confirmations",
+    ];
+    let mut props: serde_json::Map<String, Value> =
+        keys.iter().map(|k| ((*k).to_owned(), u64_())).collect();
+    props.insert(
+        "precision".into(),
+        f64_("true / (true + false matches), 1 when none"),
+    );
+    props.insert(
+        "recall".into(),
+        f64_("true / (true + missed matches), 1 when none"),
+    );
+    let required: Vec<&str> = keys
+        .iter()
+        .copied()
+        .chain(["precision", "recall"])
+        .collect();
+    json!({"type": "object",
+           "description": "association against the scans' truth ids since the estimator started \
+                           (all zero when they carry none); absent in older recordings",
+           "properties": props, "required": required})
+}
+
 /// Estimator output.
 pub fn estimate() -> Value {
     let lm = json!({
@@ -160,6 +198,7 @@ pub fn estimate() -> Value {
             "landmarks_total": u64_(),
             "rejected": rejected(),
             "health": health(),
+            "association_stats": association_stats(),
             "landmarks": {"type": "array", "items": lm, "maxItems": kalmap_protocol::MAX_LANDMARKS},
         })),
     )
@@ -264,6 +303,10 @@ mod tests {
         // match their schemas.
         check(super::rejected(), est_json["rejected"].clone());
         check(super::health(), est_json["health"].clone());
+        check(
+            super::association_stats(),
+            est_json["association_stats"].clone(),
+        );
         let lm = v(serde_json::to_value(est.landmarks[0]));
         check(
             super::estimate()["properties"]["landmarks"]["items"].clone(),

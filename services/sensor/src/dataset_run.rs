@@ -7,8 +7,25 @@ use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::ScanSchedule;
-use kalmap_protocol::{RangeBearing, services};
+use kalmap_ekf::UNKNOWN_ID;
+use kalmap_protocol::{RangeBearing, UNKNOWN_LANDMARK, services};
 use std::time::Duration;
+
+/// A dataset observation on the wire. Its id (an MRCLAM barcode's subject) is the truth; with
+/// `hide_ids` it travels only as the truth. A dataset without ids (Victoria Park) has no truth.
+fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBearing {
+    let truth_id = if ob.landmark_id == UNKNOWN_ID {
+        UNKNOWN_LANDMARK
+    } else {
+        ob.landmark_id
+    };
+    RangeBearing {
+        landmark_id: if hide_ids { UNKNOWN_LANDMARK } else { truth_id },
+        truth_id,
+        range_m: ob.z.range_m,
+        bearing_rad: ob.z.bearing_rad,
+    }
+}
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let loaded = source
@@ -56,12 +73,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
             for (stamp_ns, observations) in schedule.answer(o.stamp_ns) {
                 let observations: Vec<RangeBearing> = observations
                     .iter()
-                    .map(|ob| RangeBearing {
-                        landmark_id: ob.landmark_id,
-                        range_m: ob.z.range_m,
-                        bearing_rad: ob.z.bearing_rad,
-                        ..RangeBearing::default()
-                    })
+                    .map(|ob| observation(ob, args.hide_ids))
                     .collect();
                 super::scan_out::send_scans(&scans, stamp_ns, &observations, &mut seq)?;
                 sent = true;

@@ -38,6 +38,11 @@ struct Args {
     /// Seed; the sensor draws its noise from its own stream of it.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Report no landmark ids (for `--association nn|jcbb` estimators): simulated ids, or a
+    /// dataset's (MRCLAM barcodes). The ids still travel in each observation's `truth_id`, so
+    /// the estimator can score its association; they are never used to estimate.
+    #[arg(long)]
+    hide_ids: bool,
 }
 
 fn main() -> ExitCode {
@@ -60,7 +65,8 @@ fn run(args: Args) -> Result<()> {
     if let Some(source) = kalmap_datasets::setup::DatasetRef::parse(&args.dataset, args.robot) {
         return dataset_run::run(&args, &source);
     }
-    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
+    let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
+    scenario.sensor.hide_ids |= args.hide_ids;
     let mut sensor = SensorSim::new(
         scenario.world()?,
         scenario.sensor,
@@ -117,9 +123,9 @@ fn run(args: Args) -> Result<()> {
                 .iter()
                 .map(|o| RangeBearing {
                     landmark_id: o.landmark_id,
+                    truth_id: RangeBearing::truth_code(o.true_id),
                     range_m: o.range_m,
                     bearing_rad: o.bearing_rad,
-                    ..RangeBearing::default()
                 })
                 .collect();
             scan_out::send_scans(&scans, gt.stamp_ns, &observations, &mut seq)?;

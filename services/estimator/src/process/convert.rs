@@ -99,6 +99,9 @@ pub struct CheckedScan {
     pub input: Input,
     /// The reason for each observation left out.
     pub dropped: Vec<Rejection>,
+    /// The truth of each observation kept (`Some(None)`: clutter), or `None` when any of them
+    /// carries none; for scoring only.
+    pub truth: Option<Vec<Option<u32>>>,
 }
 
 /// A scan as a filter input with the observations that passed, or why the whole scan is
@@ -113,9 +116,16 @@ pub fn validate_scan(
     }
     let mut observations = Vec::with_capacity(scan.observations.len());
     let mut dropped = Vec::new();
+    let mut truth = Some(Vec::with_capacity(scan.observations.len()));
     for o in scan.observations.iter() {
         match validate_observation(o, limits, ekf) {
-            Ok(obs) => observations.push(obs),
+            Ok(obs) => {
+                observations.push(obs);
+                truth = truth.zip(o.truth()).map(|(mut t, o)| {
+                    t.push(o);
+                    t
+                });
+            }
             Err(reason) => dropped.push(reason),
         }
     }
@@ -125,6 +135,7 @@ pub fn validate_scan(
             observations,
         },
         dropped,
+        truth,
     })
 }
 
@@ -173,6 +184,7 @@ pub fn queue_scan(core: &mut Core, scan: &Scan, now: Instant) -> bool {
         .push(Stream::Scan, scan.seq, checked.input, now)
     {
         Ok(()) => {
+            core.scoring.queued(scan.stamp_ns, scan.seq, checked.truth);
             for reason in checked.dropped {
                 core.rejections.refuse(
                     reason,
@@ -225,6 +237,7 @@ pub fn initialise(
         .source
         .restart_at(gt.stamp_ns, pose, mode, association)?;
     let dropped = core.reorder.drop_before(gt.stamp_ns);
+    core.scoring.restart(gt.stamp_ns);
     core.joined_late = true;
     core.initialised = true;
     tracing::info!(

@@ -100,7 +100,8 @@ fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (RangeBearing, Ex
     let localization = ekf.mode() == Mode::Localization;
     let mut o = RangeBearing {
         landmark_id: rng.below(u64::from(IDS)) as u32,
-        _pad: 0,
+        // Truth is only scored, never estimated with: any value must be harmless.
+        truth_id: rng.below(u64::from(u32::MAX) + 1) as u32,
         range_m: rng.range(0.5, l.max_range_m),
         bearing_rad: rng.range(-PI, PI).max((-PI).next_up()),
     };
@@ -296,6 +297,7 @@ fn core(mode: Mode, method: AssociationMethod) -> Core {
         limits: limits(),
         rejections: Rejections::default(),
         resume: super::checkpoint::Resume::default(),
+        scoring: super::scoring::Scoring::default(),
     }
 }
 
@@ -661,7 +663,7 @@ fn observations_are_dropped_one_by_one_and_the_rest_of_the_scan_is_used() {
     let mut scan = Scan::default();
     let good = |id| RangeBearing {
         landmark_id: id,
-        _pad: 0,
+        truth_id: id,
         range_m: 5.0,
         bearing_rad: 0.5,
     };

@@ -12,6 +12,7 @@ mod mode_server;
 mod publish;
 mod rejections;
 mod reorder;
+mod scoring;
 mod wire;
 
 use anyhow::{Context, Result};
@@ -84,6 +85,8 @@ pub(crate) struct Core {
     pub rejections: rejections::Rejections,
     /// Checkpoint bookkeeping (resumed or not, the last input processed).
     pub resume: checkpoint::Resume,
+    /// Association scored against the scans' truth ids.
+    pub scoring: scoring::Scoring,
 }
 
 fn instance_id() -> u64 {
@@ -133,6 +136,7 @@ pub fn run(args: Args) -> Result<()> {
         limits: args.limits,
         rejections: rejections::Rejections::default(),
         resume: checkpoint::Resume::default(),
+        scoring: scoring::Scoring::default(),
     };
     let mut checkpointer = args.checkpoint.as_ref().map(|path| {
         checkpoint::Checkpointer::new(
@@ -266,12 +270,21 @@ impl Ports {
             // the estimate published, but leaves the filter as it is (as in `kalmap eval`,
             // whose inputs have no empty scans).
             let clock_only = matches!(&input, kalmap_ekf::Input::Scan { observations, .. } if observations.is_empty());
-            if !clock_only && let Err(e) = core.estimator.process(&input) {
-                // Cannot happen after the reorder buffer; counted like any late input.
-                let reason = kalmap_protocol::Rejection::StampTooOld;
-                core.rejections
-                    .refuse_message(reason, "input", seq, &e.to_string());
-                continue;
+            if !clock_only {
+                match core.estimator.process(&input) {
+                    Ok(fates) if is_scan => {
+                        core.scoring
+                            .processed(stamp_ns, seq, &fates, core.estimator.ekf());
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        // Cannot happen after the reorder buffer; counted like any late input.
+                        let reason = kalmap_protocol::Rejection::StampTooOld;
+                        core.rejections
+                            .refuse_message(reason, "input", seq, &e.to_string());
+                        continue;
+                    }
+                }
             }
             core.last_input_seq = seq;
             core.resume.last_input = Some((stamp_ns, u8::from(is_scan), seq));

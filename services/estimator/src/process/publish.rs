@@ -132,6 +132,7 @@ impl Publisher {
         }
         e.rejected = *core.rejections.counts();
         e.health = health_report(&core.estimator.health());
+        e.association_stats = core.scoring.stats(ekf);
         if core.resume.resumed {
             e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
         }

@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use kalmap_protocol::{
-    Estimate, HealthReport, Ipc, Mode, Rejection, RejectionCounts, Supervision, estimate_flags,
-    process_state, services,
+    AssociationStats, Estimate, HealthReport, Ipc, Mode, Rejection, RejectionCounts, Supervision,
+    estimate_flags, process_state, services,
 };
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -52,6 +52,52 @@ struct EstimatorStatus {
     // --- Restarts and checkpoints (issue 8, supervision) ---
     /// This estimator continued from its `--checkpoint` file after a restart.
     resumed_from_checkpoint: bool,
+    /// Association against the scans' truth ids, with `kalmap eval --json`'s key names.
+    association: AssociationStatus,
+}
+
+/// The estimator's association method and its running statistics (issue 5).
+#[derive(Debug, serde::Serialize)]
+struct AssociationStatus {
+    /// `known`, `nn` or `jcbb`.
+    method: String,
+    #[serde(flatten)]
+    stats: AssociationStats,
+}
+
+fn association_status(e: &Estimate) -> AssociationStatus {
+    AssociationStatus {
+        method: e.association().map_or_else(
+            |_| format!("unknown({})", e.association),
+            |a| a.as_str().to_owned(),
+        ),
+        stats: e.association_stats,
+    }
+}
+
+/// The association line of the text output.
+fn print_association(a: &AssociationStatus) {
+    let s = &a.stats;
+    if s.scored_observations == 0 {
+        println!(
+            "  association {}: not scored (the scans carry no truth ids)",
+            a.method
+        );
+        return;
+    }
+    println!(
+        "  association {}: precision {:.4} recall {:.4} over {} observations; {} true, {} false, {} missed matches; {} landmarks created, {} spurious, {} duplicate",
+        a.method,
+        s.precision,
+        s.recall,
+        s.scored_observations,
+        s.true_matches,
+        s.false_matches,
+        s.missed_matches,
+        s.landmarks_created,
+        s.spurious_landmarks,
+        s.duplicate_landmarks
+    );
 }
 
 /// The estimator's windowed NIS test, as `kalmap status` shows it.
@@ -234,6 +280,7 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         rejected: rejected(&e.rejected),
         health: health_status(&e.health),
         resumed_from_checkpoint: e.has_flag(estimate_flags::RESUMED_FROM_CHECKPOINT),
+        association: association_status(&e),
     });
     let supervision = table.map(|t| {
         t.processes()
@@ -289,6 +336,7 @@ pub fn execute(args: StatusArgs) -> Result<()> {
     }
     if let Some(e) = &status.estimator {
         print_validation_and_health(e);
+        print_association(&e.association);
     }
     if let Some(table) = &status.supervision {
         let parts: Vec<String> = table
