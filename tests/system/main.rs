@@ -4,6 +4,8 @@
 
 mod support;
 
+mod association;
+
 mod crashes;
 mod dataset_replay;
 mod domains;

@@ -202,6 +202,8 @@ pub struct GroupSpec<'a> {
     pub seed: u64,
     pub rate: &'a str,
     pub mode: &'a str,
+    /// The estimator's `--association`.
+    pub association: &'a str,
 }
 
 impl Default for GroupSpec<'_> {
@@ -211,6 +213,7 @@ impl Default for GroupSpec<'_> {
             seed: 1,
             rate: "max",
             mode: "slam",
+            association: "known",
         }
     }
 }
@@ -235,6 +238,8 @@ pub fn start_group(domain: &Domain, spec: &GroupSpec) -> Group {
             &seed,
             "--mode",
             spec.mode,
+            "--association",
+            spec.association,
         ],
     );
     let sensor = Proc::spawn(

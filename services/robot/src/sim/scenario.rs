@@ -37,7 +37,7 @@ pub enum ScenarioError {
 pub const BUILTINS: &str = "loop, open-path, figure-eight, bailey-smallmap, bailey-webmap, bailey-densemap, bailey-linemap";
 
 /// Where the true landmarks come from.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldConfig {
     /// `[id, x_m, y_m]` rows.
@@ -48,7 +48,7 @@ pub struct WorldConfig {
     pub map_file: Option<PathBuf>,
 }
 
-#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PathConfig {
     /// `[x_m, y_m]` in driving order.
@@ -66,7 +66,7 @@ pub struct PathConfig {
     pub reach_radius_m: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorConfig {
     pub max_range_m: f64,
@@ -103,7 +103,7 @@ impl Default for SensorConfig {
 }
 
 /// Priors for some landmarks (used by prior-slam when no prior file is given).
-#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PriorConfig {
     pub ids: Vec<u32>,
@@ -111,7 +111,7 @@ pub struct PriorConfig {
 }
 
 /// A complete simulated run.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     pub name: String,
@@ -177,6 +177,12 @@ impl Scenario {
         } else {
             Self::builtin(body)
         }
+    }
+
+    /// The scenario as a TOML file `from_file` reads back unchanged (tests hand a modified
+    /// built-in to a process group this way).
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
     }
 
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
@@ -394,5 +400,27 @@ impl Scenario {
             })?;
         }
         Ok(Some(map))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_modified_builtin_survives_toml() {
+        for name in ["loop", "bailey-smallmap"] {
+            let mut s = Scenario::builtin(name).expect("built-in");
+            s.sensor.clutter_per_scan = 2.0;
+            s.sensor.miss_probability = 0.1;
+            s.sensor.hide_ids = true;
+            let dir = std::env::temp_dir().join(format!("kalmap-scenario-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).expect("dir");
+            let file = dir.join(format!("{name}.toml"));
+            std::fs::write(&file, s.to_toml().expect("toml")).expect("write");
+            let back = Scenario::from_file(&file).expect("reads back");
+            let _ = std::fs::remove_dir_all(&dir);
+            assert_eq!(back, s, "{name}");
+        }
     }
 }

@@ -1,0 +1,140 @@
+//! The estimator scores its association against the truth ids the sensor sends along with
+//! hidden ids: over `sim:loop` with clutter (2 per scan), 10 % missed detections and hidden
+//! ids, a jcbb group at `--rate max` reports in its last estimate, and in `kalmap status`, the
+//! same association figures as `kalmap eval` over the same seed (the group is bit-exact with
+//! eval, so the counts must be equal, not close).
+
+use super::support::{Domain, GroupSpec, Proc, read, start_group, topic};
+use kalmap_cli::eval::{EvalOptions, run};
+use kalmap_ekf::{AssociationMethod, Mode};
+use kalmap_protocol::{Estimate, Scan};
+use kalmap_robot::sim::Scenario;
+use std::time::Duration;
+
+#[test]
+fn group_association_figures_equal_eval_with_hidden_ids_and_clutter() {
+    let _serial = super::support::exclusive();
+    let domain = Domain::new("asc");
+    let mut scenario = Scenario::builtin("loop").expect("built-in");
+    scenario.sensor.clutter_per_scan = 2.0;
+    scenario.sensor.miss_probability = 0.1;
+    scenario.sensor.hide_ids = true;
+    let file = domain.path("cluttered-loop.toml");
+    std::fs::write(&file, scenario.to_toml().expect("toml")).expect("scenario file");
+    let dataset = format!("sim:{}", file.display());
+    let seed = 6; // a seed whose eval ends with duplicates: every figure is non-trivial
+    let mut group = start_group(
+        &domain,
+        &GroupSpec {
+            dataset: &dataset,
+            seed,
+            association: "jcbb",
+            ..GroupSpec::default()
+        },
+    );
+    assert!(
+        group.robot.wait(Duration::from_secs(60)).success(),
+        "robot: {}",
+        group.robot.log()
+    );
+    // The estimator is still up: ask it through `kalmap status`.
+    let mut status = Proc::spawn(
+        &domain,
+        "status",
+        "kalmap",
+        &["status", "--json", "--window-s", "0.3"],
+    );
+    assert!(
+        status.wait(Duration::from_secs(20)).success(),
+        "{}",
+        status.log()
+    );
+    let status: serde_json::Value = serde_json::from_str(
+        status
+            .log()
+            .lines()
+            .find(|l| l.starts_with('{'))
+            .expect("a JSON line"),
+    )
+    .expect("status JSON");
+    for p in [&mut group.sensor, &mut group.estimator, &mut group.logger] {
+        assert!(
+            p.stop(Duration::from_secs(10)).success(),
+            "{}: {}",
+            p.name,
+            p.log()
+        );
+    }
+    let recording = read(&group.recording);
+    let scans: Vec<Scan> = topic(&recording, "/kalmap/scan");
+    let observations: Vec<_> = scans.iter().flat_map(|s| s.observations.iter()).collect();
+    assert!(!observations.is_empty());
+    assert!(
+        observations
+            .iter()
+            .all(|o| !o.has_id() && o.truth().is_some()),
+        "ids hidden, truth recorded"
+    );
+    assert!(
+        observations.iter().any(|o| o.truth() == Some(None)),
+        "clutter recorded as such"
+    );
+    let estimates: Vec<Estimate> = topic(&recording, "/kalmap/estimate");
+    let last = estimates.last().expect("estimates").association_stats;
+
+    let offline = run(&EvalOptions {
+        association: scenario.association_config(AssociationMethod::Jcbb),
+        scenario: scenario.clone(),
+        mode: Mode::Slam,
+        seed,
+        prior: None,
+        map: None,
+    })
+    .expect("eval");
+    let a = offline.report.association.expect("simulated truth");
+    eprintln!("eval: {a:?}\ngroup: {last:?}");
+    assert_eq!(
+        [
+            a.true_matches,
+            a.false_matches,
+            a.missed_matches,
+            a.landmarks_created,
+            a.ambiguous,
+            a.confirmations,
+            a.false_confirmations,
+        ],
+        [
+            last.true_matches,
+            last.false_matches,
+            last.missed_matches,
+            last.landmarks_created,
+            last.ambiguous,
+            last.confirmations,
+            last.false_confirmations,
+        ]
+    );
+    assert_eq!(
+        [a.spurious_landmarks as u64, a.duplicate_landmarks as u64],
+        [last.spurious_landmarks, last.duplicate_landmarks]
+    );
+    assert_eq!(a.precision.to_bits(), last.precision.to_bits());
+    assert_eq!(a.recall.to_bits(), last.recall.to_bits());
+    assert_eq!(last.scored_observations, observations.len() as u64);
+
+    // `kalmap status` shows the same figures under eval's key names.
+    let s = &status["estimator"]["association"];
+    assert_eq!(s["method"], "jcbb", "{status}");
+    let json = serde_json::to_value(a).expect("report JSON");
+    for key in [
+        "precision",
+        "recall",
+        "spurious_landmarks",
+        "duplicate_landmarks",
+        "true_matches",
+        "false_matches",
+        "missed_matches",
+        "landmarks_created",
+    ] {
+        assert_eq!(s[key], json[key], "{key}: {status}");
+    }
+}
