@@ -46,6 +46,9 @@ pub struct EkfSnapshot {
     /// Sorted by id (the filter keeps hash maps; their order never matters).
     pub last_matched_scan: Vec<(u32, u64)>,
     pub reacquire_votes: Vec<(u32, u32)>,
+    /// (Absent in snapshots made before landmark expiry: none counted.)
+    #[serde(default)]
+    pub misses_in_view: Vec<(u32, u32)>,
 }
 
 /// [`Estimator`]: the filter plus its clock, the control in force and its counters.
@@ -107,6 +110,7 @@ impl Estimator {
                 scans_seen: ekf.scans_seen,
                 last_matched_scan: sorted(&ekf.last_matched_scan),
                 reacquire_votes: sorted(&ekf.reacquire_votes),
+                misses_in_view: sorted(&ekf.misses_in_view),
             },
             last_stamp_ns: self.last_stamp_ns,
             control: [self.control[0], self.control[1]],
@@ -163,6 +167,7 @@ impl Estimator {
         ekf.scans_seen = s.scans_seen;
         ekf.last_matched_scan = s.last_matched_scan.iter().copied().collect();
         ekf.reacquire_votes = s.reacquire_votes.iter().copied().collect();
+        ekf.misses_in_view = s.misses_in_view.iter().copied().collect();
         ekf.reacquire_votes_this_scan.clear();
         Ok(Self {
             ekf,

@@ -51,6 +51,10 @@ impl Scenario {
         AssociationConfig {
             clutter_density: s.clutter_per_scan / (s.max_range_m * s.fov_rad),
             detection_probability: 1.0 - s.miss_probability,
+            view: Some(kalmap_ekf::association::SensorView {
+                max_range_m: s.max_range_m,
+                fov_rad: s.fov_rad,
+            }),
             ..AssociationConfig::with_method(method)
         }
     }

@@ -13,12 +13,14 @@
 //! wrapped in every comparison. New landmarks start tentative (see [`provisional`]).
 
 mod candidates;
+pub mod expiry;
 mod jcbb;
 mod nn;
 pub mod provisional;
 mod tally;
 
 pub use candidates::Candidate;
+pub use expiry::SensorView;
 pub use provisional::ProvisionalConfig;
 pub use tally::{AssociationReport, AssociationTally};
 
@@ -95,6 +97,16 @@ pub struct AssociationConfig {
     /// Consecutive scans a re-acquisition must be seen in before it is matched.
     pub reacquire_votes: u32,
     pub provisional: ProvisionalConfig,
+    /// The sensor's view: with it, confirmed landmarks missed `expire_after_misses` scans in a
+    /// row while surely in view are removed (see [`expiry`]); `None` turns that off.
+    #[serde(default)]
+    pub view: Option<SensorView>,
+    #[serde(default = "default_expire_after_misses")]
+    pub expire_after_misses: u32,
+}
+
+fn default_expire_after_misses() -> u32 {
+    expiry::DEFAULT_EXPIRE_AFTER_MISSES
 }
 
 impl Default for AssociationConfig {
@@ -113,6 +125,8 @@ impl Default for AssociationConfig {
             reacquire_after_scans: 25,
             reacquire_votes: 3,
             provisional: ProvisionalConfig::default(),
+            view: None,
+            expire_after_misses: expiry::DEFAULT_EXPIRE_AFTER_MISSES,
         }
     }
 }

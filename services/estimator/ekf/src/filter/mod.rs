@@ -151,6 +151,8 @@ pub struct Ekf {
     /// matched; enough of them in a row and it is matched like any other.
     pub(crate) reacquire_votes: std::collections::HashMap<u32, u32>,
     pub(crate) reacquire_votes_this_scan: Vec<u32>,
+    /// Consecutive scans each confirmed landmark went unseen while surely in view.
+    pub(crate) misses_in_view: std::collections::HashMap<u32, u32>,
     /// Heading rate of the last prediction (for the time-stamp jitter term of R).
     pub(crate) heading_rate_radps: f64,
 }
@@ -179,6 +181,7 @@ impl Ekf {
             scans_seen: 0,
             last_matched_scan: std::collections::HashMap::new(),
             reacquire_votes: std::collections::HashMap::new(),
+            misses_in_view: std::collections::HashMap::new(),
             reacquire_votes_this_scan: Vec::new(),
             heading_rate_radps: 0.0,
         }

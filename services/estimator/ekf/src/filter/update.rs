@@ -193,6 +193,7 @@ impl Ekf {
                     self.counters.landmarks_removed += 1;
                 }
             }
+            self.expire_unseen(&fates, &config);
         }
         fates
     }

@@ -65,3 +65,51 @@ fn landmarks_behind_the_robot_associate_across_the_wrap() {
         );
     }
 }
+
+/// A confirmed landmark that stops being detected while surely in view is removed after
+/// `expire_after_misses` scans; one out of view is kept however long it goes unseen.
+#[test]
+fn confirmed_landmarks_unseen_in_view_expire() {
+    use kalmap_ekf::association::SensorView;
+    let mut ekf = new_ekf();
+    let config = AssociationConfig {
+        view: Some(SensorView {
+            max_range_m: 10.0,
+            fov_rad: std::f64::consts::PI,
+        }),
+        ..AssociationConfig::with_method(AssociationMethod::Jcbb)
+    };
+    ekf.set_association(config);
+    let sensor = ekf.config().sensor;
+    let robot = ekf.state().pose();
+    let ahead = Vector2::new(5.0, 1.0);
+    let behind = Vector2::new(-5.0, 0.5); // outside a forward half-plane view
+    let ahead_far = Vector2::new(4.0, -3.0);
+    let see = |l: &Vector2<f64>| Observation {
+        landmark_id: UNKNOWN_ID,
+        z: {
+            let z = sensor.predict(&robot, l).expect("visible").z;
+            RangeBearing {
+                range_m: z[0],
+                bearing_rad: z[1],
+            }
+        },
+    };
+    for _ in 0..4 {
+        ekf.update_scan(&[see(&ahead), see(&behind), see(&ahead_far)]);
+    }
+    assert_eq!(ekf.confirmed_landmarks().count(), 3);
+    // From now on only `ahead_far` is detected.
+    for k in 0..config.expire_after_misses {
+        assert_eq!(
+            ekf.state().landmark_count(),
+            3,
+            "still there after {k} misses"
+        );
+        ekf.update_scan(&[see(&ahead_far)]);
+    }
+    let left: Vec<Vector2<f64>> = ekf.confirmed_landmarks().map(|(_, m, _)| m).collect();
+    assert_eq!(left.len(), 2, "the one ahead expired: {left:?}");
+    assert!(left.iter().any(|m| (m - behind).norm() < 0.5));
+    assert!(left.iter().any(|m| (m - ahead_far).norm() < 0.5));
+}
