@@ -22,7 +22,7 @@ fn group_association_figures_equal_eval_with_hidden_ids_and_clutter() {
     let file = domain.path("cluttered-loop.toml");
     std::fs::write(&file, scenario.to_toml().expect("toml")).expect("scenario file");
     let dataset = format!("sim:{}", file.display());
-    let seed = 6; // a seed whose eval ends with duplicates: every figure is non-trivial
+    let seed = 19; // its eval ends with a duplicate and 3 % false matches: no figure is trivial
     let mut group = start_group(
         &domain,
         &GroupSpec {

@@ -82,6 +82,7 @@ fn layout_hash() -> u64 {
         scans_seen: 16,
         last_matched_scan: vec![(17, 18)],
         reacquire_votes: vec![(19, 20)],
+        misses_in_view: vec![(32, 33)],
     };
     let body = Body {
         dataset: "layout".into(),
