@@ -88,3 +88,38 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     tracing::info!(?result, scans = seq, "sensor stopping");
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::observation;
+    use kalmap_ekf::UNKNOWN_ID;
+    use kalmap_ekf::filter::Observation;
+    use kalmap_ekf::observation::RangeBearing as Z;
+    use kalmap_protocol::UNKNOWN_LANDMARK;
+
+    #[test]
+    fn hidden_barcodes_travel_only_as_truth() {
+        let z = Z {
+            range_m: 2.0,
+            bearing_rad: 0.5,
+        };
+        let seen = Observation { landmark_id: 11, z };
+        let shown = observation(&seen, false);
+        assert_eq!((shown.landmark_id, shown.truth()), (11, Some(Some(11))));
+        let hidden = observation(&seen, true);
+        assert_eq!(
+            (hidden.landmark_id, hidden.truth()),
+            (UNKNOWN_LANDMARK, Some(Some(11)))
+        );
+        assert_eq!((hidden.range_m, hidden.bearing_rad), (2.0, 0.5));
+        // A dataset without ids (Victoria Park) has no truth to give.
+        let anonymous = observation(
+            &Observation {
+                landmark_id: UNKNOWN_ID,
+                z,
+            },
+            true,
+        );
+        assert_eq!(anonymous.truth(), None);
+    }
+}
