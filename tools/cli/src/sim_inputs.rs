@@ -42,13 +42,7 @@ impl Iterator for SimInputs {
             control: tick.odometry,
         }];
         let mut scan_truth = Vec::new();
-        // A scan that saw nothing is left out, as the process group does: on the wire it is an
-        // empty scan, which the estimator takes as a clock tick (it cannot tell the two apart).
-        if let Some(scan) = self
-            .sensor
-            .observe(tick.stamp_ns, &tick.truth)
-            .filter(|scan| !scan.is_empty())
-        {
+        if let Some(scan) = self.sensor.observe(tick.stamp_ns, &tick.truth) {
             scan_truth = scan.iter().map(|o| o.true_id).collect();
             let observations = scan
                 .iter()
