@@ -70,8 +70,14 @@ impl FilterSource {
                 Ok(Estimator::new(ekf))
             }
             Self::Dataset(loaded) => {
-                loaded.association(method)?;
-                Ok(initial_estimator(loaded.setup(mode, None, None)?)?)
+                let association = loaded.association(method)?;
+                let mut setup = loaded.setup(mode, None, None)?;
+                // As `kalmap eval` sets it up: MRCLAM with nn / jcbb associates (its barcodes,
+                // hidden by the sensor's --hide-ids, only score it); otherwise the dataset's own.
+                if loaded.is_unicycle() && method != AssociationMethod::Known {
+                    setup.association = Some(association);
+                }
+                Ok(initial_estimator(setup)?)
             }
         }
     }
