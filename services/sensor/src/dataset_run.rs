@@ -7,8 +7,25 @@ use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::ScanSchedule;
-use kalmap_protocol::{RangeBearing, services};
+use kalmap_ekf::UNKNOWN_ID;
+use kalmap_protocol::{RangeBearing, UNKNOWN_LANDMARK, services};
 use std::time::Duration;
+
+/// A dataset observation on the wire. Its id (an MRCLAM barcode's subject) is the truth; with
+/// `hide_ids` it travels only as the truth. A dataset without ids (Victoria Park) has no truth.
+fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBearing {
+    let truth_id = if ob.landmark_id == UNKNOWN_ID {
+        UNKNOWN_LANDMARK
+    } else {
+        ob.landmark_id
+    };
+    RangeBearing {
+        landmark_id: if hide_ids { UNKNOWN_LANDMARK } else { truth_id },
+        truth_id,
+        range_m: ob.z.range_m,
+        bearing_rad: ob.z.bearing_rad,
+    }
+}
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let loaded = source
@@ -58,12 +75,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
             for (stamp_ns, observations) in schedule.answer(o.stamp_ns) {
                 let observations: Vec<RangeBearing> = observations
                     .iter()
-                    .map(|ob| RangeBearing {
-                        landmark_id: ob.landmark_id,
-                        range_m: ob.z.range_m,
-                        bearing_rad: ob.z.bearing_rad,
-                        ..RangeBearing::default()
-                    })
+                    .map(|ob| observation(ob, args.hide_ids))
                     .collect();
                 super::scan_out::send_scans(&scans, stamp_ns, &observations, &mut seq)?;
                 sent = true;
@@ -77,4 +89,39 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     .context("waitset")?;
     tracing::info!(?result, scans = seq, "sensor stopping");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::observation;
+    use kalmap_ekf::UNKNOWN_ID;
+    use kalmap_ekf::filter::Observation;
+    use kalmap_ekf::observation::RangeBearing as Z;
+    use kalmap_protocol::UNKNOWN_LANDMARK;
+
+    #[test]
+    fn hidden_barcodes_travel_only_as_truth() {
+        let z = Z {
+            range_m: 2.0,
+            bearing_rad: 0.5,
+        };
+        let seen = Observation { landmark_id: 11, z };
+        let shown = observation(&seen, false);
+        assert_eq!((shown.landmark_id, shown.truth()), (11, Some(Some(11))));
+        let hidden = observation(&seen, true);
+        assert_eq!(
+            (hidden.landmark_id, hidden.truth()),
+            (UNKNOWN_LANDMARK, Some(Some(11)))
+        );
+        assert_eq!((hidden.range_m, hidden.bearing_rad), (2.0, 0.5));
+        // A dataset without ids (Victoria Park) has no truth to give.
+        let anonymous = observation(
+            &Observation {
+                landmark_id: UNKNOWN_ID,
+                z,
+            },
+            true,
+        );
+        assert_eq!(anonymous.truth(), None);
+    }
 }

@@ -51,6 +51,7 @@ pub fn initialise(
         .source
         .restart_at(gt.stamp_ns, pose, mode, association)?;
     let dropped = core.reorder.drop_before(gt.stamp_ns);
+    core.scoring.restart(gt.stamp_ns);
     core.joined_late = true;
     core.initialised = true;
     tracing::info!(
@@ -88,6 +89,7 @@ fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow:
         .source
         .restart_at(first, Vector3::zeros(), mode, association)?;
     let dropped = core.reorder.drop_before(first);
+    core.scoring.restart(first);
     core.joined_late = true;
     core.initialised = true;
     tracing::warn!(

@@ -10,3 +10,4 @@ mod long_run;
 mod modes;
 mod reacquire;
 mod snapshot;
+mod tally;
