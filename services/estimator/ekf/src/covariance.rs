@@ -13,6 +13,31 @@
 //!   memory is about the triangle (`8·N²/2` bytes), not the allocation.
 
 use nalgebra::{DMatrix, SMatrix};
+use std::mem::MaybeUninit;
+
+/// An element of an output buffer: plain (`f64`) or not yet initialised (a loaned
+/// shared-memory sample's `MaybeUninit<f64>`).
+pub trait Slot {
+    fn set(&mut self, value: f64);
+}
+
+impl Slot for f64 {
+    #[inline]
+    fn set(&mut self, value: f64) {
+        *self = value;
+    }
+}
+
+impl Slot for MaybeUninit<f64> {
+    #[inline]
+    fn set(&mut self, value: f64) {
+        self.write(value);
+    }
+}
+
+/// Side of the square tiles [`SymmetricCov::write_row_major`] mirrors the lower part in: 32×32
+/// f64 read and 32×32 written is 16 KiB, inside L1.
+const MIRROR_TILE: usize = 32;
 
 /// A symmetric matrix stored as its lower triangle (see the module docs).
 pub struct SymmetricCov {
@@ -159,6 +184,39 @@ impl SymmetricCov {
         }
     }
 
+    /// Writes the full `dim × dim` matrix row-major into `out` (exactly `dim²` elements, every
+    /// one written), e.g. straight into a loaned shared-memory sample.
+    ///
+    /// Row `r`'s upper part (columns `r..dim`) is stored column `r`: one contiguous copy. Its
+    /// lower part (columns `0..r`) is row `r` of the stored columns, a transpose: it is copied
+    /// in square tiles so the strided reads stay in cache. The rows are written in order.
+    pub fn write_row_major<S: Slot>(&self, out: &mut [S]) {
+        let (d, cap) = (self.dim, self.capacity);
+        assert_eq!(out.len(), d * d, "a row-major buffer of dim² elements");
+        for r0 in (0..d).step_by(MIRROR_TILE) {
+            let r1 = (r0 + MIRROR_TILE).min(d);
+            let strip = &mut out[r0 * d..r1 * d];
+            // Lower part of rows r0..r1 left of the diagonal tile: full tiles, column by
+            // column (each stored column's rows r0..r1 are contiguous).
+            for c in 0..r0 {
+                let stored = &self.data[c * cap + r0..c * cap + r1];
+                for (k, p) in stored.iter().enumerate() {
+                    strip[k * d + c].set(*p);
+                }
+            }
+            for r in r0..r1 {
+                let row = &mut strip[(r - r0) * d..(r - r0 + 1) * d];
+                // The diagonal tile's part left of the diagonal.
+                for (c, o) in row.iter_mut().enumerate().take(r).skip(r0) {
+                    o.set(self.data[c * cap + r]);
+                }
+                for (o, p) in row[r..].iter_mut().zip(self.lower_column(r)) {
+                    o.set(*p);
+                }
+            }
+        }
+    }
+
     /// The full matrix (O(N²) allocation: for tests, checks and the dense reference).
     pub fn to_dense(&self) -> DMatrix<f64> {
         DMatrix::from_fn(self.dim, self.dim, |r, c| self.get(r, c))
@@ -293,6 +351,29 @@ mod tests {
         // Growing again after a shrink gives zeros, not stale values.
         p.grow_to(9);
         assert_eq!(p.to_dense().rows(7, 2).abs().sum(), 0.0);
+    }
+
+    #[test]
+    fn row_major_output_equals_every_element() {
+        // Sizes around the mirror tile, with spare capacity, and after a removal.
+        let mut cases: Vec<SymmetricCov> = [1, 3, 31, 32, 33, 64, 65, 100]
+            .into_iter()
+            .map(|d| filled(d, d + 7))
+            .collect();
+        let mut shrunk = filled(70, 80);
+        shrunk.remove(5, 2);
+        cases.push(shrunk);
+        for p in cases {
+            let d = p.dim();
+            // NaN: an element left unwritten fails the comparison.
+            let mut out = vec![f64::NAN; d * d];
+            p.write_row_major(&mut out);
+            for r in 0..d {
+                for c in 0..d {
+                    assert_eq!(out[r * d + c], p.get(r, c), "dim {d}, ({r}, {c})");
+                }
+            }
+        }
     }
 
     #[test]

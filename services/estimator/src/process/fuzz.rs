@@ -275,7 +275,7 @@ fn sim_scenario(core: &Core) -> &Scenario {
     }
 }
 
-fn core(mode: Mode, method: AssociationMethod) -> Core {
+pub(super) fn core(mode: Mode, method: AssociationMethod) -> Core {
     let scenario = Scenario::builtin("loop").expect("built-in");
     let association = scenario.association_config(method);
     let ekf = scenario

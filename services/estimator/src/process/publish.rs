@@ -1,8 +1,9 @@
 //! Publishing the estimate (every scan) and the full state (every N-th estimate).
 //!
 //! Both are written straight into the loaned shared-memory sample: the estimate with
-//! `placement_default`, the state slice element by element, so nothing large is built on the
-//! stack or copied. Covariances are written row-major.
+//! `placement_default`, the state slice by contiguous copies of the ids, the mean and P's rows
+//! (`SymmetricCov::write_row_major`), so nothing large is built on the stack or copied twice.
+//! Covariances are written row-major.
 
 use super::{Core, wire};
 use anyhow::{Context, Result};
@@ -167,18 +168,89 @@ impl Publisher {
             association: wire::association_code(ekf.association().method),
             ..StateHeader::default()
         };
-        let sample = sample.write_from_fn(|i| {
-            if i < n {
-                f64::from(ids[i])
-            } else if i < n + d {
-                mean[i - n]
-            } else {
-                let k = i - n - d;
-                cov[(k / d, k % d)] // row-major
-            }
-        });
+        anyhow::ensure!(
+            ids.len() == n && mean.len() == d && cov.dim() == d,
+            "inconsistent filter state: {} ids, {} means, P {}² for {n} landmarks",
+            ids.len(),
+            mean.len(),
+            cov.dim()
+        );
+        let payload = sample.payload_mut();
+        let (ids_out, rest) = payload.split_at_mut(n);
+        let (mean_out, cov_out) = rest.split_at_mut(d);
+        for (o, id) in ids_out.iter_mut().zip(ids) {
+            o.write(f64::from(*id));
+        }
+        for (o, m) in mean_out.iter_mut().zip(mean.iter()) {
+            o.write(*m);
+        }
+        cov.write_row_major(cov_out);
+        // SAFETY: the payload is n + d + d² elements (state_len); the lengths were checked
+        // above, so the two loops write the first n + d and write_row_major all d² of the rest.
+        let sample = unsafe { sample.assume_init() };
         sample.send().context("sending the state")?;
         let _ = self.state_notifier.notify();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kalmap_ekf::observation::RangeBearing;
+    use kalmap_ekf::{AssociationMethod, Input, Mode, Observation};
+
+    /// The state message, received through shared memory, equals the filter's ids, mean and
+    /// covariance in every element (P row-major, both triangles).
+    #[test]
+    fn the_state_message_equals_the_filter_element_by_element() {
+        let domain = kalmap_protocol::testing::TestDomain::new("pubstate");
+        let node = kalmap_protocol::create_node(domain.name(), "test").expect("node");
+        let mut core = super::super::fuzz::core(Mode::Slam, AssociationMethod::Known);
+        // 45 landmarks ahead of the robot: P is 93 × 93, across the copy's 32-row tiles.
+        let observations: Vec<Observation> = (0..45u32)
+            .map(|k| Observation {
+                landmark_id: 100 + k,
+                z: RangeBearing {
+                    range_m: 3.0 + 0.2 * f64::from(k % 9),
+                    bearing_rad: -1.2 + 0.05 * f64::from(k),
+                },
+            })
+            .collect();
+        for (step, stamp_ns) in [1_000_000_000u64, 1_100_000_000].into_iter().enumerate() {
+            let input = Input::Scan {
+                stamp_ns,
+                observations: observations[..20 + 25 * step].to_vec(),
+            };
+            core.estimator.process(&input).expect("in order");
+        }
+        let states = services::state_service(&node)
+            .expect("state service")
+            .subscriber_builder()
+            .create()
+            .expect("state subscriber");
+        let mut publisher = Publisher::new(&node, 1).expect("publisher");
+        publisher.publish(&mut core).expect("published");
+
+        let sample = states.receive().expect("receive").expect("a state");
+        let state = core.estimator.ekf().state();
+        let n = state.landmark_count();
+        let d = kalmap_protocol::state_dim(n);
+        assert_eq!(n, 45);
+        assert_eq!(sample.user_header().n_landmarks as usize, n);
+        let payload = sample.payload();
+        assert_eq!(payload.len(), state_len(n));
+        for (i, id) in state.landmark_ids().iter().enumerate() {
+            assert_eq!(payload[i], f64::from(*id), "id {i}");
+        }
+        for (i, m) in state.mean().iter().enumerate() {
+            assert_eq!(payload[n + i], *m, "mean {i}");
+        }
+        let cov = state.cov();
+        for r in 0..d {
+            for c in 0..d {
+                assert_eq!(payload[n + d + r * d + c], cov[(r, c)], "P({r}, {c})");
+            }
+        }
     }
 }

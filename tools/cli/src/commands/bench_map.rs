@@ -37,6 +37,12 @@ struct MapReport {
     latency_p50_us: f64,
     latency_p99_us: f64,
     latency_max_us: f64,
+    /// Medians of the timed scans sent right after an estimate that was (was not) followed by
+    /// a full state publication (every `state_every`-th estimate): the estimator writes the
+    /// state after sending the estimate, so the next scan waits for it, and the difference is
+    /// what one state publication costs the pipeline.
+    latency_with_state_p50_us: f64,
+    latency_without_state_p50_us: f64,
     /// From /proc/<estimator>/status after the timed scans.
     estimator_rss_mib: f64,
     estimator_rss_peak_mib: f64,
@@ -144,47 +150,51 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
     let epoch = 1_767_225_600_000_000_000u64;
     let period = 100_000_000u64;
     let mut k = 0u64;
-    // Sends one scan and waits for its estimate; returns the latency and the map size.
-    let mut step = |observations: &mut dyn Iterator<Item = RangeBearing>| -> Result<(f64, u64)> {
-        let stamp_ns = epoch + k * period;
-        odometry.send_copy(Odometry {
-            stamp_ns,
-            seq: k,
-            ..Odometry::default()
-        })?;
-        let _ = odometry_events.notify();
-        let mut scan = Scan {
-            stamp_ns,
-            seq: k,
-            ..Scan::default()
-        };
-        for o in observations {
-            let _ = scan.observations.push(o);
-        }
-        k += 1;
-        let sent = Instant::now();
-        scans.send_copy(scan)?;
-        let _ = scan_events.notify();
-        let wait_until = sent + Duration::from_secs(30);
-        loop {
-            while let Some(e) = estimates.receive()? {
-                if e.stamp_ns == stamp_ns {
-                    return Ok((sent.elapsed().as_secs_f64() * 1e6, e.landmarks_total));
+    // Sends one scan and waits for its estimate; returns the latency, the map size and the
+    // estimate's seq.
+    let mut step =
+        |observations: &mut dyn Iterator<Item = RangeBearing>| -> Result<(f64, u64, u64)> {
+            let stamp_ns = epoch + k * period;
+            odometry.send_copy(Odometry {
+                stamp_ns,
+                seq: k,
+                ..Odometry::default()
+            })?;
+            let _ = odometry_events.notify();
+            let mut scan = Scan {
+                stamp_ns,
+                seq: k,
+                ..Scan::default()
+            };
+            for o in observations {
+                let _ = scan.observations.push(o);
+            }
+            k += 1;
+            let sent = Instant::now();
+            scans.send_copy(scan)?;
+            let _ = scan_events.notify();
+            let wait_until = sent + Duration::from_secs(30);
+            loop {
+                while let Some(e) = estimates.receive()? {
+                    if e.stamp_ns == stamp_ns {
+                        let latency_us = sent.elapsed().as_secs_f64() * 1e6;
+                        return Ok((latency_us, e.landmarks_total, e.seq));
+                    }
                 }
+                let now = Instant::now();
+                if now > wait_until {
+                    bail!("no estimate for the scan at {stamp_ns}");
+                }
+                estimate_listener.timed_wait(|_| {}, wait_until - now)?;
             }
-            let now = Instant::now();
-            if now > wait_until {
-                bail!("no estimate for the scan at {stamp_ns}");
-            }
-            estimate_listener.timed_wait(|_| {}, wait_until - now)?;
-        }
-    };
+        };
 
     for first in (0..args.map_landmarks).step_by(20) {
         let last = (first + 20).min(args.map_landmarks);
         step(&mut (first..last).map(|i| sighting(i, 0.0)))?;
     }
     let mut latencies = Vec::with_capacity(args.samples);
+    let (mut with_state, mut without_state) = (Vec::new(), Vec::new());
     let mut mapped = 0;
     for s in 0..args.samples {
         let start = s * 37;
@@ -192,8 +202,16 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
             let id = (start + i * 61) % args.map_landmarks;
             sighting(id, 1e-3 * ((s * 7 + i) % 11) as f64)
         });
-        let (latency, landmarks) = step(&mut seen)?;
+        let (latency, landmarks, seq) = step(&mut seen)?;
         latencies.push(latency);
+        if seq
+            .checked_sub(1)
+            .is_some_and(|previous| previous.is_multiple_of(args.state_every.max(1)))
+        {
+            with_state.push(latency);
+        } else {
+            without_state.push(latency);
+        }
         mapped = landmarks;
     }
     if mapped as usize != args.map_landmarks {
@@ -204,6 +222,12 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
     }
     let [rss, peak, anon, shmem] = memory_of(group.pid())?;
     let (files, apparent, used, largest, largest_used) = shm_of(&domain, !args.json)?;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let latency_with_state_p50_us = median(with_state);
+    let latency_without_state_p50_us = median(without_state);
     latencies.sort_by(f64::total_cmp);
     let pct = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];
     let report = MapReport {
@@ -214,6 +238,8 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
         latency_p50_us: pct(0.5),
         latency_p99_us: pct(0.99),
         latency_max_us: pct(1.0),
+        latency_with_state_p50_us,
+        latency_without_state_p50_us,
         estimator_rss_mib: rss,
         estimator_rss_peak_mib: peak,
         estimator_rss_anon_mib: anon,
@@ -235,6 +261,10 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
             report.latency_p50_us,
             report.latency_p99_us,
             report.latency_max_us
+        );
+        println!(
+            "p50 of the scans followed by a full state publication {:.0} µs, of the others {:.0} µs",
+            report.latency_with_state_p50_us, report.latency_without_state_p50_us
         );
         println!(
             "estimator RSS {rss:.0} MiB (peak {peak:.0}, anonymous {anon:.0}, shared {shmem:.0}); \
