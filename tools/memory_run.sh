@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Memory at scale (issue 7, target 6): robot, sensor and estimator in a domain of their own on a
 # simulated world of LANDMARKS landmarks (default 2000), slam mode, --rate max, for WALL_S
-# seconds of wall time (default 600). Every SAMPLE_S seconds (default 10) it samples the
+# seconds of wall time (default 600). Every SAMPLE_S (default 10) + 2 seconds it samples the
 # estimator's /proc status (VmRSS, VmHWM, RssAnon, RssShmem) and the domain's /dev/shm files
 # (apparent size = what the segments reserve; allocated blocks = tmpfs pages written), then
 # prints the figures at the start, when the map is full, and at the end, and the growth from
@@ -104,7 +104,7 @@ status_field() { grep "^$1:" "/proc/$ESTIMATOR/status" | awk '{print $2}'; }
 shm_kib() { du -ck "$@" /dev/shm/"$DOMAIN".* 2>/dev/null | tail -1 | cut -f1; }
 landmarks() {
     local n
-    n=$("$BIN/kalmap" status --domain "$DOMAIN" --window-s 0.2 --json 2>/dev/null |
+    n=$("$BIN/kalmap" status --domain "$DOMAIN" --window-s 2 --json 2>/dev/null |
         jq -r '.estimator.landmarks // 0' 2>/dev/null) || true
     echo "${n:-0}"
 }

@@ -22,7 +22,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
         MotionModel::Ackermann
     };
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;
-    let outputs = Outputs::new(&node)?;
+    let outputs = Outputs::new(&node, args.rate == Rate::Max)?;
     let records: Vec<_> = controls
         .iter()
         .filter(|c| spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok())
@@ -40,7 +40,9 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
         // at each (the sensor's clock scan), not at the controls in between.
         let is_record = spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok();
         if (is_record || args.rate != Rate::Max)
-            && !pacer.pace(&node, c.stamp_ns - start_ns, c.stamp_ns)?
+            && !pacer.pace_with(&node, c.stamp_ns - start_ns, c.stamp_ns, &mut || {
+                outputs.notify_pending()
+            })?
         {
             tracing::info!(sent = c.index, "robot stopping on request");
             return Ok(());
@@ -70,6 +72,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
         }
         outputs.odometry(odometry)?;
     }
+    outputs.notify_pending();
     tracing::info!(
         controls = controls.len(),
         loggers = pacer.loggers_seen(),

@@ -77,7 +77,7 @@ fn run(args: Args) -> Result<()> {
     }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;
-    let outputs = Outputs::new(&node)?;
+    let outputs = Outputs::new(&node, args.rate == Rate::Max)?;
     let mut pacer = Pacer::new(
         &node,
         args.rate,
@@ -114,7 +114,10 @@ fn run(args: Args) -> Result<()> {
         if resume_after_ns.is_some_and(|s| tick.stamp_ns <= s) {
             continue; // already consumed before the restart
         }
-        if !pacer.pace(&node, tick.stamp_ns - pace_origin_ns, tick.stamp_ns)? {
+        let sim_elapsed_ns = tick.stamp_ns - pace_origin_ns;
+        if !pacer.pace_with(&node, sim_elapsed_ns, tick.stamp_ns, &mut || {
+            outputs.notify_pending()
+        })? {
             tracing::info!(ticks, "robot stopping on request");
             return Ok(());
         }
@@ -135,6 +138,7 @@ fn run(args: Args) -> Result<()> {
         })?;
         ticks += 1;
     }
+    outputs.notify_pending();
     tracing::info!(ticks, loggers = pacer.loggers_seen(), "scenario finished");
     linger(&node, &args);
     Ok(())

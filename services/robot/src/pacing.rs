@@ -217,13 +217,33 @@ impl Pacer {
     /// `false` on SIGINT/SIGTERM. At `--rate max` every tick paced must lead to an estimate
     /// stamped with it (the caller paces only those), so that "caught up" can be seen.
     pub fn pace(&mut self, node: &Node<Ipc>, sim_elapsed_ns: u64, stamp_ns: u64) -> Result<bool> {
+        self.pace_with(node, sim_elapsed_ns, stamp_ns, &mut || {})
+    }
+
+    /// [`Self::pace`], calling `before_wait` before it blocks: a producer that sends without
+    /// notifying (to wake its consumers once per burst, not once per message) notifies there.
+    ///
+    /// At `--rate max` the producer runs in bursts: a tick more than `lead_ns` ahead of the
+    /// slowest consumer waits until it is within `lead_ns / 2`, so the consumers and the
+    /// producer wake about once per half lead instead of once per tick, while the consumers
+    /// still have half a lead of inputs queued.
+    pub fn pace_with(
+        &mut self,
+        node: &Node<Ipc>,
+        sim_elapsed_ns: u64,
+        stamp_ns: u64,
+        before_wait: &mut dyn FnMut(),
+    ) -> Result<bool> {
         match self.rate {
             Rate::RealTimeFactor(k) => {
                 let started = *self.started.get_or_insert_with(Instant::now);
                 let due = started + Duration::from_secs_f64(sim_elapsed_ns as f64 * 1e-9 / k);
                 let now = Instant::now();
-                if due > now && node.wait(due - now).is_err() {
-                    return Ok(false);
+                if due > now {
+                    before_wait();
+                    if node.wait(due - now).is_err() {
+                        return Ok(false);
+                    }
                 }
                 Ok(true)
             }
@@ -231,14 +251,14 @@ impl Pacer {
                 let mut last_progress = Instant::now();
                 // Until the first estimate, count the lead from the first tick.
                 self.first_stamp_ns.get_or_insert(stamp_ns);
+                let mut lead_ns = self.lead_ns;
                 loop {
                     self.drain_estimates()?;
                     // Within the lead, or everyone has caught up with the last tick (a gap in
                     // the stamps longer than the lead, as recorded data has).
                     let consumed = self.consumed_ns();
                     let caught_up = self.last_paced_ns.is_some_and(|p| consumed >= p);
-                    if !self.estimator_present() || stamp_ns <= consumed + self.lead_ns || caught_up
-                    {
+                    if !self.estimator_present() || stamp_ns <= consumed + lead_ns || caught_up {
                         self.last_paced_ns = Some(stamp_ns);
                         return Ok(true);
                     }
@@ -249,6 +269,9 @@ impl Pacer {
                         self.last_paced_ns = Some(stamp_ns);
                         return Ok(true);
                     }
+                    // Held back: go on only once the consumers are within half the lead.
+                    lead_ns = self.lead_ns / 2;
+                    before_wait();
                     let before = self.consumed_ns();
                     // Woken by whichever consumer holds the robot back: the estimator's next
                     // estimate, or a logger's progress (the other is drained with it).

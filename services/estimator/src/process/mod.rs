@@ -277,11 +277,14 @@ impl Ports {
             core.resume.last_input = Some((stamp_ns, u8::from(is_scan), seq));
             if is_scan {
                 publisher.publish(core)?;
+                publisher.notify_estimates(false);
                 if let Some(c) = checkpointer.as_deref_mut() {
                     c.after_update(core);
                 }
             }
         }
+        // Whatever was published in this wake-up is notified before the estimator sleeps.
+        publisher.notify_estimates(true);
         Ok(())
     }
 }

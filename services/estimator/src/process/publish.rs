@@ -16,6 +16,7 @@ use kalmap_protocol::{
     Estimate, Health, HealthReport, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader,
     estimate_flags, state_len,
 };
+use std::time::{Duration, Instant};
 
 /// The filter's health verdict in its wire form.
 pub fn health_report(h: &kalmap_ekf::HealthStatus) -> HealthReport {
@@ -46,7 +47,13 @@ pub struct Publisher {
     state_every: u64,
     /// The state topic counts its own messages (seq is per publisher).
     state_seq: u64,
+    /// When the oldest estimate not yet notified was sent.
+    unnotified_since: Option<Instant>,
 }
+
+/// How long estimates published back to back may wait for one notification: consumers drain
+/// everything queued when woken, so a burst of inputs wakes them once, not once per estimate.
+const NOTIFY_COALESCE: Duration = Duration::from_millis(1);
 
 impl Publisher {
     pub fn new(node: &Node<Ipc>, state_every: u64) -> Result<Self> {
@@ -71,6 +78,7 @@ impl Publisher {
                 .context("state notifier")?,
             state_every: state_every.max(1),
             state_seq: 0,
+            unnotified_since: None,
         })
     }
 
@@ -80,6 +88,20 @@ impl Publisher {
         let _ = self.state.update_connections();
     }
 
+    /// Notifies the estimates sent since the last notification: at once with `now`, else
+    /// once the oldest has waited [`NOTIFY_COALESCE`].
+    pub fn notify_estimates(&mut self, now: bool) {
+        let due = self
+            .unnotified_since
+            .is_some_and(|since| now || since.elapsed() >= NOTIFY_COALESCE);
+        if due {
+            let _ = self.estimate_notifier.notify();
+            self.unnotified_since = None;
+        }
+    }
+
+    /// Sends the estimate (and every `state_every`-th time the full state); the estimate's
+    /// notification may be deferred to [`Self::notify_estimates`], the state's is not.
     pub fn publish(&mut self, core: &mut Core) -> Result<()> {
         let seq = core.next_estimate_seq;
         core.next_estimate_seq += 1;
@@ -137,8 +159,10 @@ impl Publisher {
             e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
         }
         sample.send().context("sending an estimate")?;
-        let _ = self.estimate_notifier.notify();
+        self.unnotified_since.get_or_insert_with(Instant::now);
         if seq.is_multiple_of(self.state_every) {
+            // The state takes a while at scale: let the estimate's consumers go on first.
+            self.notify_estimates(true);
             self.publish_state(core, stamp_ns)?;
         }
         Ok(())
@@ -231,6 +255,7 @@ mod tests {
             .expect("state subscriber");
         let mut publisher = Publisher::new(&node, 1).expect("publisher");
         publisher.publish(&mut core).expect("published");
+        publisher.notify_estimates(true);
 
         let sample = states.receive().expect("receive").expect("a state");
         let state = core.estimator.ekf().state();

@@ -70,6 +70,16 @@ struct PipelineReport {
     mrclam_replay_wall_s: Option<f64>,
     /// Messages of that replay missing from the recording.
     messages_lost: Option<u64>,
+    /// CPU seconds of the replay's logger, estimator, sensor and robot over the timed part.
+    mrclam_replay_cpu_s: Option<ReplayCpu>,
+}
+
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+struct ReplayCpu {
+    logger: f64,
+    estimator: f64,
+    sensor: f64,
+    robot: f64,
 }
 
 /// Kills and reaps the estimator and removes the domain, whatever happens.
@@ -111,6 +121,12 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
     report.mrclam_replay_data_s = replay.map(|r| r.data_s);
     report.mrclam_replay_wall_s = replay.map(|r| r.wall_s);
     report.messages_lost = replay.map(|r| r.messages_lost);
+    report.mrclam_replay_cpu_s = replay.map(|r| ReplayCpu {
+        logger: r.cpu_s[0],
+        estimator: r.cpu_s[1],
+        sensor: r.cpu_s[2],
+        robot: r.cpu_s[3],
+    });
     print(&args, &report)
 }
 
@@ -231,6 +247,7 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
         mrclam_replay_data_s: None,
         mrclam_replay_wall_s: None,
         messages_lost: None,
+        mrclam_replay_cpu_s: None,
     };
     Ok(report)
 }
@@ -261,6 +278,12 @@ fn print(args: &PipelineArgs, report: &PipelineReport) -> Result<()> {
                 "replay {} robot {} through all processes at --rate max: {data_s:.1} s of data in {wall_s:.2} s = {x:.1}x real time, {lost} messages lost",
                 args.replay_dataset.display(),
                 args.replay_robot,
+            );
+        }
+        if let Some(c) = report.mrclam_replay_cpu_s {
+            println!(
+                "replay CPU: logger {:.2} s, estimator {:.2} s, sensor {:.2} s, robot {:.2} s",
+                c.logger, c.estimator, c.sensor, c.robot
             );
         }
     }

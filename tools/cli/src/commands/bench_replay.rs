@@ -24,6 +24,28 @@ pub struct ReplayFigures {
     pub x_realtime: f64,
     pub estimates: u64,
     pub messages_lost: u64,
+    /// CPU seconds (user + system) the logger, estimator, sensor and robot used up to the end
+    /// of the timed part: which process holds the replay back.
+    pub cpu_s: [f64; 4],
+}
+
+/// User + system CPU seconds of a child from /proc (a zombie keeps its times until reaped).
+fn cpu_seconds(pid: u32) -> f64 {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return f64::NAN;
+    };
+    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
+    let Some(after) = stat.rsplit_once(')').map(|(_, rest)| rest) else {
+        return f64::NAN;
+    };
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok());
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    match (ticks(11), ticks(12)) {
+        (Some(u), Some(s)) if hz > 0.0 => (u + s) / hz,
+        _ => f64::NAN,
+    }
 }
 
 /// The group's children, killed and reaped with the domain's files removed, whatever happens.
@@ -186,6 +208,10 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
         },
     )?;
     let wall_s = started.elapsed().as_secs_f64();
+    let mut cpu_s = [f64::NAN; 4];
+    for (cpu, child) in cpu_s.iter_mut().zip(&group.children) {
+        *cpu = cpu_seconds(child.id());
+    }
     // The tail scans after the last control wait for the estimator's stall timeout.
     std::thread::sleep(Duration::from_secs(4));
     for index in [2, 1, 0] {
@@ -205,5 +231,6 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
         x_realtime: data_s / wall_s,
         estimates: count("/kalmap/estimate"),
         messages_lost,
+        cpu_s,
     })
 }
