@@ -31,6 +31,10 @@ pub const GAPS_METADATA: &str = "kalmap.seq_gaps";
 /// Name of the metadata record describing the run (written at the start).
 pub const RUN_METADATA: &str = "kalmap.run";
 
+/// zstd level of the chunks: 1 compresses the JSON messages about as well as the default (3)
+/// at a fraction of its CPU time.
+const COMPRESSION_LEVEL: u32 = 1;
+
 /// When the open chunk is written out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FlushPolicy {
@@ -104,6 +108,11 @@ impl Recorder {
             .profile("")
             .library(concat!("kalmap-logger/", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
+            // Fast and in this thread: zstd's worker threads (one per core by default) and
+            // its default level took most of the logger's CPU at --rate max, on cores the
+            // rest of the group needs.
+            .compression_level(COMPRESSION_LEVEL)
+            .compression_threads(0)
             .chunk_size(Some(policy.chunk_bytes))
             .create(BufWriter::new(file))?;
         let mut channels = HashMap::new();

@@ -39,8 +39,10 @@ struct Args {
     #[arg(long, default_value = "1")]
     rate: Rate,
     /// At `--rate max`, how many ticks (datasets: median control periods) the robot may run
-    /// ahead of the estimator.
-    #[arg(long, default_value_t = 10)]
+    /// ahead of the slowest consumer; once held back it goes on when they are within half of
+    /// it (bursts of half a lead). 20 stays well inside the consumers' queues (64 estimates,
+    /// 256 inputs).
+    #[arg(long, default_value_t = 20)]
     lead_ticks: u64,
     /// Seconds to wait at start for the estimator and the sensor to be up.
     #[arg(long, default_value_t = 10.0)]

@@ -190,8 +190,6 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
             &robot_arg,
             "--rate",
             "max",
-            "--lead-ticks",
-            "20",
             "--linger-s",
             "0",
         ],
