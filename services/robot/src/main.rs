@@ -39,8 +39,10 @@ struct Args {
     #[arg(long, default_value = "1")]
     rate: Rate,
     /// At `--rate max`, how many ticks (datasets: median control periods) the robot may run
-    /// ahead of the estimator.
-    #[arg(long, default_value_t = 10)]
+    /// ahead of the slowest consumer; once held back it goes on when they are within half of
+    /// it (bursts of half a lead). 20 stays well inside the consumers' queues (64 estimates,
+    /// 256 inputs).
+    #[arg(long, default_value_t = 20)]
     lead_ticks: u64,
     /// Seconds to wait at start for the estimator and the sensor to be up.
     #[arg(long, default_value_t = 10.0)]
@@ -77,7 +79,7 @@ fn run(args: Args) -> Result<()> {
     }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;
-    let outputs = Outputs::new(&node)?;
+    let outputs = Outputs::new(&node, args.rate == Rate::Max)?;
     let mut pacer = Pacer::new(
         &node,
         args.rate,
@@ -114,7 +116,10 @@ fn run(args: Args) -> Result<()> {
         if resume_after_ns.is_some_and(|s| tick.stamp_ns <= s) {
             continue; // already consumed before the restart
         }
-        if !pacer.pace(&node, tick.stamp_ns - pace_origin_ns, tick.stamp_ns)? {
+        let sim_elapsed_ns = tick.stamp_ns - pace_origin_ns;
+        if !pacer.pace_with(&node, sim_elapsed_ns, tick.stamp_ns, &mut || {
+            outputs.notify_pending()
+        })? {
             tracing::info!(ticks, "robot stopping on request");
             return Ok(());
         }
@@ -135,6 +140,7 @@ fn run(args: Args) -> Result<()> {
         })?;
         ticks += 1;
     }
+    outputs.notify_pending();
     tracing::info!(ticks, loggers = pacer.loggers_seen(), "scenario finished");
     linger(&node, &args);
     Ok(())

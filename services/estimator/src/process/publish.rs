@@ -1,8 +1,9 @@
 //! Publishing the estimate (every scan) and the full state (every N-th estimate).
 //!
 //! Both are written straight into the loaned shared-memory sample: the estimate with
-//! `placement_default`, the state slice element by element, so nothing large is built on the
-//! stack or copied. Covariances are written row-major.
+//! `placement_default`, the state slice by contiguous copies of the ids, the mean and P's rows
+//! (`SymmetricCov::write_row_major`), so nothing large is built on the stack or copied twice.
+//! Covariances are written row-major.
 
 use super::{Core, wire};
 use anyhow::{Context, Result};
@@ -15,6 +16,7 @@ use kalmap_protocol::{
     Estimate, Health, HealthReport, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader,
     estimate_flags, state_len,
 };
+use std::time::{Duration, Instant};
 
 /// The filter's health verdict in its wire form.
 pub fn health_report(h: &kalmap_ekf::HealthStatus) -> HealthReport {
@@ -45,7 +47,13 @@ pub struct Publisher {
     state_every: u64,
     /// The state topic counts its own messages (seq is per publisher).
     state_seq: u64,
+    /// When the oldest estimate not yet notified was sent.
+    unnotified_since: Option<Instant>,
 }
+
+/// How long estimates published back to back may wait for one notification: consumers drain
+/// everything queued when woken, so a burst of inputs wakes them once, not once per estimate.
+const NOTIFY_COALESCE: Duration = Duration::from_millis(1);
 
 impl Publisher {
     pub fn new(node: &Node<Ipc>, state_every: u64) -> Result<Self> {
@@ -70,6 +78,7 @@ impl Publisher {
                 .context("state notifier")?,
             state_every: state_every.max(1),
             state_seq: 0,
+            unnotified_since: None,
         })
     }
 
@@ -79,6 +88,20 @@ impl Publisher {
         let _ = self.state.update_connections();
     }
 
+    /// Notifies the estimates sent since the last notification: at once with `now`, else
+    /// once the oldest has waited [`NOTIFY_COALESCE`].
+    pub fn notify_estimates(&mut self, now: bool) {
+        let due = self
+            .unnotified_since
+            .is_some_and(|since| now || since.elapsed() >= NOTIFY_COALESCE);
+        if due {
+            let _ = self.estimate_notifier.notify();
+            self.unnotified_since = None;
+        }
+    }
+
+    /// Sends the estimate (and every `state_every`-th time the full state); the estimate's
+    /// notification may be deferred to [`Self::notify_estimates`], the state's is not.
     pub fn publish(&mut self, core: &mut Core) -> Result<()> {
         let seq = core.next_estimate_seq;
         core.next_estimate_seq += 1;
@@ -140,8 +163,10 @@ impl Publisher {
             e.flags |= estimate_flags::CONTROLS_MISSED;
         }
         sample.send().context("sending an estimate")?;
-        let _ = self.estimate_notifier.notify();
+        self.unnotified_since.get_or_insert_with(Instant::now);
         if seq.is_multiple_of(self.state_every) {
+            // The state takes a while at scale: let the estimate's consumers go on first.
+            self.notify_estimates(true);
             self.publish_state(core, stamp_ns)?;
         }
         Ok(())
@@ -171,18 +196,90 @@ impl Publisher {
             association: wire::association_code(ekf.association().method),
             ..StateHeader::default()
         };
-        let sample = sample.write_from_fn(|i| {
-            if i < n {
-                f64::from(ids[i])
-            } else if i < n + d {
-                mean[i - n]
-            } else {
-                let k = i - n - d;
-                cov[(k / d, k % d)] // row-major
-            }
-        });
+        anyhow::ensure!(
+            ids.len() == n && mean.len() == d && cov.dim() == d,
+            "inconsistent filter state: {} ids, {} means, P {}² for {n} landmarks",
+            ids.len(),
+            mean.len(),
+            cov.dim()
+        );
+        let payload = sample.payload_mut();
+        let (ids_out, rest) = payload.split_at_mut(n);
+        let (mean_out, cov_out) = rest.split_at_mut(d);
+        for (o, id) in ids_out.iter_mut().zip(ids) {
+            o.write(f64::from(*id));
+        }
+        for (o, m) in mean_out.iter_mut().zip(mean.iter()) {
+            o.write(*m);
+        }
+        cov.write_row_major(cov_out);
+        // SAFETY: the payload is n + d + d² elements (state_len); the lengths were checked
+        // above, so the two loops write the first n + d and write_row_major all d² of the rest.
+        let sample = unsafe { sample.assume_init() };
         sample.send().context("sending the state")?;
         let _ = self.state_notifier.notify();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kalmap_ekf::observation::RangeBearing;
+    use kalmap_ekf::{AssociationMethod, Input, Mode, Observation};
+
+    /// The state message, received through shared memory, equals the filter's ids, mean and
+    /// covariance in every element (P row-major, both triangles).
+    #[test]
+    fn the_state_message_equals_the_filter_element_by_element() {
+        let domain = kalmap_protocol::testing::TestDomain::new("pubstate");
+        let node = kalmap_protocol::create_node(domain.name(), "test").expect("node");
+        let mut core = super::super::fuzz::core(Mode::Slam, AssociationMethod::Known);
+        // 45 landmarks ahead of the robot: P is 93 × 93, across the copy's 32-row tiles.
+        let observations: Vec<Observation> = (0..45u32)
+            .map(|k| Observation {
+                landmark_id: 100 + k,
+                z: RangeBearing {
+                    range_m: 3.0 + 0.2 * f64::from(k % 9),
+                    bearing_rad: -1.2 + 0.05 * f64::from(k),
+                },
+            })
+            .collect();
+        for (step, stamp_ns) in [1_000_000_000u64, 1_100_000_000].into_iter().enumerate() {
+            let input = Input::Scan {
+                stamp_ns,
+                observations: observations[..20 + 25 * step].to_vec(),
+            };
+            core.estimator.process(&input).expect("in order");
+        }
+        let states = services::state_service(&node)
+            .expect("state service")
+            .subscriber_builder()
+            .create()
+            .expect("state subscriber");
+        let mut publisher = Publisher::new(&node, 1).expect("publisher");
+        publisher.publish(&mut core).expect("published");
+        publisher.notify_estimates(true);
+
+        let sample = states.receive().expect("receive").expect("a state");
+        let state = core.estimator.ekf().state();
+        let n = state.landmark_count();
+        let d = kalmap_protocol::state_dim(n);
+        assert_eq!(n, 45);
+        assert_eq!(sample.user_header().n_landmarks as usize, n);
+        let payload = sample.payload();
+        assert_eq!(payload.len(), state_len(n));
+        for (i, id) in state.landmark_ids().iter().enumerate() {
+            assert_eq!(payload[i], f64::from(*id), "id {i}");
+        }
+        for (i, m) in state.mean().iter().enumerate() {
+            assert_eq!(payload[n + i], *m, "mean {i}");
+        }
+        let cov = state.cov();
+        for r in 0..d {
+            for c in 0..d {
+                assert_eq!(payload[n + d + r * d + c], cov[(r, c)], "P({r}, {c})");
+            }
+        }
     }
 }
