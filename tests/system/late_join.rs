@@ -4,7 +4,7 @@
 //! robot in the map, publishes nothing and says why (it used to wait silently forever).
 
 use super::support::{Domain, Proc, Tap, wait_until};
-use kalmap_protocol::{Estimate, estimate_flags, services};
+use kalmap_protocol::{Estimate, Odometry, estimate_flags, services};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -40,8 +40,14 @@ fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_says_why_it_ca
         &["--dataset", &spec, "--robot", "1", "--rate", "4"],
     );
     let mut estimates: Tap<Estimate> = Tap::new(&domain, "probe", services::estimate_service);
-    // The group runs for a while before any estimator exists.
-    std::thread::sleep(Duration::from_secs(2));
+    // The group runs for a while before any estimator exists (the robot first reads the
+    // dataset, which takes a few seconds in a debug build).
+    let mut odometry: Tap<Odometry> = Tap::new(&domain, "odometry", services::odometry_service);
+    let mut controls = 0;
+    wait_until("the robot to drive", Duration::from_secs(60), || {
+        odometry.drain(|_| controls += 1);
+        controls >= 200
+    });
 
     let mut slam = estimator(&domain, &spec, "slam");
     let joined = Instant::now();
