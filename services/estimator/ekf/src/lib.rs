@@ -7,6 +7,7 @@
 
 pub mod angle;
 pub mod association;
+pub mod bench_world;
 pub mod chi2;
 pub mod covariance;
 pub mod filter;
