@@ -153,8 +153,20 @@ impl HealthMonitor {
 
     /// Nothing fused for `lost_after_s` although observations keep coming.
     pub fn starved(&self) -> bool {
-        self.status().since_accepted_s >= self.config.lost_after_s
+        self.since_accepted_s() >= self.config.lost_after_s
             && self.offered_since_accepted >= self.config.lost_after_offered
+    }
+
+    /// Sim time since an observation was last fused (since the first scan if none was).
+    fn since_accepted_s(&self) -> f64 {
+        let since_ns = match (
+            self.last_scan_ns,
+            self.last_accepted_ns.or(self.first_scan_ns),
+        ) {
+            (Some(now), Some(then)) => now.saturating_sub(then),
+            _ => 0,
+        };
+        since_ns as f64 * 1e-9
     }
 
     /// Takes in the fates of one scan processed at `stamp_ns`.
@@ -194,17 +206,7 @@ impl HealthMonitor {
             0 => (0.0, 0.0),
             n => self.thresholds[n - 1],
         };
-        let since_ns = match (
-            self.last_scan_ns,
-            self.last_accepted_ns.or(self.first_scan_ns),
-        ) {
-            (Some(now), Some(then)) => now.saturating_sub(then),
-            _ => 0,
-        };
-        let since_accepted_s = since_ns as f64 * 1e-9;
-        let starved = since_accepted_s >= self.config.lost_after_s
-            && self.offered_since_accepted >= self.config.lost_after_offered;
-        let health = if nis_sum > lost_above || starved {
+        let health = if nis_sum > lost_above || self.starved() {
             Health::Lost
         } else if nis_sum > degraded_above {
             Health::Degraded
@@ -218,7 +220,7 @@ impl HealthMonitor {
             dof: DOF_PER_INNOVATION * n as u32,
             degraded_above,
             lost_above,
-            since_accepted_s,
+            since_accepted_s: self.since_accepted_s(),
             lost_after_s: self.config.lost_after_s,
         }
     }
