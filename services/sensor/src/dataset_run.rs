@@ -46,14 +46,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
         .listener_builder()
         .create()
         .context("odometry listener")?;
-    let scans = services::scan_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("scan publisher")?;
-    let scan_notifier = services::scan_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("scan notifier")?;
+    let mut out = super::scan_out::ScanOut::new(&node)?;
     tracing::info!(dataset = %args.dataset, robot = args.robot, "sensor up");
 
     let waitset = WaitSetBuilder::new()
@@ -65,7 +58,6 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let _tick = waitset
         .attach_interval(Duration::from_millis(100))
         .context("attach interval")?;
-    let mut seq = 0u64;
     let result = kalmap_protocol::event_loop::run_until_error(&waitset, |id| -> Result<()> {
         if id.has_event_from(&guard) {
             let _ = odometry_listener.try_wait(|_| {});
@@ -77,17 +69,17 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
                     .iter()
                     .map(|ob| observation(ob, args.hide_ids))
                     .collect();
-                super::scan_out::send_scans(&scans, stamp_ns, &observations, &mut seq)?;
+                out.send(stamp_ns, &observations)?;
                 sent = true;
             }
         }
         if sent {
-            let _ = scan_notifier.notify();
+            out.notify();
         }
         Ok(())
     })?
     .context("waitset")?;
-    tracing::info!(?result, scans = seq, "sensor stopping");
+    tracing::info!(?result, scans = out.sent, "sensor stopping");
     Ok(())
 }
 

@@ -85,15 +85,7 @@ fn run(args: Args) -> Result<()> {
         .listener_builder()
         .create()
         .context("truth listener")?;
-    let scans = services::scan_service(&node)?
-        .publisher_builder()
-        .create()
-        .context("scan publisher")?;
-    let scan_notifier = services::scan_events(&node)?
-        .notifier_builder()
-        .create()
-        .context("scan notifier")?;
-    let mut seq = 0u64;
+    let mut out = scan_out::ScanOut::new(&node)?;
     let mut last_stamp: Option<u64> = None;
     tracing::info!(dataset = %args.dataset, seed = args.seed, "sensor up");
 
@@ -130,12 +122,12 @@ fn run(args: Args) -> Result<()> {
                     bearing_rad: o.bearing_rad,
                 })
                 .collect();
-            scan_out::send_scans(&scans, gt.stamp_ns, &observations, &mut seq)?;
-            let _ = scan_notifier.notify();
+            out.send(gt.stamp_ns, &observations)?;
+            out.notify();
         }
         Ok(())
     })?
     .context("waitset")?;
-    tracing::info!(?result, scans = seq, "sensor stopping");
+    tracing::info!(?result, scans = out.sent, "sensor stopping");
     Ok(())
 }
