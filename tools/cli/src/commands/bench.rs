@@ -7,8 +7,7 @@
 //! processes at `--rate max` (see `bench_replay`).
 
 use anyhow::{Context, Result, bail};
-use iceoryx2_bb_container::vector::Vector;
-use kalmap_protocol::{Association, Mode, ModeRequest, Odometry, RangeBearing, Scan, services};
+use kalmap_protocol::{Association, Mode, ModeRequest, RangeBearing, services};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -138,61 +137,23 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
         );
     }
     let group = super::bench_estimator::BenchEstimator::start("bench", &[])?;
-    let super::bench_estimator::Ports {
-        odometry,
-        odometry_events,
-        scans,
-        scan_events,
-        estimates,
-        estimate_listener,
-        node,
-    } = group.ports();
-
-    let epoch = 1_767_225_600_000_000_000u64;
-    let period = 100_000_000u64;
+    let node = &group.ports().node;
     let mut latencies = Vec::with_capacity(args.samples);
     let warmup = 20;
     for k in 0..(args.samples + warmup) as u64 {
-        let stamp_ns = epoch + k * period;
-        odometry.send_copy(Odometry {
-            stamp_ns,
-            seq: k,
-            ..Odometry::default()
-        })?;
-        let _ = odometry_events.notify();
-        let mut scan = Scan {
-            stamp_ns,
-            seq: k,
-            ..Scan::default()
-        };
-        for i in 0..args.landmarks {
+        let observations = (0..args.landmarks).map(|i| {
             let bearing = -1.4 + 2.8 * i as f64 / args.landmarks.max(2) as f64;
             let wobble = 1e-3 * ((k * 7 + i as u64) % 11) as f64; // small, varying residuals
-            let _ = scan.observations.push(RangeBearing {
+            RangeBearing {
                 landmark_id: i as u32 + 1,
                 range_m: 5.0 + wobble,
                 bearing_rad: bearing,
                 ..RangeBearing::default()
-            });
-        }
-        let sent = Instant::now();
-        scans.send_copy(scan)?;
-        let _ = scan_events.notify();
-        let wait_until = sent + Duration::from_secs(2);
-        'wait: loop {
-            while let Some(e) = estimates.receive()? {
-                if e.stamp_ns == stamp_ns {
-                    if k >= warmup as u64 {
-                        latencies.push(sent.elapsed().as_secs_f64() * 1e6);
-                    }
-                    break 'wait;
-                }
             }
-            let now = Instant::now();
-            if now > wait_until {
-                bail!("no estimate for the scan at {stamp_ns}");
-            }
-            estimate_listener.timed_wait(|_| {}, wait_until - now)?;
+        });
+        let tick = group.tick(k, observations, Duration::from_secs(2))?;
+        if k >= warmup as u64 {
+            latencies.push(tick.latency_us);
         }
     }
 

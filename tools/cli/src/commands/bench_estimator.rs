@@ -9,7 +9,8 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{Node, PortFactory};
-use kalmap_protocol::{Estimate, Ipc, Odometry, Scan, services};
+use iceoryx2_bb_container::vector::Vector;
+use kalmap_protocol::{Estimate, Ipc, Odometry, RangeBearing, Scan, services};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -97,6 +98,62 @@ impl BenchEstimator {
     pub fn pid(&self) -> u32 {
         self.child.id()
     }
+
+    /// Tick `k` of the benchmark's clock (10 Hz from 2026-01-01): sends a zero control and a
+    /// scan of `observations`, and waits (≤ `timeout`) for the estimate stamped with it.
+    pub fn tick(
+        &self,
+        k: u64,
+        observations: impl IntoIterator<Item = RangeBearing>,
+        timeout: Duration,
+    ) -> Result<TickEstimate> {
+        const EPOCH_NS: u64 = 1_767_225_600_000_000_000;
+        const PERIOD_NS: u64 = 100_000_000;
+        let p = self.ports();
+        let stamp_ns = EPOCH_NS + k * PERIOD_NS;
+        p.odometry.send_copy(Odometry {
+            stamp_ns,
+            seq: k,
+            ..Odometry::default()
+        })?;
+        let _ = p.odometry_events.notify();
+        let mut scan = Scan {
+            stamp_ns,
+            seq: k,
+            ..Scan::default()
+        };
+        for o in observations {
+            let _ = scan.observations.push(o); // a full scan keeps its first ones
+        }
+        let sent = Instant::now();
+        p.scans.send_copy(scan)?;
+        let _ = p.scan_events.notify();
+        let wait_until = sent + timeout;
+        loop {
+            while let Some(e) = p.estimates.receive()? {
+                if e.stamp_ns == stamp_ns {
+                    return Ok(TickEstimate {
+                        latency_us: sent.elapsed().as_secs_f64() * 1e6,
+                        landmarks_total: e.landmarks_total,
+                        seq: e.seq,
+                    });
+                }
+            }
+            let now = Instant::now();
+            if now > wait_until {
+                bail!("no estimate for the scan at {stamp_ns}");
+            }
+            p.estimate_listener.timed_wait(|_| {}, wait_until - now)?;
+        }
+    }
+}
+
+/// What [`BenchEstimator::tick`] measured.
+pub struct TickEstimate {
+    /// Scan sent → its estimate received.
+    pub latency_us: f64,
+    pub landmarks_total: u64,
+    pub seq: u64,
 }
 
 impl Drop for BenchEstimator {

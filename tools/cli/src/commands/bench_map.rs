@@ -4,10 +4,9 @@
 //! and reports the estimator's resident memory and the domain's shared-memory files.
 
 use anyhow::{Context, Result, bail};
-use iceoryx2_bb_container::vector::Vector;
-use kalmap_protocol::{Odometry, RangeBearing, Scan};
+use kalmap_protocol::RangeBearing;
 use std::os::unix::fs::MetadataExt;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[derive(Debug, clap::Args)]
 pub struct MapBenchArgs {
@@ -137,56 +136,14 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
         &["--state-every", &state_every],
     )?;
     let domain = group.domain.clone();
-    let super::bench_estimator::Ports {
-        odometry,
-        odometry_events,
-        scans,
-        scan_events,
-        estimates,
-        estimate_listener,
-        ..
-    } = group.ports();
-
-    let epoch = 1_767_225_600_000_000_000u64;
-    let period = 100_000_000u64;
     let mut k = 0u64;
     // Sends one scan and waits for its estimate; returns the latency, the map size and the
     // estimate's seq.
     let mut step =
         |observations: &mut dyn Iterator<Item = RangeBearing>| -> Result<(f64, u64, u64)> {
-            let stamp_ns = epoch + k * period;
-            odometry.send_copy(Odometry {
-                stamp_ns,
-                seq: k,
-                ..Odometry::default()
-            })?;
-            let _ = odometry_events.notify();
-            let mut scan = Scan {
-                stamp_ns,
-                seq: k,
-                ..Scan::default()
-            };
-            for o in observations {
-                let _ = scan.observations.push(o);
-            }
+            let tick = group.tick(k, observations, Duration::from_secs(30))?;
             k += 1;
-            let sent = Instant::now();
-            scans.send_copy(scan)?;
-            let _ = scan_events.notify();
-            let wait_until = sent + Duration::from_secs(30);
-            loop {
-                while let Some(e) = estimates.receive()? {
-                    if e.stamp_ns == stamp_ns {
-                        let latency_us = sent.elapsed().as_secs_f64() * 1e6;
-                        return Ok((latency_us, e.landmarks_total, e.seq));
-                    }
-                }
-                let now = Instant::now();
-                if now > wait_until {
-                    bail!("no estimate for the scan at {stamp_ns}");
-                }
-                estimate_listener.timed_wait(|_| {}, wait_until - now)?;
-            }
+            Ok((tick.latency_us, tick.landmarks_total, tick.seq))
         };
 
     for first in (0..args.map_landmarks).step_by(20) {
