@@ -15,7 +15,7 @@ use crate::health::HealthMonitor;
 use crate::map::{LandmarkMap, MapLandmark};
 use crate::pipeline::Estimator;
 use crate::state::EkfState;
-use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// One landmark of the fixed map: id, position, row-major 2×2 covariance.
@@ -49,6 +49,15 @@ pub struct EkfSnapshot {
     /// (Absent in snapshots made before landmark expiry: none counted.)
     #[serde(default)]
     pub misses_in_view: Vec<(u32, u32)>,
+    /// First-estimates linearisation points: the last predicted pose and each landmark's
+    /// first position (sorted by id).
+    #[serde(default)]
+    pub predicted_pose: Option<[f64; 3]>,
+    #[serde(default)]
+    pub first_landmarks: Vec<(u32, [f64; 2])>,
+    /// Heading rate of the last prediction (for the stamp-jitter term of R).
+    #[serde(default)]
+    pub heading_rate_radps: f64,
 }
 
 /// [`Estimator`]: the filter plus its clock, the control in force and its counters.
@@ -111,6 +120,21 @@ impl Estimator {
                 last_matched_scan: sorted(&ekf.last_matched_scan),
                 reacquire_votes: sorted(&ekf.reacquire_votes),
                 misses_in_view: sorted(&ekf.misses_in_view),
+                predicted_pose: ekf
+                    .first_estimates
+                    .predicted_pose
+                    .map(|p| [p[0], p[1], p[2]]),
+                first_landmarks: {
+                    let mut v: Vec<_> = ekf
+                        .first_estimates
+                        .landmarks
+                        .iter()
+                        .map(|(&id, p)| (id, [p[0], p[1]]))
+                        .collect();
+                    v.sort_by_key(|&(id, _)| id);
+                    v
+                },
+                heading_rate_radps: ekf.heading_rate_radps,
             },
             last_stamp_ns: self.last_stamp_ns,
             control: [self.control[0], self.control[1]],
@@ -135,6 +159,12 @@ impl Estimator {
         }
         if !s.mean.iter().chain(&s.cov).all(|v| v.is_finite())
             || !snapshot.control.iter().all(|v| v.is_finite())
+            || !s.predicted_pose.iter().flatten().all(|v| v.is_finite())
+            || !s
+                .first_landmarks
+                .iter()
+                .all(|(_, p)| p.iter().all(|v| v.is_finite()))
+            || !s.heading_rate_radps.is_finite()
         {
             return Err(bad("non-finite numbers"));
         }
@@ -168,6 +198,13 @@ impl Estimator {
         ekf.last_matched_scan = s.last_matched_scan.iter().copied().collect();
         ekf.reacquire_votes = s.reacquire_votes.iter().copied().collect();
         ekf.misses_in_view = s.misses_in_view.iter().copied().collect();
+        ekf.first_estimates.predicted_pose = s.predicted_pose.map(Vector3::from);
+        ekf.first_estimates.landmarks = s
+            .first_landmarks
+            .iter()
+            .map(|&(id, p)| (id, Vector2::from(p)))
+            .collect();
+        ekf.heading_rate_radps = s.heading_rate_radps;
         ekf.reacquire_votes_this_scan.clear();
         Ok(Self {
             ekf,

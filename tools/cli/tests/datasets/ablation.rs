@@ -11,10 +11,11 @@ fn row(name: &str, config: &MrclamConfig) {
         let loc = run_mrclam(6, robot, Mode::Localization, config, None);
         let slam = run_mrclam(6, robot, Mode::Slam, config, None);
         cells.push(format!(
-            "{:.3} {:.3} {:.3}",
+            "{:.3} {:.3} {:.3} {:4.1}",
             loc.core.position_rmse_m,
             slam.core.position_rmse_m,
-            slam.core.landmark_rmse_m.unwrap_or(f64::NAN)
+            slam.core.landmark_rmse_m.unwrap_or(f64::NAN),
+            slam.core.nees_mean
         ));
     }
     println!("{name:<28} | {}", cells.join(" | "));
@@ -24,7 +25,7 @@ fn row(name: &str, config: &MrclamConfig) {
 #[ignore = "prints the ablation table (a few seconds in release)"]
 fn ablation_table() {
     let base = MrclamConfig::default();
-    println!("config (loc slam lm) per robot 1..5");
+    println!("config (loc slam lm slam-nees) per robot 1..5");
     row("defaults", &base);
     row(
         "no calibration",
@@ -77,6 +78,12 @@ fn ablation_table() {
             &MrclamConfig { filter: f, ..base },
         );
     }
+    // First-estimates Jacobians in slam (localization is unchanged by them).
+    let mut f = base.filter;
+    f.first_estimate_jacobians = true;
+    row("fej", &MrclamConfig { filter: f, ..base });
+    f.range_sigma_m = 0.35;
+    row("fej sigma r 0.35", &MrclamConfig { filter: f, ..base });
     if std::env::var_os("ABLATION_ALL").is_none() {
         return;
     }

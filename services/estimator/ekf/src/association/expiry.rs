@@ -83,6 +83,7 @@ impl Ekf {
         }
         for id in expired {
             self.misses_in_view.remove(&id);
+            self.first_estimates.landmarks.remove(&id);
             if self.state.remove_landmark(id) {
                 self.counters.landmarks_removed += 1;
             }

@@ -12,6 +12,7 @@
 
 mod batch;
 mod downdate;
+mod first_estimates;
 pub mod iterated;
 mod mode;
 mod pending;
@@ -48,6 +49,10 @@ pub struct FilterConfig {
     /// Gauss–Newton iterations of a known-association update (1: the plain EKF; see
     /// [`iterated`]).
     pub update_iterations: u32,
+    /// First-estimates Jacobians in slam and prior-slam (see [`first_estimates`]; ignored by
+    /// the iterated update).
+    #[serde(default)]
+    pub first_estimate_jacobians: bool,
 }
 
 impl Default for FilterConfig {
@@ -59,6 +64,7 @@ impl Default for FilterConfig {
             sensor: RangeBearingModel::default(),
             update_iterations: 1,
             stamp_sigma_s: 0.0,
+            first_estimate_jacobians: false,
         }
     }
 }
@@ -164,6 +170,8 @@ pub struct Ekf {
     pub(crate) misses_in_view: std::collections::HashMap<u32, u32>,
     /// Heading rate of the last prediction (for the time-stamp jitter term of R).
     pub(crate) heading_rate_radps: f64,
+    /// Linearisation points of the first-estimates Jacobians (kept whether used or not).
+    pub(crate) first_estimates: first_estimates::FirstEstimates,
 }
 
 impl Ekf {
@@ -195,6 +203,7 @@ impl Ekf {
             misses_in_view: std::collections::HashMap::new(),
             reacquire_votes_this_scan: Vec::new(),
             heading_rate_radps: 0.0,
+            first_estimates: first_estimates::FirstEstimates::default(),
         }
     }
 
@@ -204,6 +213,11 @@ impl Ekf {
         let mut r = self.config.measurement_cov();
         r[(1, 1)] += (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
         r
+    }
+
+    /// Whether Jacobians are taken at first estimates now.
+    pub(crate) fn uses_first_estimates(&self) -> bool {
+        self.config.first_estimate_jacobians && self.mode != Mode::Localization
     }
 
     /// Applies the held-back downdates to P (before anything reads P directly or changes its

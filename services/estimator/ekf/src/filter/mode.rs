@@ -150,6 +150,7 @@ impl Ekf {
                 self.fixed_map = frozen;
                 self.state.truncate_to_pose();
                 self.provisional.clear();
+                self.first_estimates.landmarks.clear();
             }
             Mode::Slam | Mode::PriorSlam => {
                 if from_localization {
@@ -192,6 +193,9 @@ impl Ekf {
                 landmark.cov_m2,
                 &Matrix2x3::zeros(),
             );
+            self.first_estimates
+                .landmarks
+                .insert(landmark.id, landmark.position_m);
             added += 1;
         }
         added

@@ -16,7 +16,12 @@ impl Ekf {
         let pose = self.state.pose();
         let step = self.motion.step(&pose, control, dt_s);
         let q = self.motion.process_noise(&step, control, dt_s);
-        let f = step.jac_pose;
+        let f = if self.uses_first_estimates() {
+            self.first_estimates
+                .propagation_jacobian(&step.jac_pose, &pose)
+        } else {
+            step.jac_pose
+        };
 
         let cov = &mut self.state.cov;
         let p_rr = cov.block::<3, 3>(0, 0);
@@ -34,6 +39,7 @@ impl Ekf {
         }
         self.heading_rate_radps = crate::angle::wrap_angle(step.pose[2] - pose[2]) / dt_s;
         self.state.mean.fixed_rows_mut::<3>(0).copy_from(&step.pose);
+        self.first_estimates.predicted_pose = Some(step.pose);
         self.counters.predictions += 1;
     }
 }

@@ -96,16 +96,26 @@ impl Ekf {
                 }
                 Some(index) => {
                     let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
-                    match self.config.sensor.predict(&pose, &landmark) {
-                        Some(pred) => self.kalman_update(
-                            Some(pred.jac_pose),
-                            Some((index, pred.jac_landmark)),
-                            innovation(&z, &pred.z),
-                            r,
-                            true,
-                        ),
-                        None => UpdateOutcome::Degenerate,
-                    }
+                    let Some(pred) = self.config.sensor.predict(&pose, &landmark) else {
+                        return UpdateOutcome::Degenerate;
+                    };
+                    let (jac_pose, jac_landmark) = if self.uses_first_estimates() {
+                        let lin_pose = self.first_estimates.observation_pose(&pose);
+                        let lin_landmark = self.first_estimates.landmark(id, &landmark);
+                        match self.config.sensor.predict(&lin_pose, &lin_landmark) {
+                            Some(lin) => (lin.jac_pose, lin.jac_landmark),
+                            None => return UpdateOutcome::Degenerate,
+                        }
+                    } else {
+                        (pred.jac_pose, pred.jac_landmark)
+                    };
+                    self.kalman_update(
+                        Some(jac_pose),
+                        Some((index, jac_landmark)),
+                        innovation(&z, &pred.z),
+                        r,
+                        true,
+                    )
                 }
                 None => self.initialise_landmark(observation),
             },
@@ -192,6 +202,7 @@ impl Ekf {
                 }
             }
             for id in self.provisional.end_scan(&config.provisional) {
+                self.first_estimates.landmarks.remove(&id);
                 if self.state.remove_landmark(id) {
                     self.counters.landmarks_removed += 1;
                 }
@@ -218,6 +229,9 @@ impl Ekf {
         let index = self
             .state
             .push_landmark(observation.landmark_id, init.position, cov_ll, &gr);
+        self.first_estimates
+            .landmarks
+            .insert(observation.landmark_id, init.position);
         UpdateOutcome::Initialised { index }
     }
 
