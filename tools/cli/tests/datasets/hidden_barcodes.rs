@@ -48,3 +48,107 @@ fn hidden_barcodes_reach_the_filter_as_anonymous_sightings_and_score_the_associa
     );
     assert!(scored.landmark_rmse_m.is_some_and(f64::is_finite));
 }
+
+/// The most any scan-by-scan association can reach on MRCLAM: each scan's sightings paired
+/// with the truth map's landmarks by maximum likelihood with mutual exclusion, at the true
+/// pose (Vicon) and the surveyed landmark positions, with range noise growing with range
+/// (s.d. 0.02 m + 0.03 × range, bearing 0.01 rad: the best of the models tried, see
+/// data/README.md). The landmarks stand in clusters 0.18–0.36 m apart and the range error is
+/// 0.05–0.3 m, so sightings of cluster mates along the line of sight cannot be told apart.
+/// Measured precision ceiling, robots 1–5: 0.929 0.962 0.994 0.907 0.989 (kalmap jcbb: 0.49–0.71).
+#[test]
+fn even_the_true_pose_and_map_cannot_tell_every_sighting_apart() {
+    let config = MrclamConfig::default();
+    let mut ceilings = Vec::new();
+    for robot in 1..=5 {
+        let data = mrclam::load(&mrclam_dir(6), robot, &config).expect("dataset reads");
+        let truth = data.spec.truth.as_ref().expect("Dataset6 has ground truth");
+        let map = data.spec.landmark_truth.as_ref().expect("landmark truth");
+        let landmarks: Vec<_> = map.iter().map(|l| (l.id, l.position_m)).collect();
+        let (mut right, mut total) = (0usize, 0usize);
+        for input in &data.spec.inputs {
+            let Input::Scan {
+                stamp_ns,
+                observations,
+            } = input
+            else {
+                continue;
+            };
+            let Some(pose) = truth.at(*stamp_ns) else {
+                continue;
+            };
+            // Cost (−2 ln likelihood) of each sighting against each landmark.
+            let cost: Vec<Vec<f64>> = observations
+                .iter()
+                .map(|o| {
+                    landmarks
+                        .iter()
+                        .map(|(_, p)| {
+                            let d = p - pose.xy();
+                            let range = d.norm();
+                            let bearing = d[1].atan2(d[0]) - pose[2];
+                            let sr = 0.02 + 0.03 * range;
+                            let er = (o.z.range_m - range) / sr;
+                            let eb =
+                                kalmap_ekf::angle::wrap_angle(o.z.bearing_rad - bearing) / 0.01;
+                            er * er + eb * eb + 2.0 * sr.ln()
+                        })
+                        .collect()
+                })
+                .collect();
+            let best = best_exclusive_assignment(&cost);
+            for (o, &j) in observations.iter().zip(&best) {
+                total += 1;
+                right += usize::from(landmarks[j].0 == o.landmark_id);
+            }
+        }
+        ceilings.push(right as f64 / total as f64);
+    }
+    eprintln!("precision ceiling per robot: {ceilings:.3?}");
+    assert!(ceilings.iter().all(|&c| c > 0.85), "{ceilings:?}");
+    assert!(
+        ceilings.iter().any(|&c| c < 0.99),
+        "the 99 % target would be reachable: {ceilings:?}"
+    );
+}
+
+/// The assignment of rows to distinct columns with the least total cost, searched over each
+/// row's four cheapest columns (a scan has at most a handful of sightings).
+fn best_exclusive_assignment(cost: &[Vec<f64>]) -> Vec<usize> {
+    let options: Vec<Vec<usize>> = cost
+        .iter()
+        .map(|row| {
+            let mut idx: Vec<usize> = (0..row.len()).collect();
+            idx.sort_by(|&a, &b| row[a].total_cmp(&row[b]));
+            idx.truncate(4);
+            idx
+        })
+        .collect();
+    let mut best = (f64::INFINITY, Vec::new());
+    let mut current = Vec::new();
+    search(cost, &options, &mut current, 0.0, &mut best);
+    best.1
+}
+
+fn search(
+    cost: &[Vec<f64>],
+    options: &[Vec<usize>],
+    current: &mut Vec<usize>,
+    sum: f64,
+    best: &mut (f64, Vec<usize>),
+) {
+    let row = current.len();
+    if row == cost.len() {
+        if sum < best.0 {
+            *best = (sum, current.clone());
+        }
+        return;
+    }
+    for &j in &options[row] {
+        if !current.contains(&j) {
+            current.push(j);
+            search(cost, options, current, sum + cost[row][j], best);
+            current.pop();
+        }
+    }
+}
