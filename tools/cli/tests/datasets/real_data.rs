@@ -187,7 +187,9 @@ fn first_estimate_jacobians_make_dataset6_slam_consistent() {
     fej.filter.first_estimate_jacobians = true;
     let (mut plain_sum, mut fej_sum) = (0.0, 0.0);
     for robot in 1..=5 {
-        let p = run_mrclam(6, robot, Mode::Slam, &plain, None).core.nees_mean;
+        let p = run_mrclam(6, robot, Mode::Slam, &plain, None)
+            .core
+            .nees_mean;
         let f = run_mrclam(6, robot, Mode::Slam, &fej, None).core.nees_mean;
         eprintln!("robot {robot}: slam NEES plain {p:.1}, fej {f:.1}");
         plain_sum += p;
@@ -197,5 +199,8 @@ fn first_estimate_jacobians_make_dataset6_slam_consistent() {
         let loc_fej = run_mrclam(6, robot, Mode::Localization, &fej, None);
         assert_eq!(loc_plain.core.position_rmse_m, loc_fej.core.position_rmse_m);
     }
-    assert!(fej_sum < 0.5 * plain_sum, "mean NEES plain {plain_sum} fej {fej_sum} (sums)");
+    assert!(
+        fej_sum < 0.5 * plain_sum,
+        "mean NEES plain {plain_sum} fej {fej_sum} (sums)"
+    );
 }
