@@ -121,10 +121,22 @@ impl Ekf {
             let Some(pred) = sensor.predict(&pose, &position) else {
                 continue;
             };
-            let hl = pred.jac_landmark;
+            // First-estimates Jacobians (slam modes only: `landmark_index` is set).
+            let jac_pose = match landmark_index {
+                Some(_) if self.uses_first_estimates() => {
+                    let lin_pose = self.first_estimates.observation_pose(&pose);
+                    let lin_landmark = self.first_estimates.landmark(o.landmark_id, &position);
+                    match sensor.predict(&lin_pose, &lin_landmark) {
+                        Some(lin) => Some((lin.jac_pose, lin.jac_landmark)),
+                        None => continue,
+                    }
+                }
+                _ => None,
+            };
+            let (jac_pose, hl) = jac_pose.unwrap_or((pred.jac_pose, pred.jac_landmark));
             rows.push(Row {
                 obs: i,
-                jac_pose: pred.jac_pose,
+                jac_pose,
                 jac_landmark: landmark_index.map(|k| (k, hl)),
                 nu: innovation(&z, &pred.z),
                 r: r_eff.map_or(r, |c| r + hl * c * hl.transpose()),
