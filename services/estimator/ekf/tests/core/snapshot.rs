@@ -12,12 +12,36 @@ fn nn_ekf() -> kalmap_ekf::Ekf {
     ekf
 }
 
+fn fej_ekf() -> kalmap_ekf::Ekf {
+    let mut c = config();
+    c.first_estimate_jacobians = true;
+    kalmap_ekf::Ekf::new(
+        c,
+        Box::new(kalmap_ekf::motion::VelocityModel::new(
+            super::common::noise(),
+        )),
+        nalgebra::Vector3::zeros(),
+        nalgebra::Matrix3::from_diagonal_element(1e-4),
+    )
+}
+
 #[test]
 fn a_restored_estimator_continues_bit_for_bit() {
+    continues_bit_for_bit(nn_ekf);
+}
+
+/// The first-estimates linearisation points travel in the snapshot: without them the
+/// restored filter would linearise elsewhere.
+#[test]
+fn a_restored_estimator_with_first_estimate_jacobians_continues_bit_for_bit() {
+    continues_bit_for_bit(fej_ekf);
+}
+
+fn continues_bit_for_bit(make: fn() -> kalmap_ekf::Ekf) {
     let landmarks = ring_landmarks(24);
     let inputs = circle_inputs(3_000, &landmarks, 8, 5);
     let split = inputs.len() / 2;
-    let mut reference = Estimator::new(nn_ekf());
+    let mut reference = Estimator::new(make());
     for input in &inputs[..split] {
         reference.process(input).expect("in order");
     }
@@ -26,7 +50,7 @@ fn a_restored_estimator_continues_bit_for_bit() {
         !snapshot.ekf.ids.is_empty() && !snapshot.ekf.last_matched_scan.is_empty(),
         "the snapshot holds a map and association bookkeeping"
     );
-    let mut restored = Estimator::restore(nn_ekf(), &snapshot).expect("restores");
+    let mut restored = Estimator::restore(make(), &snapshot).expect("restores");
     assert_eq!(
         restored.snapshot(),
         snapshot,
