@@ -3,7 +3,7 @@
 use crate::common::run_mrclam;
 use kalmap_cli::dataset::mrclam::MrclamConfig;
 use kalmap_datasets::mrclam::Calibration;
-use kalmap_ekf::Mode;
+use kalmap_ekf::{Linearisation, Mode};
 
 fn row(name: &str, config: &MrclamConfig) {
     let mut cells = Vec::new();
@@ -79,11 +79,14 @@ fn ablation_table() {
         );
     }
     // First-estimates Jacobians in slam (localization is unchanged by them).
-    let mut f = base.filter;
-    f.first_estimate_jacobians = true;
-    row("fej", &MrclamConfig { filter: f, ..base });
-    f.range_sigma_m = 0.35;
-    row("fej sigma r 0.35", &MrclamConfig { filter: f, ..base });
+    for (name, linearisation) in [
+        ("fej", Linearisation::FirstEstimates),
+        ("oc-ekf", Linearisation::ObservabilityConstrained),
+    ] {
+        let mut f = base.filter;
+        f.linearisation = linearisation;
+        row(name, &MrclamConfig { filter: f, ..base });
+    }
     if std::env::var_os("ABLATION_ALL").is_none() {
         return;
     }

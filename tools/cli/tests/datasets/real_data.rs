@@ -179,28 +179,35 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
 }
 
 #[test]
-fn first_estimate_jacobians_make_dataset6_slam_consistent() {
+fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
     // Measured: slam pose NEES (3 dof) 5.1 26.5 3.3 13.3 38.5 plain, 5.3 9.1 2.5 9.5 5.8 with
-    // FEJ: the plain EKF's over-confidence on robots 2, 4 and 5 is mostly gone.
+    // FEJ, 5.1 5.2 2.5 9.3 6.2 with the OC-EKF: the plain EKF's over-confidence on robots 2, 4
+    // and 5 is mostly gone.
     let plain = MrclamConfig::default();
-    let mut fej = plain;
-    fej.filter.first_estimate_jacobians = true;
-    let (mut plain_sum, mut fej_sum) = (0.0, 0.0);
-    for robot in 1..=5 {
-        let p = run_mrclam(6, robot, Mode::Slam, &plain, None)
-            .core
-            .nees_mean;
-        let f = run_mrclam(6, robot, Mode::Slam, &fej, None).core.nees_mean;
-        eprintln!("robot {robot}: slam NEES plain {p:.1}, fej {f:.1}");
-        plain_sum += p;
-        fej_sum += f;
-        // Localization does not use them.
-        let loc_plain = run_mrclam(6, robot, Mode::Localization, &plain, None);
-        let loc_fej = run_mrclam(6, robot, Mode::Localization, &fej, None);
-        assert_eq!(loc_plain.core.position_rmse_m, loc_fej.core.position_rmse_m);
+    for linearisation in [
+        kalmap_ekf::Linearisation::FirstEstimates,
+        kalmap_ekf::Linearisation::ObservabilityConstrained,
+    ] {
+        let mut consistent = plain;
+        consistent.filter.linearisation = linearisation;
+        let (mut plain_sum, mut sum) = (0.0, 0.0);
+        for robot in 1..=5 {
+            let p = run_mrclam(6, robot, Mode::Slam, &plain, None);
+            let c = run_mrclam(6, robot, Mode::Slam, &consistent, None);
+            eprintln!(
+                "robot {robot}: slam NEES plain {:.1}, {linearisation:?} {:.1}",
+                p.core.nees_mean, c.core.nees_mean
+            );
+            plain_sum += p.core.nees_mean;
+            sum += c.core.nees_mean;
+            // Localization does not use them.
+            let loc_plain = run_mrclam(6, robot, Mode::Localization, &plain, None);
+            let loc = run_mrclam(6, robot, Mode::Localization, &consistent, None);
+            assert_eq!(loc_plain.core.position_rmse_m, loc.core.position_rmse_m);
+        }
+        assert!(
+            sum < 0.5 * plain_sum,
+            "{linearisation:?}: NEES summed over the robots {sum} against {plain_sum}"
+        );
     }
-    assert!(
-        fej_sum < 0.5 * plain_sum,
-        "mean NEES plain {plain_sum} fej {fej_sum} (sums)"
-    );
 }

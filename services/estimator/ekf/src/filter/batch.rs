@@ -124,10 +124,15 @@ impl Ekf {
             // First-estimates Jacobians (slam modes only: `landmark_index` is set).
             let jac_pose = match landmark_index {
                 Some(_) if self.uses_first_estimates() => {
-                    let lin_pose = self.first_estimates.observation_pose(&pose);
-                    let lin_landmark = self.first_estimates.landmark(o.landmark_id, &position);
-                    match sensor.predict(&lin_pose, &lin_landmark) {
-                        Some(lin) => Some((lin.jac_pose, lin.jac_landmark)),
+                    match self.first_estimates.observation_jacobians(
+                        self.config.linearisation,
+                        &sensor,
+                        o.landmark_id,
+                        &pose,
+                        &position,
+                        &pred,
+                    ) {
+                        Some(jacobians) => Some(jacobians),
                         None => continue,
                     }
                 }

@@ -11,9 +11,30 @@
 //!
 //! The innovation is still computed at the current estimate. Only used in slam and
 //! prior-slam (in localization the pose is observable and the map is fixed).
+//!
+//! First estimates can be poor (a landmark initialised while the heading was 10° off keeps
+//! that linearisation point forever). The observability-constrained variant (OC-EKF, Huang,
+//! Mourikis & Roumeliotis, IJRR 2010) keeps FEJ's propagation but takes each observation's
+//! Jacobian at the current estimate and projects out the part that would observe the
+//! unobservable directions: `H* = H (I − N (NᵀN)⁻¹ Nᵀ)`, with N the global translation and
+//! rotation at the predicted pose and the landmark's first estimate, so that `H* N = 0` and
+//! the propagation carries N forward exactly.
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use crate::observation::PredictedObservation;
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, SMatrix, Vector2, Vector3};
 use std::collections::HashMap;
+
+/// Where the filter's Jacobians are evaluated in slam and prior-slam.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Linearisation {
+    /// At the current estimate: the plain EKF.
+    #[default]
+    Current,
+    /// First-estimates Jacobians (FEJ).
+    FirstEstimates,
+    /// FEJ propagation; observation Jacobians at the current estimate, projected (OC-EKF).
+    ObservabilityConstrained,
+}
 
 /// The linearisation points FEJ keeps.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -52,6 +73,62 @@ impl FirstEstimates {
     pub(crate) fn landmark(&mut self, id: u32, current: &Vector2<f64>) -> Vector2<f64> {
         *self.landmarks.entry(id).or_insert(*current)
     }
+
+    /// H's robot and landmark blocks for an observation of landmark `id` whose prediction at
+    /// the current estimate (`pose`, `landmark`) is `current`; `None` if the linearisation point
+    /// is degenerate (the landmark on the sensor).
+    pub(crate) fn observation_jacobians(
+        &mut self,
+        linearisation: Linearisation,
+        sensor: &crate::observation::RangeBearingModel,
+        id: u32,
+        pose: &Vector3<f64>,
+        landmark: &Vector2<f64>,
+        current: &PredictedObservation,
+    ) -> Option<(Matrix2x3<f64>, Matrix2<f64>)> {
+        let lin_pose = self.observation_pose(pose);
+        let lin_landmark = self.landmark(id, landmark);
+        match linearisation {
+            Linearisation::Current => Some((current.jac_pose, current.jac_landmark)),
+            Linearisation::FirstEstimates => sensor
+                .predict(&lin_pose, &lin_landmark)
+                .map(|lin| (lin.jac_pose, lin.jac_landmark)),
+            Linearisation::ObservabilityConstrained => {
+                Some(constrained(current, &lin_pose, &lin_landmark))
+            }
+        }
+    }
+}
+
+/// `H (I − N (NᵀN)⁻¹ Nᵀ)` over (robot x, y, θ, landmark x, y), N = translation in x, in y, and
+/// rotation about the origin at (`pose`, `landmark`).
+fn constrained(
+    current: &PredictedObservation,
+    pose: &Vector3<f64>,
+    landmark: &Vector2<f64>,
+) -> (Matrix2x3<f64>, Matrix2<f64>) {
+    let mut h = SMatrix::<f64, 2, 5>::zeros();
+    h.fixed_view_mut::<2, 3>(0, 0).copy_from(&current.jac_pose);
+    h.fixed_view_mut::<2, 2>(0, 3)
+        .copy_from(&current.jac_landmark);
+    #[rustfmt::skip]
+    let n = SMatrix::<f64, 5, 3>::from_row_slice(&[
+        1.0, 0.0, -pose[1],
+        0.0, 1.0, pose[0],
+        0.0, 0.0, 1.0,
+        1.0, 0.0, -landmark[1],
+        0.0, 1.0, landmark[0],
+    ]);
+    // NᵀN is positive definite: its translation block is 2I and the rotation column has a 1
+    // where the translations have 0.
+    let Some(inverse) = (n.transpose() * n).try_inverse() else {
+        return (current.jac_pose, current.jac_landmark);
+    };
+    let projected = h - h * n * inverse * n.transpose();
+    (
+        projected.fixed_view::<2, 3>(0, 0).into_owned(),
+        projected.fixed_view::<2, 2>(0, 3).into_owned(),
+    )
 }
 
 #[cfg(test)]
@@ -80,6 +157,53 @@ mod tests {
                 assert!((step.jac_pose[(1, 2)] - dx).abs() < 1e-12, "{model:?}");
             }
         }
+    }
+
+    fn n_matrix(pose: &Vector3<f64>, landmark: &Vector2<f64>) -> SMatrix<f64, 5, 3> {
+        SMatrix::<f64, 5, 3>::from_row_slice(&[
+            1.0,
+            0.0,
+            -pose[1],
+            0.0,
+            1.0,
+            pose[0],
+            0.0,
+            0.0,
+            1.0,
+            1.0,
+            0.0,
+            -landmark[1],
+            0.0,
+            1.0,
+            landmark[0],
+        ])
+    }
+
+    fn stacked(jacobians: &(Matrix2x3<f64>, Matrix2<f64>)) -> SMatrix<f64, 2, 5> {
+        let mut h = SMatrix::<f64, 2, 5>::zeros();
+        h.fixed_view_mut::<2, 3>(0, 0).copy_from(&jacobians.0);
+        h.fixed_view_mut::<2, 2>(0, 3).copy_from(&jacobians.1);
+        h
+    }
+
+    /// The projected Jacobian observes neither global translation nor rotation at the
+    /// constraint's points, and leaves a Jacobian that already does not unchanged.
+    #[test]
+    fn the_constrained_jacobian_does_not_observe_the_unobservable_directions() {
+        let sensor = crate::observation::RangeBearingModel::new([0.2, 0.05]);
+        let (pose, landmark) = (Vector3::new(1.0, 2.0, 0.4), Vector2::new(5.0, 3.5));
+        let current = sensor.predict(&pose, &landmark).expect("in front");
+        // Constraint points off the current estimate (an old prediction, a poor first estimate).
+        let (lin_pose, lin_landmark) = (Vector3::new(1.3, 1.8, 0.5), Vector2::new(4.6, 3.9));
+        let h = stacked(&constrained(&current, &lin_pose, &lin_landmark));
+        assert!((h * n_matrix(&lin_pose, &lin_landmark)).norm() < 1e-12);
+        let plain = stacked(&(current.jac_pose, current.jac_landmark));
+        assert!((plain * n_matrix(&lin_pose, &lin_landmark)).norm() > 1e-3);
+        let same = stacked(&constrained(&current, &pose, &landmark));
+        assert!(
+            (same - plain).norm() < 1e-12,
+            "already unobservable: unchanged"
+        );
     }
 
     /// FEJ's point: the propagation maps the unobservable rotation direction at the predicted

@@ -19,6 +19,7 @@ mod pending;
 mod predict;
 mod update;
 
+pub use first_estimates::Linearisation;
 pub use mode::{Mode, ModeChange, ModeError};
 pub use update::UpdateOutcome;
 pub(crate) use update::innovation;
@@ -49,10 +50,10 @@ pub struct FilterConfig {
     /// Gauss–Newton iterations of a known-association update (1: the plain EKF; see
     /// [`iterated`]).
     pub update_iterations: u32,
-    /// First-estimates Jacobians in slam and prior-slam (see [`first_estimates`]; ignored by
-    /// the iterated update).
+    /// Where Jacobians are evaluated in slam and prior-slam (see [`first_estimates`]; the
+    /// iterated update always relinearises at its iterates).
     #[serde(default)]
-    pub first_estimate_jacobians: bool,
+    pub linearisation: Linearisation,
 }
 
 impl Default for FilterConfig {
@@ -64,7 +65,7 @@ impl Default for FilterConfig {
             sensor: RangeBearingModel::default(),
             update_iterations: 1,
             stamp_sigma_s: 0.0,
-            first_estimate_jacobians: false,
+            linearisation: Linearisation::Current,
         }
     }
 }
@@ -217,7 +218,7 @@ impl Ekf {
 
     /// Whether Jacobians are taken at first estimates now.
     pub(crate) fn uses_first_estimates(&self) -> bool {
-        self.config.first_estimate_jacobians && self.mode != Mode::Localization
+        self.config.linearisation != Linearisation::Current && self.mode != Mode::Localization
     }
 
     /// Applies the held-back downdates to P (before anything reads P directly or changes its

@@ -100,10 +100,15 @@ impl Ekf {
                         return UpdateOutcome::Degenerate;
                     };
                     let (jac_pose, jac_landmark) = if self.uses_first_estimates() {
-                        let lin_pose = self.first_estimates.observation_pose(&pose);
-                        let lin_landmark = self.first_estimates.landmark(id, &landmark);
-                        match self.config.sensor.predict(&lin_pose, &lin_landmark) {
-                            Some(lin) => (lin.jac_pose, lin.jac_landmark),
+                        match self.first_estimates.observation_jacobians(
+                            self.config.linearisation,
+                            &self.config.sensor,
+                            id,
+                            &pose,
+                            &landmark,
+                            &pred,
+                        ) {
+                            Some(jacobians) => jacobians,
                             None => return UpdateOutcome::Degenerate,
                         }
                     } else {

@@ -37,7 +37,7 @@ pub fn config() -> FilterConfig {
         gate_probability: 0.999,
         sensor: RangeBearingModel::new([0.2, 0.05]),
         update_iterations: 1,
-        first_estimate_jacobians: false,
+        linearisation: kalmap_ekf::Linearisation::Current,
         stamp_sigma_s: 0.0,
     }
 }

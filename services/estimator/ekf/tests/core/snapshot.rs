@@ -14,7 +14,7 @@ fn nn_ekf() -> kalmap_ekf::Ekf {
 
 fn fej_ekf() -> kalmap_ekf::Ekf {
     let mut c = config();
-    c.first_estimate_jacobians = true;
+    c.linearisation = kalmap_ekf::Linearisation::FirstEstimates;
     kalmap_ekf::Ekf::new(
         c,
         Box::new(kalmap_ekf::motion::VelocityModel::new(
