@@ -33,6 +33,19 @@ pub struct SensorView {
 const MARGIN_SIGMAS: f64 = 2.0;
 
 impl Ekf {
+    /// Whether landmark `id` is predicted inside `view` from the current pose (no margin).
+    pub(crate) fn in_view(&self, id: u32, view: &SensorView) -> bool {
+        let Some((position, _)) = self.state.landmark(id) else {
+            return false;
+        };
+        self.config
+            .sensor
+            .predict(&self.state.pose(), &position)
+            .is_some_and(|pred| {
+                pred.z[0] <= view.max_range_m && pred.z[1].abs() <= 0.5 * view.fov_rad
+            })
+    }
+
     /// Whether confirmed landmark `id` is inside `view` with margin, from the current pose.
     fn surely_in_view(&self, id: u32, view: &SensorView) -> bool {
         let Some((position, cov)) = self.state.landmark(id) else {

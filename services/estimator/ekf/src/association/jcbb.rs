@@ -222,25 +222,22 @@ impl Ekf {
             }
             search.best = search.current.clone();
         }
-        let assignment: Vec<Option<(u32, f64)>> = search
+        let assignment: Vec<Option<Candidate>> = search
             .best
             .iter()
             .enumerate()
-            .map(|(i, c)| {
-                c.map(|k| {
-                    (
-                        search.compatible[i][k].landmark_id,
-                        search.compatible[i][k].nis,
-                    )
-                })
-            })
+            .map(|(i, c)| c.map(|k| search.compatible[i][k]))
             .collect();
         self.reacquire_votes_this_scan.extend(votes);
 
         let mut fates = vec![Fate::Ambiguous; m];
         for (i, o) in observations.iter().enumerate() {
-            if let Some((id, nis)) = assignment[i] {
+            if let Some(c) = assignment[i] {
+                let (id, nis) = (c.landmark_id, c.nis);
                 fates[i] = if self.provisional.is_tentative(id) {
+                    if config.scores_tracks() {
+                        self.provisional.record_hit(id, config.hit_llr(&c));
+                    }
                     Fate::Confirming {
                         landmark_id: id,
                         nis,

@@ -21,7 +21,7 @@ mod tally;
 
 pub use candidates::Candidate;
 pub use expiry::SensorView;
-pub use provisional::ProvisionalConfig;
+pub use provisional::{ProvisionalConfig, TrackScore};
 pub use tally::{AssociationReport, AssociationTally};
 
 use crate::chi2;
@@ -150,6 +150,17 @@ impl AssociationConfig {
     /// Inside the individual χ² match gate.
     pub fn in_gate(&self, candidate: &Candidate, match_gate: f64) -> bool {
         !candidate.nis.is_nan() && candidate.nis < match_gate
+    }
+
+    /// Whether tentative landmarks are confirmed by track score (a clutter density and the
+    /// sensor's view are known) rather than by hit count.
+    pub fn scores_tracks(&self) -> bool {
+        self.clutter_density > 0.0 && self.view.is_some()
+    }
+
+    /// The track-score contribution of matching a tentative landmark.
+    pub fn hit_llr(&self, candidate: &Candidate) -> f64 {
+        self.log_likelihood_ratio(1, candidate.log_det_s, candidate.nis)
     }
 
     /// With a clutter density set: whether `k` pairings with joint innovation statistics

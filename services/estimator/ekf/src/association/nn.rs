@@ -42,6 +42,9 @@ impl Ekf {
                 Some(c) => {
                     taken.push(c.landmark_id);
                     if self.provisional.is_tentative(c.landmark_id) {
+                        if config.scores_tracks() {
+                            self.provisional.record_hit(c.landmark_id, config.hit_llr(c));
+                        }
                         Fate::Confirming {
                             landmark_id: c.landmark_id,
                             nis: c.nis,

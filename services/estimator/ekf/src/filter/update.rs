@@ -191,7 +191,22 @@ impl Ekf {
                     self.provisional.matched(*landmark_id);
                 }
             }
-            for id in self.provisional.end_scan(&config.provisional) {
+            let failed = match config.view {
+                Some(view) if config.scores_tracks() => {
+                    let miss_llr = (1.0 - config.detection_probability).max(1e-12).ln();
+                    let in_view: std::collections::HashSet<u32> = self
+                        .provisional
+                        .ids()
+                        .filter(|&id| self.in_view(id, &view))
+                        .collect();
+                    self.provisional
+                        .end_scan_scored(&config.provisional.score, miss_llr, |id| {
+                            in_view.contains(&id)
+                        })
+                }
+                _ => self.provisional.end_scan(&config.provisional),
+            };
+            for id in failed {
                 if self.state.remove_landmark(id) {
                     self.counters.landmarks_removed += 1;
                 }
