@@ -169,6 +169,7 @@ impl Estimator {
         ekf.reacquire_votes = s.reacquire_votes.iter().copied().collect();
         ekf.misses_in_view = s.misses_in_view.iter().copied().collect();
         ekf.reacquire_votes_this_scan.clear();
+        ekf.reacquire_held_this_scan.clear();
         Ok(Self {
             ekf,
             last_stamp_ns: snapshot.last_stamp_ns,

@@ -148,6 +148,7 @@ impl Ekf {
                 c
             })
             .collect();
+        let compatible = self.withhold_ambiguous_reacquisitions(compatible, config);
         let m = observations.len();
         let joint_gates = (0..=m)
             .map(|k| {
@@ -249,11 +250,84 @@ impl Ekf {
         }
         // Unpaired observations far from every landmark start new ones (after the updates, so
         // they are placed from the corrected pose).
-        for (i, o) in observations.iter().enumerate() {
-            if assignment[i].is_none() && all[i].iter().all(|c| c.nis > new_gate) {
-                fates[i] = self.start_landmark(o);
-            }
+        let mut starts: Vec<usize> = (0..m)
+            .filter(|&i| assignment[i].is_none() && all[i].iter().all(|c| c.nis > new_gate))
+            .collect();
+        if config.clutter_density > 0.0 {
+            starts = self.without_confusable_starts(observations, starts, new_gate);
+        }
+        for i in starts {
+            fates[i] = self.start_landmark(&observations[i]);
         }
         fates
+    }
+}
+
+impl Ekf {
+    /// With a clutter density: a long-unseen landmark that more than one observation of the
+    /// scan fits is left out of this scan. Re-acquiring a landmark closes a loop, when the
+    /// robot's uncertainty makes the gates wide and clutter falls into them often; matching
+    /// the wrong one of two candidates then pulls the whole map off. Clutter is drawn afresh
+    /// every scan, so a later scan usually offers the landmark's own detection alone.
+    fn withhold_ambiguous_reacquisitions(
+        &mut self,
+        mut compatible: Vec<Vec<Candidate>>,
+        config: &AssociationConfig,
+    ) -> Vec<Vec<Candidate>> {
+        if config.clutter_density <= 0.0 {
+            return compatible;
+        }
+        let mut fits: std::collections::BTreeMap<u32, usize> = Default::default();
+        for c in compatible.iter().flatten() {
+            if self.is_long_unseen(c.landmark_id) {
+                *fits.entry(c.landmark_id).or_default() += 1;
+            }
+        }
+        let held: Vec<u32> = fits
+            .into_iter()
+            .filter_map(|(id, n)| (n > 1).then_some(id))
+            .collect();
+        if !held.is_empty() {
+            for list in &mut compatible {
+                list.retain(|c| !held.contains(&c.landmark_id));
+            }
+            self.reacquire_held_this_scan.extend(held);
+        }
+        compatible
+    }
+
+    /// Drops the new-landmark detections that another one of the same scan could be the same
+    /// landmark as (Mahalanobis² of their map positions inside `gate`). A landmark gives one
+    /// detection per scan, so of two such at least one is clutter, and starting both leaves
+    /// the next scans to pick between them, now and then the wrong one; with neither started,
+    /// the landmark's next detection starts it alone.
+    fn without_confusable_starts(
+        &self,
+        observations: &[Observation],
+        starts: Vec<usize>,
+        gate: f64,
+    ) -> Vec<usize> {
+        let pose = self.state.pose();
+        let r = self.measurement_cov();
+        let placed: Vec<_> = starts
+            .iter()
+            .map(|&i| {
+                let init = self.config.sensor.initialise(&pose, &observations[i].z);
+                let cov = init.jac_measurement * r * init.jac_measurement.transpose();
+                (init.position, cov)
+            })
+            .collect();
+        let confusable = |a: usize, b: usize| {
+            let (pa, ca) = &placed[a];
+            let (pb, cb) = &placed[b];
+            let d = pa - pb;
+            (ca + cb)
+                .try_inverse()
+                .is_some_and(|inv| d.dot(&(inv * d)) < gate)
+        };
+        (0..starts.len())
+            .filter(|&a| !(0..starts.len()).any(|b| b != a && confusable(a, b)))
+            .map(|a| starts[a])
+            .collect()
     }
 }

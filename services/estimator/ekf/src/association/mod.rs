@@ -13,6 +13,7 @@
 //! wrapped in every comparison. New landmarks start tentative (see [`provisional`]).
 
 mod candidates;
+mod confirmation;
 pub mod expiry;
 mod jcbb;
 mod nn;

@@ -43,7 +43,8 @@ impl Ekf {
                     taken.push(c.landmark_id);
                     if self.provisional.is_tentative(c.landmark_id) {
                         if config.scores_tracks() {
-                            self.provisional.record_hit(c.landmark_id, config.hit_llr(c));
+                            self.provisional
+                                .record_hit(c.landmark_id, config.hit_llr(c));
                         }
                         Fate::Confirming {
                             landmark_id: c.landmark_id,

@@ -160,6 +160,9 @@ pub struct Ekf {
     /// matched; enough of them in a row and it is matched like any other.
     pub(crate) reacquire_votes: std::collections::HashMap<u32, u32>,
     pub(crate) reacquire_votes_this_scan: Vec<u32>,
+    /// Long-unseen landmarks withheld from this scan's association because more than one
+    /// observation fits them: their votes are kept, neither counted nor reset.
+    pub(crate) reacquire_held_this_scan: Vec<u32>,
     /// Consecutive scans each confirmed landmark went unseen while surely in view.
     pub(crate) misses_in_view: std::collections::HashMap<u32, u32>,
     /// Heading rate of the last prediction (for the time-stamp jitter term of R).
@@ -194,6 +197,7 @@ impl Ekf {
             reacquire_votes: std::collections::HashMap::new(),
             misses_in_view: std::collections::HashMap::new(),
             reacquire_votes_this_scan: Vec::new(),
+            reacquire_held_this_scan: Vec::new(),
             heading_rate_radps: 0.0,
         }
     }
@@ -253,10 +257,14 @@ impl Ekf {
 
     /// Whether matching `id` now would re-acquire it after a long absence.
     pub(crate) fn is_reacquisition(&self, id: u32) -> bool {
-        let last = self.last_matched_scan.get(&id).copied().unwrap_or(0);
         let votes = self.reacquire_votes.get(&id).copied().unwrap_or(0);
+        self.is_long_unseen(id) && votes < self.association.reacquire_votes
+    }
+
+    /// Whether `id` has not been matched for `reacquire_after_scans` scans (votes aside).
+    pub(crate) fn is_long_unseen(&self, id: u32) -> bool {
+        let last = self.last_matched_scan.get(&id).copied().unwrap_or(0);
         self.scans_seen.saturating_sub(last) > self.association.reacquire_after_scans
-            && votes < self.association.reacquire_votes
     }
 
     /// Whether a landmark of the state is confirmed (not tentative).

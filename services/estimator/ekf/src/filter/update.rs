@@ -144,6 +144,7 @@ impl Ekf {
     pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<Fate> {
         let config = self.association;
         self.reacquire_votes_this_scan.clear();
+        self.reacquire_held_this_scan.clear();
         let fates: Vec<Fate> = match config.method {
             AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self
                 .update_batch(observations)
@@ -168,7 +169,9 @@ impl Ekf {
         self.scans_seen += 1;
         // Votes count only in consecutive scans.
         let voted = std::mem::take(&mut self.reacquire_votes_this_scan);
-        self.reacquire_votes.retain(|id, _| voted.contains(id));
+        let held = std::mem::take(&mut self.reacquire_held_this_scan);
+        self.reacquire_votes
+            .retain(|id, _| voted.contains(id) || held.contains(id));
         for id in voted {
             *self.reacquire_votes.entry(id).or_default() += 1;
         }
@@ -185,32 +188,7 @@ impl Ekf {
             && config.provisional.enabled
             && self.mode != Mode::Localization
         {
-            for f in &fates {
-                if let Fate::Matched { landmark_id, .. } | Fate::Confirming { landmark_id, .. } = f
-                {
-                    self.provisional.matched(*landmark_id);
-                }
-            }
-            let failed = match config.view {
-                Some(view) if config.scores_tracks() => {
-                    let miss_llr = (1.0 - config.detection_probability).max(1e-12).ln();
-                    let in_view: std::collections::HashSet<u32> = self
-                        .provisional
-                        .ids()
-                        .filter(|&id| self.in_view(id, &view))
-                        .collect();
-                    self.provisional
-                        .end_scan_scored(&config.provisional.score, miss_llr, |id| {
-                            in_view.contains(&id)
-                        })
-                }
-                _ => self.provisional.end_scan(&config.provisional),
-            };
-            for id in failed {
-                if self.state.remove_landmark(id) {
-                    self.counters.landmarks_removed += 1;
-                }
-            }
+            self.end_tentative_scan(&fates, &config);
             self.expire_unseen(&fates, &config);
         }
         fates
