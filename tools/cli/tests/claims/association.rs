@@ -1,7 +1,6 @@
 //! Unknown association on `sim:loop` with clutter (2 per scan, Poisson), 10 % missed
-//! detections and hidden ids, over 20 seeds: JCBB's pooled precision and recall.
-//! (The issue also asks for no spurious or duplicate landmark in any seed; the measured counts
-//! are printed, and that target is not met yet.)
+//! detections and hidden ids, over 20 seeds: JCBB's pooled precision and recall, and no
+//! spurious or duplicate landmark in the final map of any seed (nn is printed beside it).
 
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
@@ -15,7 +14,7 @@ fn jcbb_precision_and_recall_in_clutter() {
     scenario.sensor.hide_ids = true;
     for method in [AssociationMethod::Jcbb, AssociationMethod::NearestNeighbor] {
         let (mut true_matches, mut false_matches, mut missed) = (0, 0, 0);
-        let (mut spurious, mut duplicates) = (0, 0);
+        let (mut spurious, mut duplicates, mut bad_seeds) = (0, 0, Vec::new());
         for seed in 0..20 {
             let options = EvalOptions {
                 association: scenario.association_config(method),
@@ -35,15 +34,22 @@ fn jcbb_precision_and_recall_in_clutter() {
             missed += a.missed_matches;
             spurious += a.spurious_landmarks;
             duplicates += a.duplicate_landmarks;
+            if a.spurious_landmarks + a.duplicate_landmarks > 0 {
+                bad_seeds.push(seed);
+            }
         }
         let precision = true_matches as f64 / (true_matches + false_matches) as f64;
         let recall = true_matches as f64 / (true_matches + missed) as f64;
         eprintln!(
-            "{method}: precision {precision:.4}, recall {recall:.4}, spurious {spurious}, duplicates {duplicates} over 20 seeds"
+            "{method}: precision {precision:.4}, recall {recall:.4}, spurious {spurious}, duplicates {duplicates} over 20 seeds (seeds with either: {bad_seeds:?})"
         );
         if method == AssociationMethod::Jcbb {
             assert!(precision >= 0.99, "jcbb precision {precision}");
             assert!(recall >= 0.95, "jcbb recall {recall}");
+            assert!(
+                bad_seeds.is_empty(),
+                "jcbb: {spurious} spurious and {duplicates} duplicate landmarks in seeds {bad_seeds:?}"
+            );
         }
     }
 }
