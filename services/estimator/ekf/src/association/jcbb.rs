@@ -189,30 +189,31 @@ impl Ekf {
             };
             loop {
                 let full = ratio(&search);
-                // The pairing with the least margin over its threshold goes first.
-                let mut weakest: Option<(usize, f64)> = None;
+                // The pairing with the least margin over the threshold goes first; a
+                // re-acquisition always (it is matched only once votes have accumulated).
+                let mut weakest: Option<(usize, f64, f64)> = None;
                 for i in 0..m {
                     let Some(k) = search.current[i] else { continue };
+                    search.current[i] = None;
+                    let gain = full - ratio(&search);
+                    search.current[i] = Some(k);
                     let reacquire = search
                         .ekf
                         .is_reacquisition(search.compatible[i][k].landmark_id);
-                    search.current[i] = None;
-                    let margin = full - ratio(&search) - config.ratio_threshold(reacquire);
-                    search.current[i] = Some(k);
-                    if weakest.is_none_or(|(_, g)| margin < g) {
-                        weakest = Some((i, margin));
+                    let margin = if reacquire {
+                        f64::NEG_INFINITY
+                    } else {
+                        gain - config.ratio_threshold()
+                    };
+                    if weakest.is_none_or(|(_, g, _)| margin < g) {
+                        weakest = Some((i, margin, gain));
                     }
                 }
                 match weakest {
-                    Some((i, margin)) if margin <= 0.0 => {
-                        // A re-acquisition that would pass the ordinary threshold is a vote.
+                    Some((i, margin, gain)) if margin <= 0.0 => {
                         if let Some(k) = search.current[i] {
                             let id = search.compatible[i][k].landmark_id;
-                            if search.ekf.is_reacquisition(id)
-                                && margin + config.ratio_threshold(true)
-                                    - config.ratio_threshold(false)
-                                    > 0.0
-                            {
+                            if search.ekf.is_reacquisition(id) && gain > config.ratio_threshold() {
                                 votes.push(id);
                             }
                         }

@@ -91,12 +91,16 @@ pub struct AssociationConfig {
     pub detection_probability: f64,
     /// How much likelier than clutter a match must be (with `clutter_density`).
     pub min_likelihood_ratio: f64,
-    /// The same for a landmark not matched for `reacquire_after_scans` scans: re-acquiring a
-    /// landmark after a long absence (closing a loop) is where a false match does most harm.
-    pub reacquire_likelihood_ratio: f64,
+    /// A landmark not matched for `reacquire_after_scans` scans is re-acquired (a loop closing,
+    /// where a false match does most harm) only once `reacquire_votes` consecutive scans have
+    /// voted for it (a pairing likelier than clutter), never on one scan's evidence.
     pub reacquire_after_scans: u64,
     /// Consecutive scans a re-acquisition must be seen in before it is matched.
     pub reacquire_votes: u32,
+    /// Iterations of the iterated update a re-acquisition is fused with (with a clutter
+    /// density; see `nn::fuse_associated`).
+    #[serde(default = "default_reacquire_update_iterations")]
+    pub reacquire_update_iterations: u32,
     pub provisional: ProvisionalConfig,
     /// The sensor's view: with it, confirmed landmarks missed `expire_after_misses` scans in a
     /// row while surely in view are removed (see [`expiry`]); `None` turns that off.
@@ -104,6 +108,10 @@ pub struct AssociationConfig {
     pub view: Option<SensorView>,
     #[serde(default = "default_expire_after_misses")]
     pub expire_after_misses: u32,
+}
+
+fn default_reacquire_update_iterations() -> u32 {
+    10
 }
 
 fn default_expire_after_misses() -> u32 {
@@ -122,9 +130,9 @@ impl Default for AssociationConfig {
             clutter_density: 0.0,
             detection_probability: 1.0,
             min_likelihood_ratio: 1.0,
-            reacquire_likelihood_ratio: 10.0,
             reacquire_after_scans: 25,
             reacquire_votes: 3,
+            reacquire_update_iterations: default_reacquire_update_iterations(),
             provisional: ProvisionalConfig::default(),
             view: None,
             expire_after_misses: expiry::DEFAULT_EXPIRE_AFTER_MISSES,
@@ -159,14 +167,17 @@ impl AssociationConfig {
         self.clutter_density > 0.0 && self.view.is_some()
     }
 
-    /// The track-score contribution of matching a tentative landmark.
+    /// The track-score contribution of matching a tentative landmark, `ln(P_D N(ν; 0, S)/λ)`:
+    /// "a landmark, detected" against "clutter" (no landmark there to miss).
     pub fn hit_llr(&self, candidate: &Candidate) -> f64 {
         self.log_likelihood_ratio(1, candidate.log_det_s, candidate.nis)
+            + self.miss_probability_ln()
     }
 
     /// With a clutter density set: whether `k` pairings with joint innovation statistics
     /// (`log_det_s`, `nis`) are at least `min_likelihood_ratio` times likelier to be the
-    /// landmarks than clutter: `P_Dᵏ N(ν; 0, S) / densityᵏ`. Without a density, always.
+    /// landmarks than clutter (see [`Self::log_likelihood_ratio`]); a re-acquisition never is
+    /// (it needs votes). Without a density, always.
     pub fn likelier_than_clutter(
         &self,
         k: usize,
@@ -177,19 +188,28 @@ impl AssociationConfig {
         if self.clutter_density <= 0.0 || k == 0 {
             return true;
         }
-        self.log_likelihood_ratio(k, log_det_s, nis) > self.ratio_threshold(reacquire)
+        !reacquire && self.log_likelihood_ratio(k, log_det_s, nis) > self.ratio_threshold()
+    }
+
+    /// With a clutter density set: whether one pairing is a vote for re-acquiring its
+    /// landmark (`min_likelihood_ratio` times likelier than clutter).
+    pub fn is_vote(&self, log_det_s: f64, nis: f64) -> bool {
+        self.log_likelihood_ratio(1, log_det_s, nis) > self.ratio_threshold()
     }
 
     /// ln of the likelihood ratio a pairing must beat.
-    pub fn ratio_threshold(&self, reacquire: bool) -> f64 {
-        if reacquire {
-            self.reacquire_likelihood_ratio.ln()
-        } else {
-            self.min_likelihood_ratio.ln()
-        }
+    pub fn ratio_threshold(&self) -> f64 {
+        self.min_likelihood_ratio.ln()
     }
 
-    /// ln of `P_Dᵏ N(ν; 0, S) / densityᵏ` (needs a clutter density).
+    /// ln(1 − P_D).
+    fn miss_probability_ln(&self) -> f64 {
+        (1.0 - self.detection_probability).max(1e-12).ln()
+    }
+
+    /// ln of `(P_D N(ν; 0, S))ᵏ / ((1 − P_D) density)ᵏ` (needs a clutter density): the
+    /// landmarks detected, against the landmarks (predicted in view, or they would not be
+    /// candidates) missed and the detections clutter.
     pub fn log_likelihood_ratio(&self, k: usize, log_det_s: f64, nis: f64) -> f64 {
         let k = k as f64;
         k * self.detection_probability.max(1e-12).ln()
@@ -197,6 +217,7 @@ impl AssociationConfig {
             - 0.5 * log_det_s
             - 0.5 * nis
             - k * self.clutter_density.ln()
+            - k * self.miss_probability_ln()
     }
 }
 

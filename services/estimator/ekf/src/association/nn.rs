@@ -20,8 +20,10 @@ impl Ekf {
         for o in observations {
             let candidates = self.association_candidates(&o.z, &taken);
             for c in &candidates {
-                let ordinary = config.likelier_than_clutter(1, c.log_det_s, c.nis, false);
-                if config.in_gate(c, match_gate) && ordinary && self.is_reacquisition(c.landmark_id)
+                if config.clutter_density > 0.0
+                    && config.in_gate(c, match_gate)
+                    && self.is_reacquisition(c.landmark_id)
+                    && config.is_vote(c.log_det_s, c.nis)
                 {
                     self.reacquire_votes_this_scan.push(c.landmark_id);
                 }
@@ -65,11 +67,24 @@ impl Ekf {
     }
 
     /// Fuses an observation with the landmark it was associated with.
+    /// With a clutter model, a re-acquisition (a landmark long unseen: a loop closing) is
+    /// fused with the iterated update: the prior is then far off, and one linearisation there
+    /// leaves the robot and the landmark inconsistent with P, so the landmark's next detections
+    /// fall outside the gate.
     pub(crate) fn fuse_associated(&mut self, landmark_id: u32, o: &Observation) -> Fate {
-        let outcome = self.update(&Observation {
+        let observation = Observation {
             landmark_id,
             z: o.z,
-        });
+        };
+        let config = self.association;
+        let outcome = if config.clutter_density > 0.0 && self.is_long_unseen(landmark_id) {
+            let iterations = config
+                .reacquire_update_iterations
+                .max(self.config.update_iterations);
+            self.update_iterated(&observation, iterations)
+        } else {
+            self.update(&observation)
+        };
         super::fate_of(outcome, landmark_id)
     }
 

@@ -58,8 +58,28 @@ impl Ekf {
         }
     }
 
+    /// [`Ekf::update`] with `iterations` of the iterated update (1: the plain EKF) in place of
+    /// the configured number.
+    pub(crate) fn update_iterated(
+        &mut self,
+        observation: &Observation,
+        iterations: u32,
+    ) -> UpdateOutcome {
+        let outcome = self.update_uncounted_with(observation, iterations);
+        self.count_outcome(outcome);
+        outcome
+    }
+
     /// [`Ekf::update`] without touching the counters.
     pub(crate) fn update_uncounted(&mut self, observation: &Observation) -> UpdateOutcome {
+        self.update_uncounted_with(observation, self.config.update_iterations)
+    }
+
+    fn update_uncounted_with(
+        &mut self,
+        observation: &Observation,
+        iterations: u32,
+    ) -> UpdateOutcome {
         let z = observation.z.as_vector();
         if !(z.iter().all(|v| v.is_finite()) && z[0] > 0.0) {
             return UpdateOutcome::Degenerate;
@@ -70,10 +90,11 @@ impl Ekf {
         match self.mode {
             Mode::Localization => match self.fixed_map.get(id).copied() {
                 None => UpdateOutcome::UnknownLandmark,
-                Some(landmark) if self.config.update_iterations > 1 => self.iterated_update(
+                Some(landmark) if iterations > 1 => self.iterated_update(
                     &z,
                     Target::Fixed(landmark.position_m, landmark.cov_m2),
                     &r,
+                    iterations,
                 ),
                 Some(landmark) => match self.config.sensor.predict(&pose, &landmark.position_m) {
                     Some(pred) => {
@@ -91,8 +112,8 @@ impl Ekf {
                 },
             },
             Mode::Slam | Mode::PriorSlam => match self.state.landmark_index(id) {
-                Some(index) if self.config.update_iterations > 1 => {
-                    self.iterated_update(&z, Target::State(index), &r)
+                Some(index) if iterations > 1 => {
+                    self.iterated_update(&z, Target::State(index), &r, iterations)
                 }
                 Some(index) => {
                     let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
@@ -119,9 +140,9 @@ impl Ekf {
         z: &Vector2<f64>,
         target: Target,
         r: &Matrix2<f64>,
+        iterations: u32,
     ) -> UpdateOutcome {
         self.flush_downdates();
-        let iterations = self.config.update_iterations;
         let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
             return UpdateOutcome::Degenerate;
         };
