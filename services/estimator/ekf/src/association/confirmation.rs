@@ -21,12 +21,10 @@ impl Ekf {
                     .ids()
                     .filter(|&id| self.in_view(id, &view))
                     .collect();
-                let failed =
-                    self.provisional
-                        .end_scan_scored(&config.provisional.score, miss_llr, |id| {
-                            in_view.contains(&id)
-                        });
-                failed
+                self.provisional
+                    .end_scan_scored(&config.provisional.score, miss_llr, |id| {
+                        in_view.contains(&id)
+                    })
             }
             _ => self.provisional.end_scan(&config.provisional),
         };
