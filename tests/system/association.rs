@@ -4,12 +4,11 @@
 //! same association figures as `kalmap eval` over the same seed (the group is bit-exact with
 //! eval, so the counts must be equal, not close).
 //!
-//! Known difference, not hidden here: a scan that is due but saw nothing reaches the filter in
-//! `kalmap eval` (it ages tentative landmarks) but arrives at the estimator as an empty scan,
-//! which it cannot tell from a clock tick and skips. Which clutter observations start a
-//! tentative landmark, are ambiguous or vote for one can therefore differ; the matches, the
-//! final map's spurious and duplicate landmarks, precision and recall are compared exactly,
-//! `landmarks_created`, `ambiguous` and the confirmation votes are printed.
+//! A scan that is due but saw nothing reaches the filter in `kalmap eval` but arrives at the
+//! estimator as an empty scan, which it cannot tell from a clock tick and skips. With a
+//! clutter model (the track score) the filter ignores empty scans, so here every figure is
+//! compared exactly, the tentative landmarks' too (`landmarks_created`, `ambiguous` and the
+//! confirmation votes).
 
 use super::support::{Domain, GroupSpec, Proc, read, start_group, topic};
 use kalmap_cli::eval::{EvalOptions, run};
@@ -29,7 +28,7 @@ fn group_association_figures_equal_eval_with_hidden_ids_and_clutter() {
     let file = domain.path("cluttered-loop.toml");
     std::fs::write(&file, scenario.to_toml().expect("toml")).expect("scenario file");
     let dataset = format!("sim:{}", file.display());
-    let seed = 19; // its eval ends with a duplicate and 3 % false matches: no figure is trivial
+    let seed = 19; // false, missed and ambiguous matches, votes on clutter: no figure is trivial
     let mut group = start_group(
         &domain,
         &GroupSpec {
@@ -107,6 +106,14 @@ fn group_association_figures_equal_eval_with_hidden_ids_and_clutter() {
     assert_eq!(
         [a.spurious_landmarks as u64, a.duplicate_landmarks as u64],
         [last.spurious_landmarks, last.duplicate_landmarks]
+    );
+    assert_eq!(
+        [a.landmarks_created, a.ambiguous],
+        [last.landmarks_created, last.ambiguous]
+    );
+    assert_eq!(
+        [a.confirmations, a.false_confirmations],
+        [last.confirmations, last.false_confirmations]
     );
     assert_eq!(a.precision.to_bits(), last.precision.to_bits());
     assert_eq!(a.recall.to_bits(), last.recall.to_bits());

@@ -162,8 +162,16 @@ impl Ekf {
     /// Associates and fuses a scan with the configured association (with `known`, one
     /// observation at a time or folded into one batch, see [`ScanUpdate`]); with provisional
     /// landmarks on, ends the scan for the tentative ones (removing those that failed).
+    ///
+    /// Under the track score an empty scan changes nothing: downstream of the sensor process
+    /// an empty scan cannot be told from a clock tick, so the estimator process never sees
+    /// one, and `kalmap eval` must not count it as a chance either (their association figures
+    /// are compared exactly).
     pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<Fate> {
         let config = self.association;
+        if observations.is_empty() && config.scores_tracks() {
+            return Vec::new();
+        }
         self.reacquire_votes_this_scan.clear();
         self.reacquire_held_this_scan.clear();
         let fates: Vec<Fate> = match config.method {
