@@ -2,6 +2,7 @@
 
 mod association;
 mod batch;
+mod clutter_association;
 mod common;
 mod dense_reference;
 mod iterated;
