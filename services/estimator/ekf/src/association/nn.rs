@@ -20,11 +20,10 @@ impl Ekf {
         for o in observations {
             let candidates = self.association_candidates(&o.z, &taken);
             for c in &candidates {
-                if config.clutter_density > 0.0
-                    && config.in_gate(c, match_gate)
-                    && self.is_reacquisition(c.landmark_id)
-                    && config.is_vote(c.log_det_s, c.nis)
-                {
+                // (Without a clutter density every gated candidate votes, and votes change
+                // nothing.)
+                let vote = config.clutter_density <= 0.0 || config.is_vote(c.log_det_s, c.nis);
+                if vote && config.in_gate(c, match_gate) && self.is_reacquisition(c.landmark_id) {
                     self.reacquire_votes_this_scan.push(c.landmark_id);
                 }
             }
