@@ -206,6 +206,7 @@ impl Estimator {
             .collect();
         ekf.heading_rate_radps = s.heading_rate_radps;
         ekf.reacquire_votes_this_scan.clear();
+        ekf.reacquire_held_this_scan.clear();
         Ok(Self {
             ekf,
             last_stamp_ns: snapshot.last_stamp_ns,

@@ -58,8 +58,28 @@ impl Ekf {
         }
     }
 
+    /// [`Ekf::update`] with `iterations` of the iterated update (1: the plain EKF) in place of
+    /// the configured number.
+    pub(crate) fn update_iterated(
+        &mut self,
+        observation: &Observation,
+        iterations: u32,
+    ) -> UpdateOutcome {
+        let outcome = self.update_uncounted_with(observation, iterations);
+        self.count_outcome(outcome);
+        outcome
+    }
+
     /// [`Ekf::update`] without touching the counters.
     pub(crate) fn update_uncounted(&mut self, observation: &Observation) -> UpdateOutcome {
+        self.update_uncounted_with(observation, self.config.update_iterations)
+    }
+
+    fn update_uncounted_with(
+        &mut self,
+        observation: &Observation,
+        iterations: u32,
+    ) -> UpdateOutcome {
         let z = observation.z.as_vector();
         if !(z.iter().all(|v| v.is_finite()) && z[0] > 0.0) {
             return UpdateOutcome::Degenerate;
@@ -70,10 +90,11 @@ impl Ekf {
         match self.mode {
             Mode::Localization => match self.fixed_map.get(id).copied() {
                 None => UpdateOutcome::UnknownLandmark,
-                Some(landmark) if self.config.update_iterations > 1 => self.iterated_update(
+                Some(landmark) if iterations > 1 => self.iterated_update(
                     &z,
                     Target::Fixed(landmark.position_m, landmark.cov_m2),
                     &r,
+                    iterations,
                 ),
                 Some(landmark) => match self.config.sensor.predict(&pose, &landmark.position_m) {
                     Some(pred) => {
@@ -91,8 +112,8 @@ impl Ekf {
                 },
             },
             Mode::Slam | Mode::PriorSlam => match self.state.landmark_index(id) {
-                Some(index) if self.config.update_iterations > 1 => {
-                    self.iterated_update(&z, Target::State(index), &r)
+                Some(index) if iterations > 1 => {
+                    self.iterated_update(&z, Target::State(index), &r, iterations)
                 }
                 Some(index) => {
                     let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
@@ -134,9 +155,9 @@ impl Ekf {
         z: &Vector2<f64>,
         target: Target,
         r: &Matrix2<f64>,
+        iterations: u32,
     ) -> UpdateOutcome {
         self.flush_downdates();
-        let iterations = self.config.update_iterations;
         let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
             return UpdateOutcome::Degenerate;
         };
@@ -156,9 +177,18 @@ impl Ekf {
     /// Associates and fuses a scan with the configured association (with `known`, one
     /// observation at a time or folded into one batch, see [`ScanUpdate`]); with provisional
     /// landmarks on, ends the scan for the tentative ones (removing those that failed).
+    ///
+    /// Under the track score an empty scan changes nothing: downstream of the sensor process
+    /// an empty scan cannot be told from a clock tick, so the estimator process never sees
+    /// one, and `kalmap eval` must not count it as a chance either (their association figures
+    /// are compared exactly).
     pub fn update_scan(&mut self, observations: &[Observation]) -> Vec<Fate> {
         let config = self.association;
+        if observations.is_empty() && config.scores_tracks() {
+            return Vec::new();
+        }
         self.reacquire_votes_this_scan.clear();
+        self.reacquire_held_this_scan.clear();
         let fates: Vec<Fate> = match config.method {
             AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self
                 .update_batch(observations)
@@ -183,7 +213,9 @@ impl Ekf {
         self.scans_seen += 1;
         // Votes count only in consecutive scans.
         let voted = std::mem::take(&mut self.reacquire_votes_this_scan);
-        self.reacquire_votes.retain(|id, _| voted.contains(id));
+        let held = std::mem::take(&mut self.reacquire_held_this_scan);
+        self.reacquire_votes
+            .retain(|id, _| voted.contains(id) || held.contains(id));
         for id in voted {
             *self.reacquire_votes.entry(id).or_default() += 1;
         }
@@ -200,18 +232,7 @@ impl Ekf {
             && config.provisional.enabled
             && self.mode != Mode::Localization
         {
-            for f in &fates {
-                if let Fate::Matched { landmark_id, .. } | Fate::Confirming { landmark_id, .. } = f
-                {
-                    self.provisional.matched(*landmark_id);
-                }
-            }
-            for id in self.provisional.end_scan(&config.provisional) {
-                self.first_estimates.landmarks.remove(&id);
-                if self.state.remove_landmark(id) {
-                    self.counters.landmarks_removed += 1;
-                }
-            }
+            self.end_tentative_scan(&fates, &config);
             self.expire_unseen(&fates, &config);
         }
         fates
