@@ -5,7 +5,11 @@
 //! them element by element in their order, so it equals the separate passes bit for bit; rank 2m
 //! of a batch (m observations linearised together) goes through a blocked matrix product
 //! (nalgebra's `gemm`, which calls `matrixmultiply` with runtime SIMD dispatch) column panel by
-//! column panel.
+//! column panel. On x86-64 the sequence runs in an AVX-512 kernel written with intrinsics
+//! ([`avx512`]), else the generic kernel compiled for AVX2 or the baseline.
+
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 
 use crate::covariance::SymmetricCov;
 use nalgebra::{DMatrixView, DMatrixViewMut};
@@ -71,7 +75,7 @@ pub(crate) fn rank2_sequence(p: &mut SymmetricCov, terms: Rank2Terms<'_>) {
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has the feature (checked just above).
-            return unsafe { sequence_avx512(data, cap, &terms) };
+            return unsafe { avx512::sequence(data, cap, &terms) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: as above.
@@ -79,12 +83,6 @@ pub(crate) fn rank2_sequence(p: &mut SymmetricCov, terms: Rank2Terms<'_>) {
         }
     }
     sequence_kernel::<2>(data, cap, &terms);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn sequence_avx512(data: &mut [f64], cap: usize, terms: &Rank2Terms<'_>) {
-    sequence_kernel::<2>(data, cap, terms);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -262,42 +260,61 @@ mod tests {
         assert!((p.to_dense() - expected).abs().max() < 1e-12);
     }
 
+    type Kernel = fn(&mut [f64], usize, &Rank2Terms<'_>);
+
     #[test]
     fn a_sequence_equals_its_terms_one_by_one_bit_for_bit() {
-        let m = 5;
-        for n in [1, 7, 37, 64] {
-            let mut p = spd(n);
-            let mut reference = p.clone();
-            let col = |s: usize| {
-                (0..n * m)
-                    .map(|i| (((i * s) % 13) as f64 - 6.0) * 0.037)
-                    .collect::<Vec<_>>()
-            };
-            let (a, b, va, vb) = (col(3), col(5), col(7), col(11));
-            for k in 0..m {
-                let o = k * n;
-                for j in 0..n {
-                    for i in j..n {
-                        let x = reference.get(i, j);
-                        reference.set(i, j, x - (a[o + i] * va[o + j] + b[o + i] * vb[o + j]));
+        // Every remainder of the kernels: sweeps of 3, 2 and 1 terms (m), a last group and a
+        // partial vector of rows (n), and spare capacity.
+        for m in 1..=7 {
+            for n in [1, 3, 4, 7, 8, 9, 37, 64, 131] {
+                let mut p = spd(n);
+                let mut reference = p.clone();
+                let col = |s: usize| {
+                    (0..n * m)
+                        .map(|i| (((i * s) % 13) as f64 - 6.0) * 0.037)
+                        .collect::<Vec<_>>()
+                };
+                let (a, b, va, vb) = (col(3), col(5), col(7), col(11));
+                for k in 0..m {
+                    let o = k * n;
+                    for j in 0..n {
+                        for i in j..n {
+                            let x = reference.get(i, j);
+                            reference.set(i, j, x - (a[o + i] * va[o + j] + b[o + i] * vb[o + j]));
+                        }
                     }
                 }
+                let terms = Rank2Terms {
+                    n,
+                    m,
+                    a: &a,
+                    b: &b,
+                    va: &va,
+                    vb: &vb,
+                };
+                // Every kernel this CPU can run, and the one it dispatches to.
+                let mut kernels: Vec<(&str, Kernel)> = vec![("baseline", sequence_kernel::<2>)];
+                #[cfg(target_arch = "x86_64")]
+                {
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        // SAFETY: the CPU has AVX2.
+                        kernels.push(("avx2", |d, c, t| unsafe { sequence_avx2(d, c, t) }));
+                    }
+                    if std::arch::is_x86_feature_detected!("avx512f") {
+                        // SAFETY: the CPU has AVX-512F.
+                        kernels.push(("avx512", |d, c, t| unsafe { avx512::sequence(d, c, t) }));
+                    }
+                }
+                for (name, kernel) in kernels {
+                    let mut q = p.clone();
+                    let (data, cap) = q.storage_mut();
+                    kernel(data, cap, &terms);
+                    assert_eq!(q, reference, "{name} kernel, n {n}, m {m}");
+                }
+                rank2_sequence(&mut p, terms);
+                assert_eq!(p, reference, "n {n}, m {m}");
             }
-            let terms = Rank2Terms {
-                n,
-                m,
-                a: &a,
-                b: &b,
-                va: &va,
-                vb: &vb,
-            };
-            // The baseline kernel as well as the one the CPU dispatches to.
-            let mut baseline = p.clone();
-            let (data, cap) = baseline.storage_mut();
-            sequence_kernel::<2>(data, cap, &terms);
-            assert_eq!(baseline, reference, "baseline kernel, n {n}");
-            rank2_sequence(&mut p, terms);
-            assert_eq!(p, reference, "n {n}");
         }
     }
 }
