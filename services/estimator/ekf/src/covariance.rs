@@ -127,6 +127,7 @@ impl SymmetricCov {
 
     /// Adds `h0·P[:, col]` to `w0` and `h1·P[:, col]` to `w1` (full columns, length `dim`).
     /// Rows above `col` are read from row `col` (strided), the rest from the stored column.
+    #[inline]
     pub fn add_scaled_column(&self, col: usize, h0: f64, h1: f64, w0: &mut [f64], w1: &mut [f64]) {
         let cap = self.capacity;
         for i in 0..col {
@@ -141,6 +142,12 @@ impl SymmetricCov {
         }
     }
 
+    /// The raw column-major buffer and its leading dimension (element `(i, j)`, `i ≥ j`, at
+    /// `j·capacity + i`), for readers of whole rows of the triangle.
+    pub(crate) fn storage(&self) -> (&[f64], usize) {
+        (&self.data, self.capacity)
+    }
+
     /// The raw column-major buffer and its leading dimension, for blocked kernels that write the
     /// lower triangle (anything they write above the diagonal is ignored).
     pub(crate) fn storage_mut(&mut self) -> (&mut [f64], usize) {
@@ -149,6 +156,7 @@ impl SymmetricCov {
 
     /// Adds `P[:, col..col+2] · hᵀ` to `(w0, w1)`: `w_a += Σ_c h[a][c] P[:, col + c]` for a
     /// landmark's two columns, reading the strided part (rows above `col`) once for both.
+    #[inline]
     pub fn add_scaled_column_pair(
         &self,
         col: usize,

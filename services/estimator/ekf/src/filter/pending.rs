@@ -48,6 +48,7 @@ impl PendingDowndates {
     }
 
     /// Holds back `P −= a vaᵀ + b vbᵀ` (lower triangle, as [`downdate::rank2`]).
+    #[inline(always)]
     pub fn push(&mut self, p: &SymmetricCov, a: &[f64], b: &[f64], va: &[f64], vb: &[f64]) {
         let n = p.dim();
         assert!(a.len() == n && b.len() == n && va.len() == n && vb.len() == n);
@@ -111,25 +112,29 @@ impl PendingDowndates {
     /// Columns `cols` of P (all `dim` rows each) as the held-back downdates leave them, into
     /// `out`. Term by term over whole columns (vectorised), each element taking the terms in
     /// the order of [`Rank2Terms::apply`].
+    #[inline(always)]
     pub fn columns<const C: usize>(&self, p: &SymmetricCov, first: usize, out: &mut [Vec<f64>; C]) {
         debug_assert!(self.m == 0 || p.dim() == self.n);
         let n = p.dim();
         for v in out.iter_mut() {
             v.clear();
+            v.resize(n, 0.0);
         }
-        // Rows above `first`: row `first + c` of the stored triangle (elements (first + c, j)),
-        // read together since they share cache lines.
-        for j in 0..first {
+        // Rows above `first`: row `first + c` of the stored triangle (elements (first + c, j) at
+        // j·cap + first + c), read together since they share cache lines.
+        let (data, cap) = p.storage();
+        for (j, row) in data[first..].chunks(cap).take(first).enumerate() {
             for (c, v) in out.iter_mut().enumerate() {
-                v.push(p.get(first + c, j));
+                v[j] = row[c];
             }
         }
         for (c, v) in out.iter_mut().enumerate() {
             let col = first + c;
             // Rows first..col: row `col` of the triangle; then the stored column.
-            v.extend((first..col).map(|j| p.get(col, j)));
-            v.extend_from_slice(p.lower_column(col));
-            debug_assert_eq!(v.len(), n);
+            for (j, x) in v.iter_mut().enumerate().take(col).skip(first) {
+                *x = p.get(col, j);
+            }
+            v[col..].copy_from_slice(p.lower_column(col));
         }
         let t = self.terms();
         for k in 0..self.m {

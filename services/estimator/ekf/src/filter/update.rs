@@ -240,7 +240,41 @@ impl Ekf {
 
     /// The sparse EKF update. `jac_pose` is H's robot block, `jac_landmark` its landmark block at
     /// the given state index. Does not touch the counters.
+    ///
+    /// Its O(N) loops are compiled for AVX-512 too, and that copy runs where the CPU has it:
+    /// the same operations in the same order (Rust never fuses a multiply and an add), so the
+    /// same bits, in 8 lanes instead of 2.
     pub(crate) fn kalman_update(
+        &mut self,
+        jac_pose: Option<Matrix2x3<f64>>,
+        jac_landmark: Option<(usize, Matrix2<f64>)>,
+        nu: Vector2<f64>,
+        r: Matrix2<f64>,
+        gated: bool,
+    ) -> UpdateOutcome {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            return unsafe { self.kalman_update_avx512(jac_pose, jac_landmark, nu, r, gated) };
+        }
+        self.kalman_update_body(jac_pose, jac_landmark, nu, r, gated)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn kalman_update_avx512(
+        &mut self,
+        jac_pose: Option<Matrix2x3<f64>>,
+        jac_landmark: Option<(usize, Matrix2<f64>)>,
+        nu: Vector2<f64>,
+        r: Matrix2<f64>,
+        gated: bool,
+    ) -> UpdateOutcome {
+        self.kalman_update_body(jac_pose, jac_landmark, nu, r, gated)
+    }
+
+    #[inline(always)]
+    fn kalman_update_body(
         &mut self,
         jac_pose: Option<Matrix2x3<f64>>,
         jac_landmark: Option<(usize, Matrix2<f64>)>,
@@ -329,15 +363,16 @@ impl Ekf {
         // K = W S⁻¹; x += K ν. V = W S⁻¹ (the gain, reused for the downdate).
         let (i00, i01, i11) = (s_inv[(0, 0)], s_inv[(0, 1)], s_inv[(1, 1)]);
         let (v0, v1) = (&mut self.scratch.v0, &mut self.scratch.v1);
-        v0.clear();
-        v1.clear();
+        for v in [&mut *v0, &mut *v1] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
         let mean = self.state.mean.as_mut_slice();
-        for ((x, &a), &b) in mean.iter_mut().zip(w0.iter()).zip(w1.iter()) {
-            let k0 = a * i00 + b * i01;
-            let k1 = a * i01 + b * i11;
-            *x += k0 * nu[0] + k1 * nu[1];
-            v0.push(k0);
-            v1.push(k1);
+        let rows = mean.iter_mut().zip(w0.iter()).zip(w1.iter());
+        for (((x, &a), &b), (k0, k1)) in rows.zip(v0.iter_mut().zip(v1.iter_mut())) {
+            *k0 = a * i00 + b * i01;
+            *k1 = a * i01 + b * i11;
+            *x += *k0 * nu[0] + *k1 * nu[1];
         }
         mean[2] = wrap_angle(mean[2]);
 
