@@ -95,15 +95,7 @@ impl Ekf {
                 // No landmark's radius exceeds the one of the largest marginal, so beyond twice
                 // that (squared: 4×, exact) the test in `consider` rejects too: skip the
                 // covariance there. A NaN trace turns the shortcut off.
-                let mut largest_trace: f64 = 0.0;
-                for slot in 0..ids.len() {
-                    let trace = self.cov_diagonal_block(index(slot)).trace();
-                    largest_trace = if trace.is_nan() {
-                        f64::INFINITY
-                    } else {
-                        largest_trace.max(trace)
-                    };
-                }
+                let largest_trace = self.largest_landmark_trace();
                 let reach = base_radius + 3.0 * largest_trace.sqrt();
                 let reach_squared = 4.0 * reach * reach;
                 for (slot, &id) in ids.iter().enumerate() {

@@ -222,6 +222,16 @@ impl Ekf {
         self.pending.diagonal_block(&self.state.cov, i)
     }
 
+    /// The largest trace of a landmark's 2×2 marginal, through any held-back downdates (at
+    /// least 0; infinite if one is NaN).
+    pub(crate) fn largest_landmark_trace(&self) -> f64 {
+        self.pending.largest_block_trace(
+            &self.state.cov,
+            crate::state::POSE_DIM,
+            self.state.landmark_count(),
+        )
+    }
+
     /// Makes room for `landmarks` in the state, so initialising one up to there is O(N) (beyond
     /// it the covariance storage grows by half, an O(N²) copy).
     pub fn reserve_landmarks(&mut self, landmarks: usize) {

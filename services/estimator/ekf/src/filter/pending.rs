@@ -10,6 +10,9 @@ use super::downdate::{self, Rank2Terms};
 use crate::covariance::SymmetricCov;
 use nalgebra::Matrix2;
 
+/// Rows ahead [`PendingDowndates::columns`] prefetches when it reads a row of the triangle.
+const FETCH_AHEAD: usize = 8;
+
 /// Rank-2 downdates not yet applied to the stored P, oldest first.
 #[derive(Debug, Default)]
 pub(crate) struct PendingDowndates {
@@ -109,6 +112,32 @@ impl PendingDowndates {
         Matrix2::new(d0, s, s, d1)
     }
 
+    /// The largest trace of the 2×2 blocks at `first`, `first + 2`, … (`blocks` of them) as the
+    /// held-back downdates leave them, at least 0; infinite if any trace is NaN. Four running
+    /// maxima instead of one (a maximum is exact, so the order does not matter).
+    pub fn largest_block_trace(&self, p: &SymmetricCov, first: usize, blocks: usize) -> f64 {
+        let diagonal = |i: usize| {
+            if self.m == 0 {
+                p.get(i, i)
+            } else {
+                self.diagonal[i]
+            }
+        };
+        let mut largest = [0.0_f64; 4];
+        let mut nan = false;
+        for k in 0..blocks {
+            let i = first + 2 * k;
+            let trace = diagonal(i) + diagonal(i + 1);
+            nan |= trace.is_nan();
+            largest[k % 4] = largest[k % 4].max(trace);
+        }
+        if nan {
+            f64::INFINITY
+        } else {
+            largest.into_iter().fold(0.0, f64::max)
+        }
+    }
+
     /// Columns `cols` of P (all `dim` rows each) as the held-back downdates leave them, into
     /// `out`. Term by term over whole columns (vectorised), each element taking the terms in
     /// the order of [`Rank2Terms::apply`].
@@ -124,6 +153,15 @@ impl PendingDowndates {
         // j·cap + first + c), read together since they share cache lines.
         let (data, cap) = p.storage();
         for (j, row) in data[first..].chunks(cap).take(first).enumerate() {
+            // One cache line (and page) per row: ask for the one a few rows on early.
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a prefetch is a hint (SSE, in every x86-64): it reads nothing and cannot
+            // fault, whatever the address.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    row.as_ptr().wrapping_add(FETCH_AHEAD * cap).cast(),
+                );
+            }
             for (c, v) in out.iter_mut().enumerate() {
                 v[j] = row[c];
             }
@@ -188,6 +226,24 @@ mod tests {
         p
     }
 
+    fn largest_trace(p: &SymmetricCov, first: usize, blocks: usize) -> f64 {
+        (0..blocks)
+            .map(|k| p.block::<2, 2>(first + 2 * k, first + 2 * k).trace())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn largest_block_trace_is_the_largest_and_infinite_with_a_nan() {
+        let mut p = filled(11);
+        let pending = PendingDowndates::default();
+        p.set(7, 7, 9.0);
+        assert_eq!(pending.largest_block_trace(&p, 3, 4), 14.0);
+        assert_eq!(largest_trace(&p, 3, 4), 14.0);
+        p.set(10, 10, f64::NAN);
+        assert_eq!(pending.largest_block_trace(&p, 3, 4), f64::INFINITY);
+        assert_eq!(pending.largest_block_trace(&p, 3, 0), 0.0);
+    }
+
     #[test]
     fn reads_while_held_and_the_flush_equal_passes_after_each_term_bit_for_bit() {
         let n = 11;
@@ -221,6 +277,10 @@ mod tests {
             for i in [3, 7] {
                 assert_eq!(pending.diagonal_block(&held, i), passes.block::<2, 2>(i, i));
             }
+            assert_eq!(
+                pending.largest_block_trace(&held, 3, 4),
+                largest_trace(&passes, 3, 4)
+            );
         }
         pending.flush(&mut held);
         assert!(pending.is_empty());
