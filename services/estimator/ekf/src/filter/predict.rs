@@ -2,7 +2,7 @@
 
 use super::Ekf;
 use crate::state::POSE_DIM;
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 
 impl Ekf {
     /// Moves the pose over `dt_s` seconds under `control`.
@@ -26,36 +26,14 @@ impl Ekf {
                 cov.set(r, c, 0.5 * (new_rr[(r, c)] + new_rr[(c, r)]));
             }
         }
+        // Rows 3.. of columns 0, 1, 2: each row [p0 p1 p2] becomes F·[p0 p1 p2].
         let (c0, c1, c2) = cov.robot_columns_mut();
-        move_cross_covariances(&f, c0, c1, c2);
+        for ((p0, p1), p2) in c0.iter_mut().zip(c1.iter_mut()).zip(c2.iter_mut()) {
+            let moved = f * Vector3::new(*p0, *p1, *p2);
+            (*p0, *p1, *p2) = (moved[0], moved[1], moved[2]);
+        }
         self.heading_rate_radps = crate::angle::wrap_angle(step.pose[2] - pose[2]) / dt_s;
         self.state.mean.fixed_rows_mut::<3>(0).copy_from(&step.pose);
         self.counters.predictions += 1;
-    }
-}
-
-/// Rows 3.. of columns 0, 1, 2: each row `[p0 p1 p2]` becomes `F·[p0 p1 p2]`. Where the CPU has
-/// AVX-512 a copy compiled for it runs: the same operations in the same order (no fused
-/// multiply-add), so the same bits, eight rows at a time.
-fn move_cross_covariances(f: &Matrix3<f64>, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F (checked just above).
-        return unsafe { move_avx512(f, c0, c1, c2) };
-    }
-    move_rows(f, c0, c1, c2);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn move_avx512(f: &Matrix3<f64>, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64]) {
-    move_rows(f, c0, c1, c2);
-}
-
-#[inline(always)]
-fn move_rows(f: &Matrix3<f64>, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64]) {
-    for ((p0, p1), p2) in c0.iter_mut().zip(c1.iter_mut()).zip(c2.iter_mut()) {
-        let moved = f * Vector3::new(*p0, *p1, *p2);
-        (*p0, *p1, *p2) = (moved[0], moved[1], moved[2]);
     }
 }
