@@ -118,13 +118,34 @@ impl EkfState {
         cov_ll: Matrix2<f64>,
         gr: &Matrix2x3<f64>,
     ) -> usize {
+        self.push_landmark_with(id, position, cov_ll, gr, None)
+    }
+
+    /// [`Self::push_landmark`], with the robot's three columns of P (all rows) given when the
+    /// stored ones are not current (downdates held back).
+    pub(crate) fn push_landmark_with(
+        &mut self,
+        id: u32,
+        position: Vector2<f64>,
+        cov_ll: Matrix2<f64>,
+        gr: &Matrix2x3<f64>,
+        robot_columns: Option<&[Vec<f64>; 3]>,
+    ) -> usize {
         let n = self.dim();
         debug_assert!(!self.contains(id));
         self.mean.resize_vertically_mut(n + 2, 0.0);
         self.mean[n] = position[0];
         self.mean[n + 1] = position[1];
         self.cov.grow_to(n + 2);
-        if *gr != Matrix2x3::zeros() {
+        if let Some(robot) = robot_columns.filter(|_| *gr != Matrix2x3::zeros()) {
+            // P[n+r][j] = Σ_c gr[r][c] P[c][j], P[c][j] = robot[c][j] (as below, from the copy).
+            let rows = robot[0].iter().zip(&robot[1]).zip(&robot[2]).take(n);
+            for (j, ((&p0, &p1), &p2)) in rows.enumerate() {
+                let cross = gr * Vector3::new(p0, p1, p2);
+                self.cov.set(n, j, cross[0]);
+                self.cov.set(n + 1, j, cross[1]);
+            }
+        } else if *gr != Matrix2x3::zeros() {
             // P[n+r][j] = Σ_c gr[r][c] P[c][j]; for j ≥ 3, P[c][j] is in robot column c (contiguous).
             for j in 0..POSE_DIM {
                 let column =

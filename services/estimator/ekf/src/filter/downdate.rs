@@ -17,21 +17,16 @@ use nalgebra::{DMatrixView, DMatrixViewMut};
 /// `P[i][j] −= a[i]·va[j] + b[i]·vb[j]` for `i ≥ j`. The caller makes `a vaᵀ + b vbᵀ` symmetric.
 pub(crate) fn rank2(p: &mut SymmetricCov, a: &[f64], b: &[f64], va: &[f64], vb: &[f64]) {
     let n = p.dim();
-    rank2_sequence(
-        p,
-        Rank2Terms {
-            n,
-            m: 1,
-            a,
-            b,
-            va,
-            vb,
-        },
-    );
+    rank2_sequence(p, Rank2Terms::new(n, 1, a, b, va, vb, &[n]));
 }
 
 /// `m` rank-2 downdates `(a_k, b_k, va_k, vb_k)`, each a column-major `n × m` buffer (term `k`
-/// at `k·n..(k+1)·n`).
+/// at `k·n..(k+1)·n`). Term `k` covers the leading `lens[k]` rows and columns (a landmark added
+/// while downdates are held comes after the terms before it), and `lens` never decreases.
+///
+/// A kernel applies terms `first_term..m` to the elements `(i, j)`, `j ≤ i`, of rows
+/// `rows_lo..rows_hi`, all of which those terms cover; [`rank2_sequence`] splits the triangle
+/// into such row bands.
 #[derive(Clone, Copy)]
 pub(crate) struct Rank2Terms<'a> {
     pub n: usize,
@@ -40,15 +35,48 @@ pub(crate) struct Rank2Terms<'a> {
     pub b: &'a [f64],
     pub va: &'a [f64],
     pub vb: &'a [f64],
+    pub lens: &'a [usize],
+    pub rows_lo: usize,
+    pub rows_hi: usize,
+    pub first_term: usize,
+}
+
+impl<'a> Rank2Terms<'a> {
+    /// All `m` terms over all rows.
+    pub fn new(
+        n: usize,
+        m: usize,
+        a: &'a [f64],
+        b: &'a [f64],
+        va: &'a [f64],
+        vb: &'a [f64],
+        lens: &'a [usize],
+    ) -> Self {
+        Self {
+            n,
+            m,
+            a,
+            b,
+            va,
+            vb,
+            lens,
+            rows_lo: 0,
+            rows_hi: n,
+            first_term: 0,
+        }
+    }
 }
 
 impl Rank2Terms<'_> {
-    /// What the terms make of the stored element `x = P[i][j]`, `i ≥ j`: for each term in order,
-    /// `x −= a[i]·va[j] + b[i]·vb[j]`. Every kernel below applies exactly this sequence, so the
-    /// result is the same bit for bit as `m` separate [`rank2`] passes.
+    /// What the terms make of the stored element `x = P[i][j]`, `i ≥ j`: for each term in order
+    /// that covers it, `x −= a[i]·va[j] + b[i]·vb[j]`. Every kernel below applies exactly this
+    /// sequence, so the result is the same bit for bit as `m` separate [`rank2`] passes.
     #[inline(always)]
     pub fn apply(&self, mut x: f64, i: usize, j: usize) -> f64 {
         for k in 0..self.m {
+            if i >= self.lens[k] {
+                continue;
+            }
             let o = k * self.n;
             x -= self.a[o + i] * self.va[o + j] + self.b[o + i] * self.vb[o + j];
         }
@@ -65,24 +93,56 @@ pub(crate) fn rank2_sequence(p: &mut SymmetricCov, terms: Rank2Terms<'_>) {
     let len = n * terms.m;
     assert!(terms.a.len() >= len && terms.b.len() >= len);
     assert!(terms.va.len() >= len && terms.vb.len() >= len);
+    assert!(terms.lens.len() >= terms.m, "a length per term");
+    assert!(
+        terms.lens[..terms.m].windows(2).all(|w| w[0] <= w[1])
+            && terms.lens[..terms.m].iter().all(|&l| l <= n),
+        "term lengths never decrease and fit the state"
+    );
     if n == 0 || terms.m == 0 {
         return;
     }
     let (data, cap) = p.storage_mut();
+    for_each_band(&terms, |band| sequence_band(data, cap, band));
+}
+
+/// Row bands: rows `lo..lens[k]` are covered by terms `k..` (and no earlier one). Each element
+/// is in one band, so the bands together are still one pass over the triangle.
+fn for_each_band(terms: &Rank2Terms<'_>, mut f: impl FnMut(&Rank2Terms<'_>)) {
+    let (mut lo, mut k) = (0, 0);
+    while k < terms.m {
+        let hi = terms.lens[k];
+        if hi > lo {
+            f(&Rank2Terms {
+                rows_lo: lo,
+                rows_hi: hi,
+                first_term: k,
+                ..*terms
+            });
+            lo = hi;
+        }
+        while k < terms.m && terms.lens[k] <= lo {
+            k += 1;
+        }
+    }
+}
+
+/// One band of [`rank2_sequence`] in the widest kernel the CPU runs.
+fn sequence_band(data: &mut [f64], cap: usize, band: &Rank2Terms<'_>) {
     // Lane-wise vector arithmetic is the scalar arithmetic (no fused multiply-add is formed),
     // so the wider kernels give the same bits as the baseline one.
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has the feature (checked just above).
-            return unsafe { avx512::sequence(data, cap, &terms) };
+            return unsafe { avx512::sequence(data, cap, band) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: as above.
-            return unsafe { sequence_avx2(data, cap, &terms) };
+            return unsafe { sequence_avx2(data, cap, band) };
         }
     }
-    sequence_kernel::<2>(data, cap, &terms);
+    sequence_kernel::<2>(data, cap, band);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -99,6 +159,7 @@ fn sequence_avx2(data: &mut [f64], cap: usize, terms: &Rank2Terms<'_>) {
 fn sequence_kernel<const T: usize>(data: &mut [f64], cap: usize, t: &Rank2Terms<'_>) {
     const GROUP: usize = 4;
     let (n, m) = (t.n, t.m);
+    let (lo, hi) = (t.rows_lo, t.rows_hi);
     let term = |k: usize| {
         let o = k * n;
         (
@@ -109,18 +170,18 @@ fn sequence_kernel<const T: usize>(data: &mut [f64], cap: usize, t: &Rank2Terms<
         )
     };
     let mut j = 0;
-    while j + GROUP <= n {
+    while j + GROUP <= hi {
         let [c0, c1, c2, c3] = data[j * cap..(j + GROUP) * cap]
             .get_disjoint_mut([0..cap, cap..2 * cap, 2 * cap..3 * cap, 3 * cap..4 * cap])
             .expect("four whole columns");
         // Rows from the group's first column down, for all four columns: the group's own small
         // triangle included, whose entries above the diagonal are storage the triangle never
         // reads (what lands there is never used).
-        let below = j..n;
+        let below = j.max(lo)..hi;
         let len = below.len();
         let (c0, c1) = (&mut c0[below.clone()], &mut c1[below.clone()]);
         let (c2, c3) = (&mut c2[below.clone()], &mut c3[below.clone()]);
-        let mut k = 0;
+        let mut k = t.first_term;
         while k < m {
             let sweep = T.min(m - k);
             let mut a: [&[f64]; T] = [&[]; T];
@@ -167,8 +228,10 @@ fn sequence_kernel<const T: usize>(data: &mut [f64], cap: usize, t: &Rank2Terms<
         }
         j += GROUP;
     }
-    for j in j..n {
-        for i in j..n {
+    // The band's last columns (fewer than four), element by element: terms before
+    // `first_term` do not cover these rows, so `apply` skips them.
+    for j in j..hi {
+        for i in j.max(lo)..hi {
             let x = &mut data[j * cap + i];
             *x = t.apply(*x, i, j);
         }
@@ -265,56 +328,65 @@ mod tests {
     #[test]
     fn a_sequence_equals_its_terms_one_by_one_bit_for_bit() {
         // Every remainder of the kernels: sweeps of 3, 2 and 1 terms (m), a last group and a
-        // partial vector of rows (n), and spare capacity.
+        // partial vector of rows (n), spare capacity; terms over all of P, and terms of which
+        // the earlier ones cover fewer rows (landmarks added while they were held).
         for m in 1..=7 {
-            for n in [1, 3, 4, 7, 8, 9, 37, 64, 131] {
-                let mut p = spd(n);
-                let mut reference = p.clone();
-                let col = |s: usize| {
-                    (0..n * m)
-                        .map(|i| (((i * s) % 13) as f64 - 6.0) * 0.037)
-                        .collect::<Vec<_>>()
-                };
-                let (a, b, va, vb) = (col(3), col(5), col(7), col(11));
-                for k in 0..m {
-                    let o = k * n;
-                    for j in 0..n {
-                        for i in j..n {
-                            let x = reference.get(i, j);
-                            reference.set(i, j, x - (a[o + i] * va[o + j] + b[o + i] * vb[o + j]));
-                        }
-                    }
+            for n in [1_usize, 3, 4, 7, 8, 9, 37, 64, 131] {
+                for grown in [false, true] {
+                    let lens: Vec<usize> = (0..m)
+                        .map(|k| {
+                            if grown {
+                                n.saturating_sub(2 * (m - 1 - k)).max(1)
+                            } else {
+                                n
+                            }
+                        })
+                        .collect();
+                    sequence_case(n, m, &lens);
                 }
-                let terms = Rank2Terms {
-                    n,
-                    m,
-                    a: &a,
-                    b: &b,
-                    va: &va,
-                    vb: &vb,
-                };
-                // Every kernel this CPU can run, and the one it dispatches to.
-                let mut kernels: Vec<(&str, Kernel)> = vec![("baseline", sequence_kernel::<2>)];
-                #[cfg(target_arch = "x86_64")]
-                {
-                    if std::arch::is_x86_feature_detected!("avx2") {
-                        // SAFETY: the CPU has AVX2.
-                        kernels.push(("avx2", |d, c, t| unsafe { sequence_avx2(d, c, t) }));
-                    }
-                    if std::arch::is_x86_feature_detected!("avx512f") {
-                        // SAFETY: the CPU has AVX-512F.
-                        kernels.push(("avx512", |d, c, t| unsafe { avx512::sequence(d, c, t) }));
-                    }
-                }
-                for (name, kernel) in kernels {
-                    let mut q = p.clone();
-                    let (data, cap) = q.storage_mut();
-                    kernel(data, cap, &terms);
-                    assert_eq!(q, reference, "{name} kernel, n {n}, m {m}");
-                }
-                rank2_sequence(&mut p, terms);
-                assert_eq!(p, reference, "n {n}, m {m}");
             }
         }
+    }
+
+    fn sequence_case(n: usize, m: usize, lens: &[usize]) {
+        let mut p = spd(n);
+        let mut reference = p.clone();
+        let col = |s: usize| {
+            (0..n * m)
+                .map(|i| (((i * s) % 13) as f64 - 6.0) * 0.037)
+                .collect::<Vec<_>>()
+        };
+        let (a, b, va, vb) = (col(3), col(5), col(7), col(11));
+        for (k, &len) in lens.iter().enumerate() {
+            let o = k * n;
+            for j in 0..len {
+                for i in j..len {
+                    let x = reference.get(i, j);
+                    reference.set(i, j, x - (a[o + i] * va[o + j] + b[o + i] * vb[o + j]));
+                }
+            }
+        }
+        let terms = Rank2Terms::new(n, m, &a, &b, &va, &vb, lens);
+        // Every kernel this CPU can run, and the one it dispatches to.
+        let mut kernels: Vec<(&str, Kernel)> = vec![("baseline", sequence_kernel::<2>)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                kernels.push(("avx2", |d, c, t| unsafe { sequence_avx2(d, c, t) }));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F.
+                kernels.push(("avx512", |d, c, t| unsafe { avx512::sequence(d, c, t) }));
+            }
+        }
+        for (name, kernel) in kernels {
+            let mut q = p.clone();
+            let (data, cap) = q.storage_mut();
+            for_each_band(&terms, |band| kernel(data, cap, band));
+            assert_eq!(q, reference, "{name} kernel, n {n}, m {m}, lens {lens:?}");
+        }
+        rank2_sequence(&mut p, terms);
+        assert_eq!(p, reference, "n {n}, m {m}, lens {lens:?}");
     }
 }

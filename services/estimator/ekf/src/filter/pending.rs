@@ -24,6 +24,8 @@ pub(crate) struct PendingDowndates {
     b: Vec<f64>,
     va: Vec<f64>,
     vb: Vec<f64>,
+    /// Rows (and columns) each term covers: the state dimension when it was held back.
+    lens: Vec<usize>,
     /// P's diagonal and first sub-diagonal (`P[i][i]`, `P[i+1][i]`) with the terms applied:
     /// every landmark's 2×2 block, read for every landmark by every association, kept current
     /// at O(N) per term instead of O(m) per read.
@@ -40,14 +42,15 @@ impl PendingDowndates {
 
     fn terms(&self) -> Rank2Terms<'_> {
         let len = self.n * self.m;
-        Rank2Terms {
-            n: self.n,
-            m: self.m,
-            a: &self.a[..len],
-            b: &self.b[..len],
-            va: &self.va[..len],
-            vb: &self.vb[..len],
-        }
+        Rank2Terms::new(
+            self.n,
+            self.m,
+            &self.a[..len],
+            &self.b[..len],
+            &self.va[..len],
+            &self.vb[..len],
+            &self.lens[..self.m],
+        )
     }
 
     /// Holds back `P −= a vaᵀ + b vbᵀ` (lower triangle, as [`downdate::rank2`]).
@@ -60,6 +63,7 @@ impl PendingDowndates {
             for v in [&mut self.a, &mut self.b, &mut self.va, &mut self.vb] {
                 v.clear();
             }
+            self.lens.clear();
             self.diagonal.clear();
             self.diagonal.extend((0..n).map(|i| p.get(i, i)));
             self.sub_diagonal.clear();
@@ -75,6 +79,7 @@ impl PendingDowndates {
         self.b.extend_from_slice(b);
         self.va.extend_from_slice(va);
         self.vb.extend_from_slice(vb);
+        self.lens.push(n);
         // The new term on the cached entries, in the same arithmetic as `Rank2Terms::apply`.
         for (i, x) in self.diagonal.iter_mut().enumerate() {
             *x -= a[i] * va[i] + b[i] * vb[i];
@@ -86,6 +91,30 @@ impl PendingDowndates {
             self.p20 -= a[2] * va[0] + b[2] * vb[0];
         }
         self.m += 1;
+    }
+
+    /// After P grew (a landmark added while downdates are held): the held terms keep covering
+    /// the rows and columns they had, zero-padded to the new dimension so every term has the same
+    /// stride, and the kept diagonals take the new elements, which no held term covers.
+    pub fn grow(&mut self, p: &SymmetricCov) {
+        let (old, n) = (self.n, p.dim());
+        if self.m == 0 || n == old {
+            return;
+        }
+        assert!(n > old, "held downdates only see the state grow");
+        for v in [&mut self.a, &mut self.b, &mut self.va, &mut self.vb] {
+            v.truncate(old * self.m);
+            v.resize(n * self.m, 0.0);
+            // From the last term down, so no term overwrites one not yet moved.
+            for k in (1..self.m).rev() {
+                v.copy_within(k * old..(k + 1) * old, k * n);
+                v[k * n - (n - old)..k * n].fill(0.0);
+            }
+        }
+        self.diagonal.extend((old..n).map(|i| p.get(i, i)));
+        self.sub_diagonal
+            .extend((old.saturating_sub(1)..n - 1).map(|i| p.get(i + 1, i)));
+        self.n = n;
     }
 
     /// `P[r][c]` as the held-back downdates leave it.
@@ -179,9 +208,14 @@ impl PendingDowndates {
             let o = k * n;
             let (a, b) = (&t.a[o..o + n], &t.b[o..o + n]);
             let (va, vb) = (&t.va[o..o + n], &t.vb[o..o + n]);
+            // The term covers elements (i, j) with i, j < len.
+            let len = t.lens[k];
             for (c, v) in out.iter_mut().enumerate() {
                 let col = first + c;
-                let (above, below) = v.split_at_mut(col);
+                if col >= len {
+                    continue;
+                }
+                let (above, below) = v[..len].split_at_mut(col);
                 let (c, d) = (a[col], b[col]);
                 for ((x, &vaj), &vbj) in above.iter_mut().zip(&va[..col]).zip(&vb[..col]) {
                     *x -= c * vaj + d * vbj;
@@ -242,6 +276,63 @@ mod tests {
         p.set(10, 10, f64::NAN);
         assert_eq!(pending.largest_block_trace(&p, 3, 4), f64::INFINITY);
         assert_eq!(pending.largest_block_trace(&p, 3, 0), 0.0);
+    }
+
+    /// Every read through `pending` equals `passes`, element by element and column by column.
+    fn assert_reads_equal(pending: &PendingDowndates, held: &SymmetricCov, passes: &SymmetricCov) {
+        let n = held.dim();
+        for r in 0..n {
+            for c in 0..n {
+                assert_eq!(pending.entry(held, r, c), passes.get(r, c), "({r}, {c})");
+            }
+        }
+        let mut columns = [Vec::new(), Vec::new()];
+        for first in [0, 4, n - 4, n - 2] {
+            pending.columns(held, first, &mut columns);
+            for (c, column) in columns.iter().enumerate() {
+                let expected: Vec<f64> = (0..n).map(|r| passes.get(r, first + c)).collect();
+                assert_eq!(*column, expected, "column {}", first + c);
+            }
+        }
+        for i in (3..n - 1).step_by(2) {
+            assert_eq!(pending.diagonal_block(held, i), passes.block::<2, 2>(i, i));
+        }
+    }
+
+    #[test]
+    fn a_landmark_added_while_held_leaves_reads_and_flush_equal_to_passes() {
+        let n = 11;
+        let mut held = filled(n);
+        let mut passes = held.clone();
+        let mut pending = PendingDowndates::default();
+        let term = |n: usize, k: usize, s: usize| {
+            (0..n)
+                .map(|i| (((i + k) * s % 7) as f64 - 3.0) * 0.01)
+                .collect::<Vec<_>>()
+        };
+        for k in 0..5 {
+            // Two terms, then a landmark (rows n, n+1), then three terms over the larger state.
+            if k == 2 {
+                let grown = held.dim() + 2;
+                for p in [&mut held, &mut passes] {
+                    p.grow_to(grown);
+                    for j in 0..grown {
+                        for i in (grown - 2).max(j)..grown {
+                            p.set(i, j, if i == j { 4.0 } else { 0.02 * (i + j) as f64 });
+                        }
+                    }
+                }
+                pending.grow(&held);
+                assert_reads_equal(&pending, &held, &passes);
+            }
+            let m = held.dim();
+            let (a, b, va, vb) = (term(m, k, 2), term(m, k, 3), term(m, k, 5), term(m, k, 1));
+            pending.push(&held, &a, &b, &va, &vb);
+            downdate::rank2(&mut passes, &a, &b, &va, &vb);
+            assert_reads_equal(&pending, &held, &passes);
+        }
+        pending.flush(&mut held);
+        assert_eq!(held, passes);
     }
 
     #[test]

@@ -203,9 +203,13 @@ impl Ekf {
 
     /// Undelayed initialisation from the inverse observation model, with the full
     /// cross-covariance: `P_ll = G_r P_rr G_rᵀ + G_z R G_zᵀ`, `P_l· = G_r P_r·`.
+    ///
+    /// With downdates held back they stay held: the new rows come from the robot's rows read
+    /// through them, no held term covers the new rows, and the scan still makes one pass over P.
     fn initialise_landmark(&mut self, observation: &Observation) -> UpdateOutcome {
-        // The state grows: P must be current.
-        self.flush_downdates();
+        if !self.hold_downdates {
+            self.flush_downdates();
+        }
         let pose = self.state.pose();
         let init = self.config.sensor.initialise(&pose, &observation.z);
         if !init.position.iter().all(|v| v.is_finite()) {
@@ -213,11 +217,23 @@ impl Ekf {
         }
         let gr = init.jac_pose;
         let gz = init.jac_measurement;
-        let p_rr = self.state.pose_cov();
+        let p_rr = nalgebra::Matrix3::from_fn(|r, c| self.cov_entry(r, c));
         let cov_ll = gr * p_rr * gr.transpose() + gz * self.measurement_cov() * gz.transpose();
-        let index = self
-            .state
-            .push_landmark(observation.landmark_id, init.position, cov_ll, &gr);
+        let robot = if self.pending.is_empty() {
+            None
+        } else {
+            let robot = &mut self.scratch.robot_columns;
+            self.pending.columns(&self.state.cov, 0, robot);
+            Some(&*robot)
+        };
+        let index = self.state.push_landmark_with(
+            observation.landmark_id,
+            init.position,
+            cov_ll,
+            &gr,
+            robot,
+        );
+        self.pending.grow(&self.state.cov);
         UpdateOutcome::Initialised { index }
     }
 

@@ -31,30 +31,35 @@ const LANES: usize = 8;
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn sequence(data: &mut [f64], cap: usize, t: &Rank2Terms<'_>) {
     let (n, m) = (t.n, t.m);
+    let (lo, hi) = (t.rows_lo, t.rows_hi);
     let len = n * m;
     assert!(t.a.len() >= len && t.b.len() >= len && t.va.len() >= len && t.vb.len() >= len);
-    let groups_end = n / GROUP * GROUP;
+    assert!(lo < hi && hi <= n && t.first_term < m);
+    // The band's columns 0..hi, in groups of four; the last ones element by element.
+    let groups_end = hi / GROUP * GROUP;
     if groups_end > 0 {
-        // The last group's last column ends at row n.
+        // The last group's last column ends at row hi.
         assert!(
-            data.len() >= (groups_end - 1) * cap + n,
+            data.len() >= (groups_end - 1) * cap + hi,
             "storage holds the triangle"
         );
     }
     let p = data.as_mut_ptr();
     for j in (0..groups_end).step_by(GROUP) {
-        let rows = n - j;
-        // SAFETY: columns j..j+4, rows j..n lie inside `data` (asserted above), and each term's
-        // rows j..n inside its slice (k·n + n ≤ len); the pointers do not overlap `data`.
+        let first = j.max(lo);
+        let rows = hi - first;
+        // SAFETY: columns j..j+4, rows first..hi lie inside `data` (asserted above), and each
+        // term's rows first..hi and columns j..j+4 inside its slice (k·n + n ≤ len); the
+        // pointers do not overlap `data`.
         unsafe {
-            let cols: [*mut f64; GROUP] = std::array::from_fn(|g| p.add((j + g) * cap + j));
+            let cols: [*mut f64; GROUP] = std::array::from_fn(|g| p.add((j + g) * cap + first));
             let term = |k: usize| Term {
-                a: t.a.as_ptr().add(k * n + j),
-                b: t.b.as_ptr().add(k * n + j),
+                a: t.a.as_ptr().add(k * n + first),
+                b: t.b.as_ptr().add(k * n + first),
                 va: t.va.as_ptr().add(k * n + j),
                 vb: t.vb.as_ptr().add(k * n + j),
             };
-            let mut k = 0;
+            let mut k = t.first_term;
             while k + 3 <= m {
                 sweep::<3>(cols, rows, [term(k), term(k + 1), term(k + 2)]);
                 k += 3;
@@ -66,9 +71,10 @@ pub(super) unsafe fn sequence(data: &mut [f64], cap: usize, t: &Rank2Terms<'_>) 
             }
         }
     }
-    // The last n mod 4 columns, element by element.
-    for j in groups_end..n {
-        for i in j..n {
+    // The last hi mod 4 columns, element by element (`apply` skips the terms that do not
+    // cover these rows).
+    for j in groups_end..hi {
+        for i in j.max(lo)..hi {
             let x = &mut data[j * cap + i];
             *x = t.apply(*x, i, j);
         }
