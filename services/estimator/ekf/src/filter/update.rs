@@ -240,9 +240,13 @@ impl Ekf {
 
     /// Undelayed initialisation from the inverse observation model, with the full
     /// cross-covariance: `P_ll = G_r P_rr G_rᵀ + G_z R G_zᵀ`, `P_l· = G_r P_r·`.
+    ///
+    /// With downdates held back they stay held: the new rows come from the robot's rows read
+    /// through them, no held term covers the new rows, and the scan still makes one pass over P.
     fn initialise_landmark(&mut self, observation: &Observation) -> UpdateOutcome {
-        // The state grows: P must be current.
-        self.flush_downdates();
+        if !self.hold_downdates {
+            self.flush_downdates();
+        }
         let pose = self.state.pose();
         let init = self.config.sensor.initialise(&pose, &observation.z);
         if !init.position.iter().all(|v| v.is_finite()) {
@@ -250,11 +254,23 @@ impl Ekf {
         }
         let gr = init.jac_pose;
         let gz = init.jac_measurement;
-        let p_rr = self.state.pose_cov();
+        let p_rr = nalgebra::Matrix3::from_fn(|r, c| self.cov_entry(r, c));
         let cov_ll = gr * p_rr * gr.transpose() + gz * self.measurement_cov() * gz.transpose();
-        let index = self
-            .state
-            .push_landmark(observation.landmark_id, init.position, cov_ll, &gr);
+        let robot = if self.pending.is_empty() {
+            None
+        } else {
+            let robot = &mut self.scratch.robot_columns;
+            self.pending.columns(&self.state.cov, 0, robot);
+            Some(&*robot)
+        };
+        let index = self.state.push_landmark_with(
+            observation.landmark_id,
+            init.position,
+            cov_ll,
+            &gr,
+            robot,
+        );
+        self.pending.grow(&self.state.cov);
         self.first_estimates
             .landmarks
             .insert(observation.landmark_id, init.position);
@@ -280,7 +296,41 @@ impl Ekf {
 
     /// The sparse EKF update. `jac_pose` is H's robot block, `jac_landmark` its landmark block at
     /// the given state index. Does not touch the counters.
+    ///
+    /// Its O(N) loops are compiled for AVX-512 too, and that copy runs where the CPU has it:
+    /// the same operations in the same order (Rust never fuses a multiply and an add), so the
+    /// same bits, in 8 lanes instead of 2.
     pub(crate) fn kalman_update(
+        &mut self,
+        jac_pose: Option<Matrix2x3<f64>>,
+        jac_landmark: Option<(usize, Matrix2<f64>)>,
+        nu: Vector2<f64>,
+        r: Matrix2<f64>,
+        gated: bool,
+    ) -> UpdateOutcome {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            return unsafe { self.kalman_update_avx512(jac_pose, jac_landmark, nu, r, gated) };
+        }
+        self.kalman_update_body(jac_pose, jac_landmark, nu, r, gated)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn kalman_update_avx512(
+        &mut self,
+        jac_pose: Option<Matrix2x3<f64>>,
+        jac_landmark: Option<(usize, Matrix2<f64>)>,
+        nu: Vector2<f64>,
+        r: Matrix2<f64>,
+        gated: bool,
+    ) -> UpdateOutcome {
+        self.kalman_update_body(jac_pose, jac_landmark, nu, r, gated)
+    }
+
+    #[inline(always)]
+    fn kalman_update_body(
         &mut self,
         jac_pose: Option<Matrix2x3<f64>>,
         jac_landmark: Option<(usize, Matrix2<f64>)>,
@@ -369,15 +419,16 @@ impl Ekf {
         // K = W S⁻¹; x += K ν. V = W S⁻¹ (the gain, reused for the downdate).
         let (i00, i01, i11) = (s_inv[(0, 0)], s_inv[(0, 1)], s_inv[(1, 1)]);
         let (v0, v1) = (&mut self.scratch.v0, &mut self.scratch.v1);
-        v0.clear();
-        v1.clear();
+        for v in [&mut *v0, &mut *v1] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
         let mean = self.state.mean.as_mut_slice();
-        for ((x, &a), &b) in mean.iter_mut().zip(w0.iter()).zip(w1.iter()) {
-            let k0 = a * i00 + b * i01;
-            let k1 = a * i01 + b * i11;
-            *x += k0 * nu[0] + k1 * nu[1];
-            v0.push(k0);
-            v1.push(k1);
+        let rows = mean.iter_mut().zip(w0.iter()).zip(w1.iter());
+        for (((x, &a), &b), (k0, k1)) in rows.zip(v0.iter_mut().zip(v1.iter_mut())) {
+            *k0 = a * i00 + b * i01;
+            *k1 = a * i01 + b * i11;
+            *x += *k0 * nu[0] + *k1 * nu[1];
         }
         mean[2] = wrap_angle(mean[2]);
 
