@@ -151,6 +151,10 @@ pub struct Scenario {
     pub map_sigma_m: f64,
     #[serde(default)]
     pub priors: Option<PriorConfig>,
+    /// Where the filter's Jacobians are evaluated in slam and prior-slam: `current`,
+    /// `first-estimates` or `observability-constrained` (see `kalmap_ekf::Linearisation`).
+    #[serde(default)]
+    pub linearisation: kalmap_ekf::Linearisation,
 }
 
 fn one() -> u32 {
@@ -378,6 +382,7 @@ impl Scenario {
             range_sigma_m: self.sensor.range_sigma_m,
             bearing_sigma_rad: self.sensor.bearing_sigma_rad,
             sensor: RangeBearingModel::new(self.sensor.offset_m),
+            linearisation: self.linearisation,
             ..FilterConfig::default()
         }
     }
@@ -438,6 +443,7 @@ mod tests {
             s.sensor.clutter_per_scan = 2.0;
             s.sensor.miss_probability = 0.1;
             s.sensor.hide_ids = true;
+            s.linearisation = kalmap_ekf::Linearisation::ObservabilityConstrained;
             let dir = std::env::temp_dir().join(format!("kalmap-scenario-{}", std::process::id()));
             std::fs::create_dir_all(&dir).expect("dir");
             let file = dir.join(format!("{name}.toml"));
@@ -445,6 +451,15 @@ mod tests {
             let back = Scenario::from_file(&file).expect("reads back");
             let _ = std::fs::remove_dir_all(&dir);
             assert_eq!(back, s, "{name}");
+            assert_eq!(
+                back.filter_config().linearisation,
+                kalmap_ekf::Linearisation::ObservabilityConstrained
+            );
         }
+        let text = Scenario::builtin("loop")
+            .expect("built-in")
+            .to_toml()
+            .expect("toml");
+        assert!(text.contains("linearisation = \"current\""), "{text}");
     }
 }

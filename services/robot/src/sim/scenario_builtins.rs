@@ -39,6 +39,7 @@ fn base(
             ids: vec![3, 5],
             sigma_m: 0.1,
         }),
+        linearisation: Default::default(),
     }
 }
 

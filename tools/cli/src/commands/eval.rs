@@ -6,7 +6,7 @@ mod recording;
 
 use anyhow::{Context, Result};
 use kalmap_cli::eval::{EvalOptions, run};
-use kalmap_ekf::{AssociationMethod, LandmarkMap, Mode};
+use kalmap_ekf::{AssociationMethod, LandmarkMap, Linearisation, Mode};
 use kalmap_robot::sim::Scenario;
 use std::path::PathBuf;
 
@@ -56,6 +56,11 @@ pub struct EvalArgs {
     /// (scored against them); Victoria Park `nn` (its detections carry no ids).
     #[arg(long, default_value = "known")]
     pub association: String,
+    /// Where the Jacobians are evaluated in slam and prior-slam: `current` (the plain EKF),
+    /// `first-estimates` (FEJ) or `observability-constrained` (OC-EKF); both of the latter keep
+    /// the global heading unobservable, see the README's MRCLAM section.
+    #[arg(long, default_value = "current")]
+    pub linearisation: Linearisation,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
     #[arg(long)]
     pub clutter: Option<f64>,
@@ -79,6 +84,7 @@ pub fn execute(args: EvalArgs) -> Result<()> {
         scenario.sensor.miss_probability = m;
     }
     scenario.sensor.hide_ids |= args.hide_ids;
+    scenario.linearisation = args.linearisation;
     scenario.validate()?;
     let method: AssociationMethod = args.association.parse()?;
     let load =

@@ -26,6 +26,7 @@ use std::collections::HashMap;
 
 /// Where the filter's Jacobians are evaluated in slam and prior-slam.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Linearisation {
     /// At the current estimate: the plain EKF.
     #[default]
@@ -34,6 +35,42 @@ pub enum Linearisation {
     FirstEstimates,
     /// FEJ propagation; observation Jacobians at the current estimate, projected (OC-EKF).
     ObservabilityConstrained,
+}
+
+impl Linearisation {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Linearisation::Current => "current",
+            Linearisation::FirstEstimates => "first-estimates",
+            Linearisation::ObservabilityConstrained => "observability-constrained",
+        }
+    }
+}
+
+impl std::fmt::Display for Linearisation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown linearisation {0:?} (expected current, first-estimates or observability-constrained)"
+)]
+pub struct UnknownLinearisation(pub String);
+
+impl std::str::FromStr for Linearisation {
+    type Err = UnknownLinearisation;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [
+            Linearisation::Current,
+            Linearisation::FirstEstimates,
+            Linearisation::ObservabilityConstrained,
+        ]
+        .into_iter()
+        .find(|l| l.as_str() == s)
+        .ok_or_else(|| UnknownLinearisation(s.to_string()))
+    }
 }
 
 /// The linearisation points FEJ keeps.
@@ -136,6 +173,18 @@ mod tests {
     use super::*;
     use crate::motion::{AckermannModel, AckermannNoise, MotionModel, VelocityModel};
     use nalgebra::Vector2;
+
+    #[test]
+    fn names_round_trip() {
+        for l in [
+            Linearisation::Current,
+            Linearisation::FirstEstimates,
+            Linearisation::ObservabilityConstrained,
+        ] {
+            assert_eq!(l.as_str().parse::<Linearisation>(), Ok(l));
+        }
+        assert!("fej".parse::<Linearisation>().is_err());
+    }
 
     /// The correction is valid only if a model's heading column is (−Δy, Δx).
     #[test]
