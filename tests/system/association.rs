@@ -10,7 +10,7 @@
 //! compared exactly, the tentative landmarks' too (`landmarks_created`, `ambiguous` and the
 //! confirmation votes).
 
-use super::support::{Domain, GroupSpec, Proc, read, start_group, topic};
+use super::support::{Domain, GroupSpec, read, start_group, status_json, stop_all, topic};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_protocol::{Estimate, Scan};
@@ -44,33 +44,11 @@ fn group_association_figures_equal_eval_with_hidden_ids_and_clutter() {
         group.robot.log()
     );
     // The estimator is still up: ask it through `kalmap status`.
-    let mut status = Proc::spawn(
-        &domain,
-        "status",
-        "kalmap",
-        &["status", "--json", "--window-s", "0.3"],
+    let status = status_json(&domain, "0.3", Duration::from_secs(20));
+    stop_all(
+        &mut [&mut group.sensor, &mut group.estimator, &mut group.logger],
+        Duration::from_secs(10),
     );
-    assert!(
-        status.wait(Duration::from_secs(20)).success(),
-        "{}",
-        status.log()
-    );
-    let status: serde_json::Value = serde_json::from_str(
-        status
-            .log()
-            .lines()
-            .find(|l| l.starts_with('{'))
-            .expect("a JSON line"),
-    )
-    .expect("status JSON");
-    for p in [&mut group.sensor, &mut group.estimator, &mut group.logger] {
-        assert!(
-            p.stop(Duration::from_secs(10)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
     let recording = read(&group.recording);
     let scans: Vec<Scan> = topic(&recording, "/kalmap/scan");
     let observations: Vec<_> = scans.iter().flat_map(|s| s.observations.iter()).collect();

@@ -2,7 +2,8 @@
 //! new logger records, a new estimator starts fresh (and says so) and tracks again.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until,
+    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, status_json, stop_all,
+    topic, wait_until,
 };
 use kalmap_protocol::{Estimate, GroundTruth, estimate_flags};
 use std::collections::HashMap;
@@ -68,41 +69,21 @@ fn peers_survive_kill_9_of_the_logger_and_the_estimator() {
         || count() >= restarted + 50,
     );
 
-    let mut status = Proc::spawn(
-        &domain,
-        "status",
-        "kalmap",
-        &["status", "--json", "--window-s", "0.3"],
-    );
-    assert!(
-        status.wait(Duration::from_secs(10)).success(),
-        "status: {}",
-        status.log()
-    );
-    let status_log = status.log();
-    let line = status_log
-        .lines()
-        .find(|l| l.starts_with('{'))
-        .expect("status JSON");
-    let status: serde_json::Value = serde_json::from_str(line).expect("JSON");
+    let status = status_json(&domain, "0.3", Duration::from_secs(10));
     assert_eq!(
         status["estimator"]["joined_late"], true,
         "status says the estimator started fresh mid-run: {status}"
     );
 
-    for p in [
-        &mut group.robot,
-        &mut group.sensor,
-        &mut estimator,
-        &mut logger,
-    ] {
-        assert!(
-            p.stop(Duration::from_secs(10)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(
+        &mut [
+            &mut group.robot,
+            &mut group.sensor,
+            &mut estimator,
+            &mut logger,
+        ],
+        Duration::from_secs(10),
+    );
     let recording = read(&second);
     let estimates: Vec<Estimate> = topic(&recording, "/kalmap/estimate");
     let truth: HashMap<u64, GroundTruth> = topic::<GroundTruth>(&recording, "/kalmap/ground_truth")

@@ -8,7 +8,7 @@
 //! Run time: the whole dataset, not a slice of it; both tests of this file take about 23 s in
 //! the debug profile on 2 cores at load ~3 (most of it reading the 65 MB recording back).
 
-use super::support::{Domain, EstimateProbe, Proc, logger_is_up, wait_until};
+use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
 use kalmap_cli::dataset::{self, mcap};
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{controls, estimate_stamps};
@@ -102,14 +102,10 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     wait_until("the last estimates", Duration::from_secs(30), || {
         probe.poll().latest_seq + 1 >= expected
     });
-    for p in [&mut sensor, &mut estimator, &mut logger] {
-        assert!(
-            p.stop(Duration::from_secs(30)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(
+        &mut [&mut sensor, &mut estimator, &mut logger],
+        Duration::from_secs(30),
+    );
 
     let run = mcap::read(&recording).expect("the recording reads");
     assert_eq!(

@@ -1,7 +1,7 @@
 //! Two groups in different domains with identical service names run in parallel without
 //! seeing each other's messages.
 
-use super::support::{Domain, GroupSpec, read, start_group, topic};
+use super::support::{Domain, GroupSpec, read, start_group, stop_all, topic};
 use kalmap_protocol::{Estimate, GroundTruth};
 use kalmap_robot::sim::{RobotSim, Scenario};
 use std::time::Duration;
@@ -30,14 +30,10 @@ fn two_domains_do_not_cross_talk() {
             "robot: {}",
             group.robot.log()
         );
-        for p in [&mut group.sensor, &mut group.estimator, &mut group.logger] {
-            assert!(
-                p.stop(Duration::from_secs(10)).success(),
-                "{}: {}",
-                p.name,
-                p.log()
-            );
-        }
+        stop_all(
+            &mut [&mut group.sensor, &mut group.estimator, &mut group.logger],
+            Duration::from_secs(10),
+        );
     }
     let scenario = Scenario::builtin("loop").expect("built-in");
     for (group, seed) in [(&group_a, 1), (&group_b, 2)] {

@@ -9,7 +9,7 @@
 //! what its predecessor did after the last checkpoint and reproduces those estimates bit for
 //! bit, then goes on with the inputs sent while no estimator ran; no estimate tick is skipped.
 
-use super::support::{Domain, Proc, read, topic, wait_until};
+use super::support::{Domain, Proc, read, status_json, topic, wait_until};
 use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, Supervision, estimate_flags};
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
@@ -208,23 +208,7 @@ restart_delay_s = 0.2
         }
     }
 
-    let mut status = Proc::spawn(
-        &domain,
-        "status",
-        "kalmap",
-        &["status", "--json", "--window-s", "0.5"],
-    );
-    assert!(
-        status.wait(Duration::from_secs(10)).success(),
-        "status: {}",
-        status.log()
-    );
-    let log = status.log();
-    let line = log
-        .lines()
-        .find(|l| l.starts_with('{'))
-        .expect("status JSON");
-    let status: serde_json::Value = serde_json::from_str(line).expect("JSON");
+    let status = status_json(&domain, "0.5", Duration::from_secs(10));
     assert_eq!(
         status["estimator"]["resumed_from_checkpoint"], true,
         "{status}"

@@ -2,7 +2,8 @@
 //! at the same time.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until,
+    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, stop_all, topic,
+    wait_until,
 };
 use kalmap_protocol::Estimate;
 use std::time::Duration;
@@ -40,19 +41,15 @@ fn late_logger_gets_the_current_estimate_and_two_loggers_record() {
         "late logger: {}",
         late.log()
     );
-    for p in [
-        &mut group.robot,
-        &mut group.sensor,
-        &mut group.estimator,
-        &mut group.logger,
-    ] {
-        assert!(
-            p.stop(Duration::from_secs(10)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(
+        &mut [
+            &mut group.robot,
+            &mut group.sensor,
+            &mut group.estimator,
+            &mut group.logger,
+        ],
+        Duration::from_secs(10),
+    );
 
     let late_estimates: Vec<Estimate> = topic(&read(&late_file), "/kalmap/estimate");
     let first = late_estimates

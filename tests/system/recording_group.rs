@@ -1,7 +1,7 @@
 //! A group whose logger and world the recording tests choose (`--dataset` for every process,
 //! extra logger flags), run at `--rate max` to the end and stopped in order.
 
-use super::support::{Domain, Proc, logger_is_up, wait_until};
+use super::support::{Domain, Proc, logger_is_up, stop_all, wait_until};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -59,14 +59,10 @@ pub fn record(domain: &Domain, dataset: &str, mode: &str) -> PathBuf {
         "robot: {}",
         robot.log()
     );
-    for p in [&mut sensor, &mut estimator, &mut logger] {
-        assert!(
-            p.stop(Duration::from_secs(10)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(
+        &mut [&mut sensor, &mut estimator, &mut logger],
+        Duration::from_secs(10),
+    );
     recording
 }
 

@@ -2,7 +2,7 @@
 //! world, seed and mode) gives the recorded run's estimates bit for bit, none lost.
 
 use super::recording_group::{kalmap, record};
-use super::support::{Domain, Proc, logger_is_up, read, topic, wait_until};
+use super::support::{Domain, Proc, logger_is_up, read, stop_all, topic, wait_until};
 use kalmap_protocol::Estimate;
 use std::time::Duration;
 
@@ -56,14 +56,7 @@ fn replay_into_a_live_estimator_reproduces_the_recorded_estimates() {
         Duration::from_secs(90),
     );
     eprintln!("{out}");
-    for p in [&mut estimator, &mut logger] {
-        assert!(
-            p.stop(Duration::from_secs(10)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(&mut [&mut estimator, &mut logger], Duration::from_secs(10));
     let got: Vec<Estimate> = topic(&read(&replayed), "/kalmap/estimate");
     assert_eq!(got.len(), expected.len(), "every estimate, none lost");
     for (g, e) in got.iter().zip(&expected) {

@@ -7,7 +7,7 @@
 //! `KALMAP_SOAK_SIM_S` (default 3600) sets the simulated duration, `KALMAP_SOAK_LANDMARKS`
 //! (default 500) the landmark count. Figures are printed as `soak: ...` lines.
 
-use super::support::{Domain, Proc, logger_is_up, wait_until};
+use super::support::{Domain, Proc, logger_is_up, stop_all, wait_until};
 use kalmap_protocol::StateHeader;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -243,14 +243,10 @@ fn soak_at_rate_max_with_many_landmarks() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let rss_end = rss_kib(pid);
-    for p in [&mut sensor, &mut estimator, &mut logger] {
-        assert!(
-            p.stop(Duration::from_secs(120)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(
+        &mut [&mut sensor, &mut estimator, &mut logger],
+        Duration::from_secs(120),
+    );
     let wall_s = started.elapsed().as_secs_f64();
 
     let expected_updates = (sim_s * 10.0) as u64;

@@ -176,6 +176,30 @@ impl Drop for Proc {
     }
 }
 
+/// Stops each process in order (SIGINT), asserting it exits cleanly within `timeout`.
+pub fn stop_all(procs: &mut [&mut Proc], timeout: Duration) {
+    for p in procs {
+        assert!(p.stop(timeout).success(), "{}: {}", p.name, p.log());
+    }
+}
+
+/// Runs `kalmap status --json --window-s WINDOW` in `domain` and returns its JSON object.
+pub fn status_json(domain: &Domain, window_s: &str, timeout: Duration) -> serde_json::Value {
+    let mut status = Proc::spawn(
+        domain,
+        "status",
+        "kalmap",
+        &["status", "--json", "--window-s", window_s],
+    );
+    assert!(status.wait(timeout).success(), "status: {}", status.log());
+    let log = status.log();
+    let line = log
+        .lines()
+        .find(|l| l.starts_with('{'))
+        .expect("a status JSON line");
+    serde_json::from_str(line).expect("status JSON")
+}
+
 /// Polls `condition` until it holds; panics after `timeout`.
 pub fn wait_until(what: &str, timeout: Duration, mut condition: impl FnMut() -> bool) {
     let deadline = Instant::now() + timeout;

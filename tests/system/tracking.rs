@@ -1,7 +1,7 @@
 //! The launched group tracks ground truth, and its estimates at `--rate max` equal
 //! `kalmap eval`'s bit for bit.
 
-use super::support::{Domain, GroupSpec, read, start_group, topic};
+use super::support::{Domain, GroupSpec, read, start_group, stop_all, topic};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::Mode;
 use kalmap_protocol::{Estimate, GroundTruth};
@@ -23,14 +23,10 @@ fn group_tracks_truth_and_equals_eval_bit_for_bit() {
         "robot: {}",
         group.robot.log()
     );
-    for p in [&mut group.sensor, &mut group.estimator, &mut group.logger] {
-        assert!(
-            p.stop(Duration::from_secs(10)).success(),
-            "{}: {}",
-            p.name,
-            p.log()
-        );
-    }
+    stop_all(
+        &mut [&mut group.sensor, &mut group.estimator, &mut group.logger],
+        Duration::from_secs(10),
+    );
     let recording = read(&group.recording);
     assert!(recording.complete, "the logger finished its file");
     let estimates: Vec<Estimate> = topic(&recording, "/kalmap/estimate");

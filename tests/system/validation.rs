@@ -3,7 +3,7 @@
 //! refusal under its reason, the good part of every scan is still used, health stays `ok`, and
 //! a mode request naming a malformed map is refused with the reason.
 
-use super::support::{Domain, Proc, wait_until};
+use super::support::{Domain, Proc, status_json, wait_until};
 use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services;
 use kalmap_protocol::{Odometry, RangeBearing, Scan, Vector, loan_default};
@@ -89,25 +89,9 @@ fn malformed_inputs_are_counted_per_reason_in_status() {
     for k in 0..TICKS {
         send(k);
     }
-    let status_json = || -> serde_json::Value {
-        let mut status = Proc::spawn(
-            &domain,
-            "status",
-            "kalmap",
-            &["status", "--json", "--window-s", "0.2"],
-        );
-        assert!(
-            status.wait(Duration::from_secs(10)).success(),
-            "{}",
-            status.log()
-        );
-        let log = status.log();
-        let line = log.lines().find(|l| l.starts_with('{')).expect("JSON");
-        serde_json::from_str(line).expect("JSON")
-    };
     let mut status = serde_json::Value::Null;
     wait_until("all scans processed", Duration::from_secs(20), || {
-        status = status_json();
+        status = status_json(&domain, "0.2", Duration::from_secs(10));
         status["estimator"]["rejected"]["range_negative"] == TICKS
     });
     let e = &status["estimator"];
@@ -145,7 +129,8 @@ fn malformed_inputs_are_counted_per_reason_in_status() {
     // The counters travel in the estimates: one more scan publishes one.
     send(TICKS);
     wait_until("the refusal is counted", Duration::from_secs(10), || {
-        status_json()["estimator"]["rejected"]["malformed_file"] == 1
+        status_json(&domain, "0.2", Duration::from_secs(10))["estimator"]["rejected"]["malformed_file"]
+            == 1
     });
     drop(odo_pub);
     drop(scan_pub);

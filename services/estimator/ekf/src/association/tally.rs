@@ -48,25 +48,20 @@ pub struct AssociationTally {
 }
 
 impl AssociationTally {
-    /// Who owns a landmark: recorded at creation; a landmark from a map or prior file (or known
-    /// association) is its own truth.
-    fn owner(&self, landmark_id: u32) -> Option<u32> {
+    /// The true landmark whose observation created `landmark_id` (`None`: clutter), recorded
+    /// at creation; a landmark from a map or prior file (or known association) is its own truth.
+    pub fn owner_of(&self, landmark_id: u32) -> Option<u32> {
         self.owners
             .get(&landmark_id)
             .copied()
             .unwrap_or(Some(landmark_id))
     }
 
-    /// The true landmark whose observation created `landmark_id` (`None`: clutter).
-    pub fn owner_of(&self, landmark_id: u32) -> Option<u32> {
-        self.owner(landmark_id)
-    }
-
     fn exists_for(&self, ekf: &Ekf, truth: u32, except: Option<u32>) -> bool {
         ekf.state()
             .landmark_ids()
             .iter()
-            .any(|&l| Some(l) != except && self.owner(l) == Some(truth))
+            .any(|&l| Some(l) != except && self.owner_of(l) == Some(truth))
     }
 
     /// Scores one scan's fates (after the filter processed it) against the truth.
@@ -74,7 +69,7 @@ impl AssociationTally {
         for (fate, truth) in fates.iter().zip(truth) {
             match fate {
                 Fate::Matched { landmark_id, .. } => {
-                    if truth.is_some() && self.owner(*landmark_id) == *truth {
+                    if truth.is_some() && self.owner_of(*landmark_id) == *truth {
                         self.true_matches += 1;
                     } else {
                         self.false_matches += 1;
@@ -82,7 +77,7 @@ impl AssociationTally {
                 }
                 Fate::Confirming { landmark_id, .. } => {
                     // A vote for a tentative landmark: not fused, so neither a match nor a miss.
-                    if truth.is_some() && self.owner(*landmark_id) == *truth {
+                    if truth.is_some() && self.owner_of(*landmark_id) == *truth {
                         self.confirmations += 1;
                     } else {
                         self.false_confirmations += 1;
@@ -111,7 +106,7 @@ impl AssociationTally {
         let mut per_truth: HashMap<u32, usize> = HashMap::new();
         let mut spurious = 0;
         for (id, _, _) in ekf.confirmed_landmarks() {
-            match self.owner(id) {
+            match self.owner_of(id) {
                 Some(t) => *per_truth.entry(t).or_default() += 1,
                 None => spurious += 1,
             }

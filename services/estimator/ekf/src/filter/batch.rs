@@ -121,24 +121,21 @@ impl Ekf {
             let Some(pred) = sensor.predict(&pose, &position) else {
                 continue;
             };
-            // First-estimates Jacobians (slam modes only: `landmark_index` is set).
-            let jac_pose = match landmark_index {
-                Some(_) if self.uses_first_estimates() => {
-                    match self.first_estimates.observation_jacobians(
-                        self.config.linearisation,
-                        &sensor,
-                        o.landmark_id,
-                        &pose,
-                        &position,
-                        &pred,
-                    ) {
-                        Some(jacobians) => Some(jacobians),
-                        None => continue,
-                    }
-                }
-                _ => None,
+            // Slam modes (`landmark_index` set) linearise as configured.
+            let jacobians = match landmark_index {
+                Some(_) => self.first_estimates.observation_jacobians(
+                    self.config.linearisation,
+                    &sensor,
+                    o.landmark_id,
+                    &pose,
+                    &position,
+                    &pred,
+                ),
+                None => Some((pred.jac_pose, pred.jac_landmark)),
             };
-            let (jac_pose, hl) = jac_pose.unwrap_or((pred.jac_pose, pred.jac_landmark));
+            let Some((jac_pose, hl)) = jacobians else {
+                continue;
+            };
             rows.push(Row {
                 obs: i,
                 jac_pose,

@@ -111,9 +111,9 @@ impl FirstEstimates {
         *self.landmarks.entry(id).or_insert(*current)
     }
 
-    /// H's robot and landmark blocks for an observation of landmark `id` whose prediction at
-    /// the current estimate (`pose`, `landmark`) is `current`; `None` if the linearisation point
-    /// is degenerate (the landmark on the sensor).
+    /// H's robot and landmark blocks (slam modes) for an observation of landmark `id` whose
+    /// prediction at the current estimate (`pose`, `landmark`) is `current`; `None` if the
+    /// linearisation point is degenerate (the landmark on the sensor).
     pub(crate) fn observation_jacobians(
         &mut self,
         linearisation: Linearisation,
@@ -123,16 +123,17 @@ impl FirstEstimates {
         landmark: &Vector2<f64>,
         current: &PredictedObservation,
     ) -> Option<(Matrix2x3<f64>, Matrix2<f64>)> {
+        if linearisation == Linearisation::Current {
+            return Some((current.jac_pose, current.jac_landmark));
+        }
         let lin_pose = self.observation_pose(pose);
         let lin_landmark = self.landmark(id, landmark);
-        match linearisation {
-            Linearisation::Current => Some((current.jac_pose, current.jac_landmark)),
-            Linearisation::FirstEstimates => sensor
+        if linearisation == Linearisation::FirstEstimates {
+            sensor
                 .predict(&lin_pose, &lin_landmark)
-                .map(|lin| (lin.jac_pose, lin.jac_landmark)),
-            Linearisation::ObservabilityConstrained => {
-                Some(constrained(current, &lin_pose, &lin_landmark))
-            }
+                .map(|lin| (lin.jac_pose, lin.jac_landmark))
+        } else {
+            Some(constrained(current, &lin_pose, &lin_landmark))
         }
     }
 }

@@ -120,20 +120,17 @@ impl Ekf {
                     let Some(pred) = self.config.sensor.predict(&pose, &landmark) else {
                         return UpdateOutcome::Degenerate;
                     };
-                    let (jac_pose, jac_landmark) = if self.uses_first_estimates() {
-                        match self.first_estimates.observation_jacobians(
+                    let Some((jac_pose, jac_landmark)) =
+                        self.first_estimates.observation_jacobians(
                             self.config.linearisation,
                             &self.config.sensor,
                             id,
                             &pose,
                             &landmark,
                             &pred,
-                        ) {
-                            Some(jacobians) => jacobians,
-                            None => return UpdateOutcome::Degenerate,
-                        }
-                    } else {
-                        (pred.jac_pose, pred.jac_landmark)
+                        )
+                    else {
+                        return UpdateOutcome::Degenerate;
                     };
                     self.kalman_update(
                         Some(jac_pose),
