@@ -7,7 +7,9 @@ use crate::sim::{Scenario, ScenarioError, SetupError};
 use kalmap_datasets::DatasetError;
 use kalmap_datasets::setup::{DatasetRef, Loaded, RunError, SourceError, initial_estimator};
 use kalmap_ekf::filter::ModeError;
-use kalmap_ekf::{AssociationConfig, AssociationMethod, Ekf, Estimator, LandmarkMap, Mode};
+use kalmap_ekf::{
+    AssociationConfig, AssociationMethod, Ekf, Estimator, LandmarkMap, Linearisation, Mode,
+};
 use nalgebra::Vector3;
 
 #[derive(Debug, thiserror::Error)]
@@ -37,15 +39,28 @@ pub enum FilterSource {
 }
 
 impl FilterSource {
-    pub fn open(dataset: &str, robot: u32, seed: u64) -> Result<Self> {
+    /// The world named by `dataset`; `linearisation` overrides the world's own (a scenario's
+    /// `linearisation`, a dataset's default), as `kalmap eval --linearisation` does.
+    pub fn open(
+        dataset: &str,
+        robot: u32,
+        seed: u64,
+        linearisation: Option<Linearisation>,
+    ) -> Result<Self> {
         if let Some(source) = DatasetRef::parse(dataset, robot) {
-            let loaded = source.load().map_err(|e| FilterSourceError::Read {
+            let mut loaded = source.load().map_err(|e| FilterSourceError::Read {
                 spec: dataset.to_owned(),
                 source: e,
             })?;
+            if let Some(linearisation) = linearisation {
+                loaded.set_linearisation(linearisation);
+            }
             return Ok(Self::Dataset(Box::new(loaded)));
         }
-        let scenario = Scenario::from_spec(dataset)?;
+        let mut scenario = Scenario::from_spec(dataset)?;
+        if let Some(linearisation) = linearisation {
+            scenario.linearisation = linearisation;
+        }
         Ok(Self::Sim {
             scenario: Box::new(scenario),
             seed,

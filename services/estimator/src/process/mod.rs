@@ -48,6 +48,12 @@ pub struct Args {
     /// Data association: known (the sensor's ids), nn or jcbb.
     #[arg(long, default_value = "known")]
     pub association: kalmap_ekf::AssociationMethod,
+    /// Where the Jacobians are evaluated in slam and prior-slam: `current` (the plain EKF),
+    /// `first-estimates` (FEJ) or `observability-constrained` (OC-EKF), as `kalmap eval
+    /// --linearisation`. Default: the world's (a scenario TOML's `linearisation`, else
+    /// `current`).
+    #[arg(long)]
+    pub linearisation: Option<kalmap_ekf::Linearisation>,
     /// Publish the full state (mean + covariance) after every N-th estimate.
     #[arg(long, default_value_t = 10)]
     pub state_every: u64,
@@ -107,7 +113,7 @@ fn instance_id() -> u64 {
 
 pub fn run(args: Args) -> Result<()> {
     args.limits.check()?;
-    let source = FilterSource::open(&args.dataset, args.robot, args.seed)?;
+    let source = FilterSource::open(&args.dataset, args.robot, args.seed, args.linearisation)?;
     let estimator = source.initial(args.mode, args.association)?;
 
     let mut core = Core {

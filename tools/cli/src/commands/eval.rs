@@ -58,9 +58,10 @@ pub struct EvalArgs {
     pub association: String,
     /// Where the Jacobians are evaluated in slam and prior-slam: `current` (the plain EKF),
     /// `first-estimates` (FEJ) or `observability-constrained` (OC-EKF); both of the latter keep
-    /// the global heading unobservable, see the README's MRCLAM section.
-    #[arg(long, default_value = "current")]
-    pub linearisation: Linearisation,
+    /// the global heading unobservable, see the README's MRCLAM section. Default: the
+    /// scenario's (`linearisation` in a scenario TOML), else `current`.
+    #[arg(long)]
+    pub linearisation: Option<Linearisation>,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
     #[arg(long)]
     pub clutter: Option<f64>,
@@ -84,7 +85,9 @@ pub fn execute(args: EvalArgs) -> Result<()> {
         scenario.sensor.miss_probability = m;
     }
     scenario.sensor.hide_ids |= args.hide_ids;
-    scenario.linearisation = args.linearisation;
+    if let Some(linearisation) = args.linearisation {
+        scenario.linearisation = linearisation;
+    }
     scenario.validate()?;
     let method: AssociationMethod = args.association.parse()?;
     let load =

@@ -207,7 +207,8 @@ fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapEr
 /// filter.
 pub fn reestimate(run: &RecordedRun) -> Result<(Vec<Reestimate>, Estimator), McapError> {
     let (mode, association) = recorded_setup(run)?;
-    let source = FilterSource::open(&run.dataset, run.robot, run.seed)?;
+    // The recording does not say which linearisation the group ran: the world's default.
+    let source = FilterSource::open(&run.dataset, run.robot, run.seed, None)?;
     let mut estimator = source.initial(mode, association)?;
     let mut out = Vec::with_capacity(run.estimates.len());
     for input in inputs(run, association) {

@@ -4,5 +4,6 @@
 mod association;
 mod consistency;
 mod health;
+mod linearisation_setting;
 mod loop_closure;
 mod priors;

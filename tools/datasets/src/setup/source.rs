@@ -5,7 +5,7 @@ use super::mrclam::{self, MrclamConfig, MrclamData};
 use super::victoria_park::{self, VictoriaConfig, VictoriaData};
 use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
-use kalmap_ekf::{AssociationConfig, AssociationMethod, LandmarkMap, Mode};
+use kalmap_ekf::{AssociationConfig, AssociationMethod, LandmarkMap, Linearisation, Mode};
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
@@ -69,6 +69,14 @@ pub enum Loaded {
 }
 
 impl Loaded {
+    /// Evaluates the Jacobians at `linearisation` instead of the dataset's default.
+    pub fn set_linearisation(&mut self, linearisation: Linearisation) {
+        match self {
+            Loaded::Mrclam { config, .. } => config.filter.linearisation = linearisation,
+            Loaded::VictoriaPark { config, .. } => config.filter.linearisation = linearisation,
+        }
+    }
+
     pub fn spec(&self) -> &DatasetSpec {
         match self {
             Loaded::Mrclam { data, .. } => &data.spec,

@@ -23,10 +23,13 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         );
     };
     let method: AssociationMethod = args.association.parse()?;
-    let loaded = source.load().with_context(|| match &source {
+    let mut loaded = source.load().with_context(|| match &source {
         DatasetRef::Mrclam { dir, robot } => format!("reading robot {robot} of {}", dir.display()),
         DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
     })?;
+    if let Some(linearisation) = args.linearisation {
+        loaded.set_linearisation(linearisation);
+    }
     let association = loaded.association(method)?;
     let map = args.map.as_deref().map(load_map).transpose()?;
     let mut prior = args.prior.as_deref().map(load_map).transpose()?;
@@ -41,7 +44,6 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         prior = Some(subset);
     }
     let mut setup = loaded.setup(args.mode, map, prior)?;
-    setup.filter.linearisation = args.linearisation;
     let (report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
         setup.association = Some(association);
