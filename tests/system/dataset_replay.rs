@@ -155,7 +155,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     }
 
     // Offline re-estimation from the recording's inputs.
-    let (again, _) = mcap::reestimate(&run).expect("re-estimates");
+    let (again, _) = mcap::reestimate(&run, None).expect("re-estimates");
     assert_eq!(again.len(), run.estimates.len());
     for (a, e) in again.iter().zip(&run.estimates) {
         assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
@@ -173,7 +173,7 @@ fn a_simulated_run_re_estimates_from_its_recording_bit_for_bit() {
     let domain = Domain::new("mcs");
     let recording = super::recording_group::record(&domain, "sim:loop", "slam");
     let run = mcap::read(&recording).expect("the recording reads");
-    let (again, _) = mcap::reestimate(&run).expect("re-estimates");
+    let (again, _) = mcap::reestimate(&run, None).expect("re-estimates");
     assert!(!run.estimates.is_empty());
     assert_eq!(again.len(), run.estimates.len(), "one per recorded scan");
     for (a, e) in again.iter().zip(&run.estimates) {

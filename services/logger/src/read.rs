@@ -9,22 +9,21 @@
 //! ```
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use mcap::read::Options;
 use serde::de::DeserializeOwned;
 use thiserror::Error;
 
+/// Why a recording could not be read. The caller names the file (every `kalmap` command adds
+/// "reading FILE"); each variant's cause is its `source`, not repeated in its message.
 #[derive(Debug, Error)]
 pub enum ReadError {
-    #[error("reading {path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("mcap: {0}")]
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    #[error(transparent)]
     Mcap(#[from] mcap::McapError),
-    #[error("message {index} on {topic} is not JSON: {source}")]
+    #[error("message {index} on {topic} is not JSON")]
     Json {
         topic: String,
         index: usize,
@@ -121,8 +120,5 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, ReadError> {
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
-    std::fs::read(path).map_err(|source| ReadError::Io {
-        path: path.to_owned(),
-        source,
-    })
+    Ok(std::fs::read(path)?)
 }

@@ -215,7 +215,8 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
     for index in [2, 1, 0] {
         group.stop(index)?; // sensor, estimator, then the logger finishes the file
     }
-    let rec = kalmap_logger::read_recording(&recording)?;
+    let rec = kalmap_logger::read_recording(&recording)
+        .with_context(|| format!("reading {}", recording.display()))?;
     let count = |topic: &str| rec.messages.iter().filter(|m| m.topic == topic).count() as u64;
     let lost = |expected: u64, topic: &str| expected.saturating_sub(count(topic));
     let messages_lost = lost(controls.len() as u64, "/kalmap/odometry")

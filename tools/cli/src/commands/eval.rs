@@ -4,7 +4,7 @@ mod dataset;
 mod figure;
 mod recording;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, LandmarkMap, Linearisation, Mode};
 use kalmap_robot::sim::Scenario;
@@ -62,6 +62,11 @@ pub struct EvalArgs {
     /// scenario's (`linearisation` in a scenario TOML), else `current`.
     #[arg(long)]
     pub linearisation: Option<Linearisation>,
+    /// MRCLAM: correct the cameras' radial range distortion, a sighting at bearing b reporting
+    /// (1 + D0 + D2·b²) × the true range: `none` (the default), `fitted` (0.033,−0.4606,
+    /// fitted on Dataset6 at the Vicon poses) or `D0,D2`. See the README's MRCLAM section.
+    #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
+    pub range_distortion: Option<String>,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
     #[arg(long)]
     pub clutter: Option<f64>,
@@ -76,6 +81,9 @@ pub struct EvalArgs {
 pub fn execute(args: EvalArgs) -> Result<()> {
     if args.dataset.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
+    }
+    if args.range_distortion.is_some() {
+        bail!("--range-distortion corrects MRCLAM's cameras; a simulation has none");
     }
     let mut scenario = Scenario::from_spec(&args.dataset)?;
     if let Some(c) = args.clutter {

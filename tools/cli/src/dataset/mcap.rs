@@ -205,10 +205,14 @@ fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapEr
 
 /// Re-runs the filter over the recorded inputs: the estimate after every scan, and the final
 /// filter.
-pub fn reestimate(run: &RecordedRun) -> Result<(Vec<Reestimate>, Estimator), McapError> {
+pub fn reestimate(
+    run: &RecordedRun,
+    linearisation: Option<kalmap_ekf::Linearisation>,
+) -> Result<(Vec<Reestimate>, Estimator), McapError> {
     let (mode, association) = recorded_setup(run)?;
-    // The recording does not say which linearisation the group ran: the world's default.
-    let source = FilterSource::open(&run.dataset, run.robot, run.seed, None)?;
+    // The recording does not say which linearisation the group ran: the world's default
+    // unless the caller says (`kalmap eval --linearisation`).
+    let source = FilterSource::open(&run.dataset, run.robot, run.seed, linearisation)?;
     let mut estimator = source.initial(mode, association)?;
     let mut out = Vec::with_capacity(run.estimates.len());
     for input in inputs(run, association) {

@@ -2,7 +2,7 @@
 
 use crate::common::run_mrclam;
 use kalmap_cli::dataset::mrclam::MrclamConfig;
-use kalmap_datasets::mrclam::Calibration;
+use kalmap_datasets::mrclam::{Calibration, FITTED_RANGE_DISTORTION};
 use kalmap_ekf::{Linearisation, Mode};
 
 fn row(name: &str, config: &MrclamConfig) {
@@ -87,6 +87,19 @@ fn ablation_table() {
         f.linearisation = linearisation;
         row(name, &MrclamConfig { filter: f, ..base });
     }
+    // The cameras' radial range distortion divided out (off in the defaults: see README),
+    // with the range σ it leaves room for, and with the OC-EKF.
+    let mut corrected = base;
+    corrected.calibration.range_distortion = FITTED_RANGE_DISTORTION;
+    row("range distortion", &corrected);
+    for r in [0.3, 0.2] {
+        let mut c = corrected;
+        c.filter.range_sigma_m = r;
+        row(&format!("range distortion σr {r}"), &c);
+    }
+    let mut c = corrected;
+    c.filter.linearisation = Linearisation::ObservabilityConstrained;
+    row("range distortion + oc-ekf", &c);
     if std::env::var_os("ABLATION_ALL").is_none() {
         return;
     }

@@ -4,5 +4,6 @@
 mod ablation;
 mod common;
 mod hidden_barcodes;
+mod range_distortion;
 mod real_data;
 mod victoria;

@@ -15,7 +15,9 @@ pub use files::{
     MeasurementRow, OdometryLog, parse_ground_truth, parse_measurements, parse_odometry,
     read_ground_truth, read_measurements, read_odometry,
 };
-pub use run::{Calibration, MrclamRun, ReadStats, RobotSighting, read_robot};
+pub use run::{
+    Calibration, FITTED_RANGE_DISTORTION, MrclamRun, ReadStats, RobotSighting, read_robot,
+};
 
 /// Robot subject ids.
 pub const ROBOTS: std::ops::RangeInclusive<u32> = 1..=5;

@@ -27,6 +27,30 @@ pub struct Calibration {
     pub w_scale: f64,
     /// Measurement stamps are this late: a measurement stamped `t` was taken at `t − delay`.
     pub measurement_delay_s: f64,
+    /// The camera's radial distortion in range, `[d0, d2]`: a sighting at bearing b reports
+    /// `(1 + d0 + d2·b²)` × the true range, so the reader divides by that.
+    pub range_distortion: [f64; 2],
+}
+
+/// The MRCLAM cameras' radial range distortion, fitted on Dataset6 at the Vicon poses (all five
+/// robots, 16 000 landmark sightings, stamps 50 ms early): a sighting at bearing b reports
+/// `(1 + 0.033 − 0.4606·b²)` × the true range, +3.3 % ahead and −5 % to −10 % at the edges of
+/// the view. Dividing it out leaves a relative range error of 1.5 % (σ) instead of 4.4 %, and
+/// consecutive sightings' range errors correlate at 0.6–0.85 instead of 0.95.
+pub const FITTED_RANGE_DISTORTION: [f64; 2] = [0.033, -0.4606];
+
+impl Calibration {
+    /// The range a sighting reported as `range_m` at `bearing_rad` stands for. A factor far
+    /// from 1 (a bearing outside any camera's view) leaves the range as reported.
+    pub fn corrected_range(&self, range_m: f64, bearing_rad: f64) -> f64 {
+        let [d0, d2] = self.range_distortion;
+        let factor = 1.0 + d0 + d2 * bearing_rad * bearing_rad;
+        if (0.5..=1.5).contains(&factor) {
+            range_m / factor
+        } else {
+            range_m
+        }
+    }
 }
 
 impl Default for Calibration {
@@ -36,6 +60,7 @@ impl Default for Calibration {
             v_scale: 1.0,
             w_scale: 1.0,
             measurement_delay_s: 0.0,
+            range_distortion: [0.0, 0.0],
         }
     }
 }
@@ -175,7 +200,7 @@ pub(crate) fn assemble(
     for m in measurements {
         let stamp_ns = shift_ns(m.stamp_ns, -cal.measurement_delay_s);
         let z = RangeBearing {
-            range_m: m.range_m,
+            range_m: cal.corrected_range(m.range_m, m.bearing_rad),
             bearing_rad: m.bearing_rad,
         };
         match barcodes.subject(m.barcode) {
@@ -306,6 +331,49 @@ mod tests {
     }
 
     #[test]
+    fn range_distortion_is_divided_out_and_off_by_default() {
+        let raw = Calibration::default();
+        assert_eq!(raw.corrected_range(3.0, 0.4), 3.0);
+        let cal = Calibration {
+            range_distortion: FITTED_RANGE_DISTORTION,
+            ..raw
+        };
+        // Reported 1.033× ahead, 1 + 0.033 − 0.4606·0.25 = 0.91785× at 0.5 rad.
+        assert!((cal.corrected_range(1.033, 0.0) - 1.0).abs() < 1e-12);
+        assert!((cal.corrected_range(0.91785, -0.5) - 1.0).abs() < 1e-12);
+        // Outside any camera's view the factor would be absurd: the range stays as reported.
+        assert_eq!(cal.corrected_range(2.0, 3.0), 2.0);
+        assert_eq!(cal.corrected_range(2.0, f64::NAN), 2.0);
+        // The reader applies it to every sighting (the same camera sees robots too).
+        let (odo, meas, barcodes, map) = setup();
+        let sightings = |cal: &Calibration| -> Vec<RangeBearing> {
+            let run = assemble(1, &odo, &meas, &barcodes, map.clone(), None, cal);
+            let mut z: Vec<RangeBearing> = run
+                .inputs
+                .iter()
+                .filter_map(|i| match i {
+                    Input::Scan { observations, .. } => Some(observations.iter().map(|o| o.z)),
+                    Input::Control { .. } => None,
+                })
+                .flatten()
+                .collect();
+            z.extend(run.robot_sightings.iter().map(|s| s.z));
+            z
+        };
+        let (before, after) = (sightings(&raw), sightings(&cal));
+        assert_eq!(
+            before.len(),
+            4,
+            "three landmark sightings and one of robot 2"
+        );
+        for (b, a) in before.iter().zip(&after) {
+            assert_eq!(a.bearing_rad, b.bearing_rad);
+            assert_eq!(a.range_m, cal.corrected_range(b.range_m, b.bearing_rad));
+            assert_ne!(a.range_m, b.range_m);
+        }
+    }
+
+    #[test]
     fn calibration_delays_and_scales_controls_and_advances_measurements() {
         let (odo, meas, barcodes, map) = setup();
         let cal = Calibration {
@@ -313,6 +381,7 @@ mod tests {
             v_scale: 0.5,
             w_scale: 2.0,
             measurement_delay_s: 0.005,
+            range_distortion: [0.0, 0.0],
         };
         let run = assemble(1, &odo, &meas, &barcodes, map, None, &cal);
         let controls: Vec<(u64, Vector2<f64>)> = run

@@ -46,6 +46,9 @@ impl Default for MrclamConfig {
                 v_scale: 0.93,
                 w_scale: 0.91,
                 measurement_delay_s: 0.05,
+                // Off: FITTED_RANGE_DISTORTION improves localization and the aligned maps
+                // but moves the slam maps' global rotation (README, MRCLAM section).
+                range_distortion: [0.0, 0.0],
             },
             initial_pose_sigma: [0.01, 0.01, 0.01],
             global_init_sigma: [0.3, 0.3, 0.1],

@@ -41,9 +41,21 @@ impl DatasetRef {
 
     /// Reads the dataset with the documented defaults (the ones `kalmap eval` uses).
     pub fn load(&self) -> Result<Loaded, DatasetError> {
+        self.load_with_range_distortion(None)
+    }
+
+    /// [`DatasetRef::load`], with MRCLAM's ranges corrected for `range_distortion` (see
+    /// [`crate::mrclam::Calibration::range_distortion`]) when given; Victoria Park ignores it.
+    pub fn load_with_range_distortion(
+        &self,
+        range_distortion: Option<[f64; 2]>,
+    ) -> Result<Loaded, DatasetError> {
         Ok(match self {
             Self::Mrclam { dir, robot } => {
-                let config = MrclamConfig::default();
+                let mut config = MrclamConfig::default();
+                if let Some(d) = range_distortion {
+                    config.calibration.range_distortion = d;
+                }
                 let data = mrclam::load(dir, *robot, &config)?;
                 Loaded::Mrclam { data, config }
             }

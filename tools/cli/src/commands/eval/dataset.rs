@@ -4,6 +4,7 @@ use super::EvalArgs;
 use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
+use kalmap_datasets::mrclam::FITTED_RANGE_DISTORTION;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
@@ -23,10 +24,22 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         );
     };
     let method: AssociationMethod = args.association.parse()?;
-    let mut loaded = source.load().with_context(|| match &source {
-        DatasetRef::Mrclam { dir, robot } => format!("reading robot {robot} of {}", dir.display()),
-        DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
-    })?;
+    let range_distortion = args
+        .range_distortion
+        .as_deref()
+        .map(parse_range_distortion)
+        .transpose()?;
+    if range_distortion.is_some() && matches!(source, DatasetRef::VictoriaPark { .. }) {
+        bail!("--range-distortion corrects MRCLAM's cameras; victoria-park has none");
+    }
+    let mut loaded = source
+        .load_with_range_distortion(range_distortion)
+        .with_context(|| match &source {
+            DatasetRef::Mrclam { dir, robot } => {
+                format!("reading robot {robot} of {}", dir.display())
+            }
+            DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
+        })?;
     if let Some(linearisation) = args.linearisation {
         loaded.set_linearisation(linearisation);
     }
@@ -115,4 +128,18 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
         c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
     );
     Ok(())
+}
+
+/// `none`, `fitted` ([`FITTED_RANGE_DISTORTION`]) or `D0,D2`.
+fn parse_range_distortion(text: &str) -> Result<[f64; 2]> {
+    match text {
+        "none" => return Ok([0.0, 0.0]),
+        "fitted" => return Ok(FITTED_RANGE_DISTORTION),
+        _ => {}
+    }
+    let parsed: Option<Vec<f64>> = text.split(',').map(|v| v.trim().parse().ok()).collect();
+    match parsed.as_deref() {
+        Some(&[d0, d2]) if d0.is_finite() && d2.is_finite() => Ok([d0, d2]),
+        _ => bail!("--range-distortion {text:?}: expected none, fitted or D0,D2 (two numbers)"),
+    }
 }

@@ -2,7 +2,7 @@
 //! with the estimates it holds.
 
 use super::EvalArgs;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::mcap;
 use std::path::Path;
 use std::time::Instant;
@@ -25,9 +25,12 @@ struct RecordingReport {
 }
 
 pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
+    if args.range_distortion.is_some() {
+        bail!("--range-distortion: a recording's inputs are re-estimated as recorded");
+    }
     let started = Instant::now();
     let run = mcap::read(file).with_context(|| format!("reading {}", file.display()))?;
-    let (estimates, estimator) = mcap::reestimate(&run)?;
+    let (estimates, estimator) = mcap::reestimate(&run, args.linearisation)?;
     let bit_exact = estimates
         .iter()
         .zip(&run.estimates)
