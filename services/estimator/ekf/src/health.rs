@@ -44,6 +44,21 @@ pub struct HealthConfig {
     /// kidnap) is confidently wrong and would otherwise gate out every good observation after
     /// it and dead-reckon for ever.
     pub lost_pose_inflation: f64,
+    /// ... until the position σ (√(σx² + σy²)) reaches this, m: beyond it the widened gate
+    /// takes anything, and the next fit can throw the pose anywhere.
+    #[serde(default = "default_lost_position_sigma_max_m")]
+    pub lost_position_sigma_max_m: f64,
+    /// ... or the heading σ reaches this, rad (45°: past it a linearised bearing means nothing).
+    #[serde(default = "default_lost_heading_sigma_max_rad")]
+    pub lost_heading_sigma_max_rad: f64,
+}
+
+fn default_lost_position_sigma_max_m() -> f64 {
+    10.0
+}
+
+fn default_lost_heading_sigma_max_rad() -> f64 {
+    std::f64::consts::FRAC_PI_4
 }
 
 impl Default for HealthConfig {
@@ -55,6 +70,8 @@ impl Default for HealthConfig {
             lost_after_s: 5.0,
             lost_after_offered: 10,
             lost_pose_inflation: 2.0,
+            lost_position_sigma_max_m: default_lost_position_sigma_max_m(),
+            lost_heading_sigma_max_rad: default_lost_heading_sigma_max_rad(),
         }
     }
 }

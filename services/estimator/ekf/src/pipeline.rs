@@ -144,10 +144,15 @@ impl Estimator {
             } => {
                 let fates = self.ekf.update_scan(observations);
                 self.health.observe_scan(*stamp_ns, &fates);
-                let inflation = self.health.config().lost_pose_inflation;
+                let health = self.health.config();
+                let inflation = health.lost_pose_inflation;
                 let all_gated =
                     !fates.is_empty() && fates.iter().all(|f| matches!(f, Fate::Rejected { .. }));
-                if inflation > 1.0 && all_gated && self.health.starved() {
+                let pose_cov = self.ekf.state().pose_cov();
+                let below_caps = (pose_cov[(0, 0)] + pose_cov[(1, 1)]).sqrt()
+                    < health.lost_position_sigma_max_m
+                    && pose_cov[(2, 2)].sqrt() < health.lost_heading_sigma_max_rad;
+                if inflation > 1.0 && all_gated && below_caps && self.health.starved() {
                     self.ekf.inflate_pose_covariance(inflation);
                     self.pose_inflations += 1;
                 }

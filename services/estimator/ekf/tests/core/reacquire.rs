@@ -59,3 +59,44 @@ fn a_consistent_run_never_inflates_and_a_fault_that_gates_everything_out_does() 
     }
     assert!(faulty.pose_inflations() > 0, "inflated while lost");
 }
+
+#[test]
+fn inflation_stops_at_the_caps_however_long_everything_is_gated_out() {
+    // From 20 s on every range is 1 km long: nothing fits a pose σ of metres, so without a cap
+    // the pose covariance would double every scan until σ reached a kilometre.
+    let landmarks = ring_landmarks(12);
+    let mut faulty = Estimator::new(new_ekf());
+    let health = kalmap_ekf::HealthConfig::default();
+    for input in circle_inputs(600, &landmarks, 6, 4) {
+        let input = match input {
+            Input::Scan {
+                stamp_ns,
+                mut observations,
+            } if stamp_ns >= 20_000_000_000 => {
+                for o in &mut observations {
+                    o.z.range_m += 1000.0;
+                }
+                Input::Scan {
+                    stamp_ns,
+                    observations,
+                }
+            }
+            other => other,
+        };
+        faulty.process(&input).expect("in order");
+    }
+    let cov = faulty.ekf().state().pose_cov();
+    let position_sigma = (cov[(0, 0)] + cov[(1, 1)]).sqrt();
+    let heading_sigma = cov[(2, 2)].sqrt();
+    assert!(faulty.pose_inflations() > 0, "inflated while lost");
+    // One doubling can overshoot a cap by √2 in σ; prediction adds its noise on top.
+    assert!(
+        position_sigma < 2.0 * health.lost_position_sigma_max_m,
+        "position σ {position_sigma} m after {} inflations",
+        faulty.pose_inflations()
+    );
+    assert!(
+        heading_sigma < 2.0 * health.lost_heading_sigma_max_rad,
+        "heading σ {heading_sigma} rad"
+    );
+}
