@@ -2,7 +2,9 @@
 
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_cli::dataset::{self, DatasetReport};
-use kalmap_ekf::{LandmarkMap, Mode};
+use kalmap_ekf::filter::Observation;
+use kalmap_ekf::{Input, LandmarkMap, Mode};
+use nalgebra::Vector3;
 use std::path::PathBuf;
 
 pub fn mrclam_dir(n: u32) -> PathBuf {
@@ -25,4 +27,30 @@ pub fn run_mrclam(
     let setup = mrclam::setup(&data, config, mode, None, prior);
     let run = dataset::run(&data.spec, setup).expect("runs");
     dataset::report::score(&data.spec, &run)
+}
+
+/// A scan's sightings with the ground-truth pose at its stamp.
+pub type ScanAtTruth = (Vector3<f64>, Vec<Observation>);
+
+/// Every landmark scan of Dataset6 robot `robot` read with `config`, with the ground-truth pose
+/// at its stamp (scans outside the ground truth's span left out), and the surveyed landmarks.
+pub fn dataset6_scans_at_truth(
+    robot: u32,
+    config: &MrclamConfig,
+) -> (Vec<ScanAtTruth>, LandmarkMap) {
+    let data = mrclam::load(&mrclam_dir(6), robot, config).expect("Dataset6 reads");
+    let truth = data.spec.truth.as_ref().expect("Dataset6 has ground truth");
+    let scans = data
+        .spec
+        .inputs
+        .iter()
+        .filter_map(|input| match input {
+            Input::Scan {
+                stamp_ns,
+                observations,
+            } => truth.at(*stamp_ns).map(|pose| (pose, observations.clone())),
+            Input::Control { .. } => None,
+        })
+        .collect();
+    (scans, data.run.landmarks)
 }

@@ -1,9 +1,10 @@
 //! MRCLAM with the barcodes hidden: the filter never sees an id, and the association is scored
 //! against the barcodes it did not see.
 
-use crate::common::mrclam_dir;
+use crate::common::{dataset6_scans_at_truth, mrclam_dir};
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_cli::hidden_ids;
+use kalmap_datasets::mrclam::FITTED_RANGE_DISTORTION;
 use kalmap_ekf::{AssociationMethod, Input, Mode, UNKNOWN_ID};
 
 fn sightings(inputs: &[Input]) -> impl Iterator<Item = u32> + '_ {
@@ -58,58 +59,65 @@ fn hidden_barcodes_reach_the_filter_as_anonymous_sightings_and_score_the_associa
 /// Measured precision ceiling, robots 1–5: 0.929 0.962 0.994 0.907 0.989 (kalmap jcbb: 0.49–0.71).
 #[test]
 fn even_the_true_pose_and_map_cannot_tell_every_sighting_apart() {
-    let config = MrclamConfig::default();
-    let mut ceilings = Vec::new();
-    for robot in 1..=5 {
-        let data = mrclam::load(&mrclam_dir(6), robot, &config).expect("dataset reads");
-        let truth = data.spec.truth.as_ref().expect("Dataset6 has ground truth");
-        let map = data.spec.landmark_truth.as_ref().expect("landmark truth");
-        let landmarks: Vec<_> = map.iter().map(|l| (l.id, l.position_m)).collect();
-        let (mut right, mut total) = (0usize, 0usize);
-        for input in &data.spec.inputs {
-            let Input::Scan {
-                stamp_ns,
-                observations,
-            } = input
-            else {
-                continue;
-            };
-            let Some(pose) = truth.at(*stamp_ns) else {
-                continue;
-            };
-            // Cost (−2 ln likelihood) of each sighting against each landmark.
-            let cost: Vec<Vec<f64>> = observations
-                .iter()
-                .map(|o| {
-                    landmarks
-                        .iter()
-                        .map(|(_, p)| {
-                            let d = p - pose.xy();
-                            let range = d.norm();
-                            let bearing = d[1].atan2(d[0]) - pose[2];
-                            let sr = 0.02 + 0.03 * range;
-                            let er = (o.z.range_m - range) / sr;
-                            let eb =
-                                kalmap_ekf::angle::wrap_angle(o.z.bearing_rad - bearing) / 0.01;
-                            er * er + eb * eb + 2.0 * sr.ln()
-                        })
-                        .collect()
-                })
-                .collect();
-            let best = best_exclusive_assignment(&cost);
-            for (o, &j) in observations.iter().zip(&best) {
-                total += 1;
-                right += usize::from(landmarks[j].0 == o.landmark_id);
-            }
-        }
-        ceilings.push(right as f64 / total as f64);
-    }
-    eprintln!("precision ceiling per robot: {ceilings:.3?}");
+    let raw = MrclamConfig::default();
+    let ceilings: Vec<f64> = (1..=5)
+        .map(|robot| precision_ceiling(robot, &raw, [0.02, 0.03]))
+        .collect();
+    // With the cameras' range distortion divided out the range error is about a third
+    // (σ ≈ 0.01 m + 0.012 × range), and the ceiling rises.
+    let mut corrected = raw;
+    corrected.calibration.range_distortion = FITTED_RANGE_DISTORTION;
+    let corrected: Vec<f64> = (1..=5)
+        .map(|robot| precision_ceiling(robot, &corrected, [0.01, 0.012]))
+        .collect();
+    eprintln!(
+        "precision ceiling per robot: {ceilings:.3?}, range distortion corrected {corrected:.3?}"
+    );
     assert!(ceilings.iter().all(|&c| c > 0.85), "{ceilings:?}");
     assert!(
         ceilings.iter().any(|&c| c < 0.99),
         "the 99 % target would be reachable: {ceilings:?}"
     );
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(&corrected) > mean(&ceilings),
+        "{corrected:?} {ceilings:?}"
+    );
+}
+
+/// The fraction of robot `robot`'s sightings that maximum likelihood with mutual exclusion
+/// gives their own landmark, at the true pose against the true map, with range σ
+/// `range_sigma[0] + range_sigma[1] × range` and bearing σ 0.01 rad.
+fn precision_ceiling(robot: u32, config: &MrclamConfig, range_sigma: [f64; 2]) -> f64 {
+    let (scans, map) = dataset6_scans_at_truth(robot, config);
+    let landmarks: Vec<_> = map.iter().map(|l| (l.id, l.position_m)).collect();
+    let (mut right, mut total) = (0usize, 0usize);
+    for (pose, observations) in &scans {
+        // Cost (−2 ln likelihood) of each sighting against each landmark.
+        let cost: Vec<Vec<f64>> = observations
+            .iter()
+            .map(|o| {
+                landmarks
+                    .iter()
+                    .map(|(_, p)| {
+                        let d = p - pose.xy();
+                        let range = d.norm();
+                        let bearing = d[1].atan2(d[0]) - pose[2];
+                        let sr = range_sigma[0] + range_sigma[1] * range;
+                        let er = (o.z.range_m - range) / sr;
+                        let eb = kalmap_ekf::angle::wrap_angle(o.z.bearing_rad - bearing) / 0.01;
+                        er * er + eb * eb + 2.0 * sr.ln()
+                    })
+                    .collect()
+            })
+            .collect();
+        let best = best_exclusive_assignment(&cost);
+        for (o, &j) in observations.iter().zip(&best) {
+            total += 1;
+            right += usize::from(landmarks[j].0 == o.landmark_id);
+        }
+    }
+    right as f64 / total as f64
 }
 
 /// The assignment of rows to distinct columns with the least total cost, searched over each

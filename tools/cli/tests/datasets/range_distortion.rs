@@ -1,10 +1,9 @@
 //! The MRCLAM cameras' radial range distortion: at the Vicon poses of Dataset6, the fitted
 //! correction (`FITTED_RANGE_DISTORTION`) explains most of the range error.
 
-use crate::common::mrclam_dir;
-use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
+use crate::common::dataset6_scans_at_truth;
+use kalmap_cli::dataset::mrclam::MrclamConfig;
 use kalmap_datasets::mrclam::FITTED_RANGE_DISTORTION;
-use kalmap_ekf::Input;
 use kalmap_ekf::angle::wrap_angle;
 
 /// Relative range errors (reported / true − 1) of every landmark sighting of every robot at
@@ -13,28 +12,13 @@ use kalmap_ekf::angle::wrap_angle;
 fn relative_range_errors(config: &MrclamConfig) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     for robot in 1..=5 {
-        let data = mrclam::load(&mrclam_dir(6), robot, config).expect("Dataset6 reads");
-        let truth = data
-            .run
-            .ground_truth
-            .as_ref()
-            .expect("Dataset6 has ground truth");
-        for input in &data.spec.inputs {
-            let Input::Scan {
-                stamp_ns,
-                observations,
-            } = input
-            else {
-                continue;
-            };
-            let Some(pose) = truth.at(*stamp_ns) else {
-                continue;
-            };
+        let (scans, landmarks) = dataset6_scans_at_truth(robot, config);
+        for (pose, observations) in &scans {
             for o in observations {
-                let Some(landmark) = data.run.landmarks.get(o.landmark_id) else {
+                let Some(landmark) = landmarks.get(o.landmark_id) else {
                     continue;
                 };
-                let d = landmark.position_m - nalgebra::Vector2::new(pose[0], pose[1]);
+                let d = landmark.position_m - pose.xy();
                 let range_m = d.norm();
                 let bearing_error = wrap_angle(o.z.bearing_rad - (d.y.atan2(d.x) - pose[2]));
                 if bearing_error.abs() < 0.2 && (o.z.range_m - range_m).abs() < 1.0 {

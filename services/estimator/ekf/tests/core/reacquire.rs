@@ -29,62 +29,40 @@ fn inflating_scales_the_pose_block_only_and_keeps_p_psd() {
 
 #[test]
 fn a_consistent_run_never_inflates_and_a_fault_that_gates_everything_out_does() {
-    let landmarks = ring_landmarks(12);
-    let mut healthy = Estimator::new(new_ekf());
-    for input in circle_inputs(600, &landmarks, 6, 4) {
-        healthy.process(&input).expect("in order");
-    }
+    let healthy = run_with_ranges_long_from_20_s(0.0);
     assert_eq!(healthy.pose_inflations(), 0);
 
     // From 20 s on every range is 3 m long: gated out, nothing fused, the filter inflates its
     // pose covariance scan after scan until the (still wrong) ranges pass the gate.
-    let mut faulty = Estimator::new(new_ekf());
-    for input in circle_inputs(600, &landmarks, 6, 4) {
-        let input = match input {
-            Input::Scan {
-                stamp_ns,
-                mut observations,
-            } if stamp_ns >= 20_000_000_000 => {
-                for o in &mut observations {
-                    o.z.range_m += 3.0;
-                }
-                Input::Scan {
-                    stamp_ns,
-                    observations,
-                }
-            }
-            other => other,
-        };
-        faulty.process(&input).expect("in order");
-    }
+    let faulty = run_with_ranges_long_from_20_s(3.0);
     assert!(faulty.pose_inflations() > 0, "inflated while lost");
+}
+
+/// The circle run with every range `extra_m` long from 20 s on.
+fn run_with_ranges_long_from_20_s(extra_m: f64) -> Estimator {
+    let mut estimator = Estimator::new(new_ekf());
+    for mut input in circle_inputs(600, &ring_landmarks(12), 6, 4) {
+        if let Input::Scan {
+            stamp_ns,
+            observations,
+        } = &mut input
+            && *stamp_ns >= 20_000_000_000
+        {
+            for o in observations {
+                o.z.range_m += extra_m;
+            }
+        }
+        estimator.process(&input).expect("in order");
+    }
+    estimator
 }
 
 #[test]
 fn inflation_stops_at_the_caps_however_long_everything_is_gated_out() {
     // From 20 s on every range is 1 km long: nothing fits a pose σ of metres, so without a cap
     // the pose covariance would double every scan until σ reached a kilometre.
-    let landmarks = ring_landmarks(12);
-    let mut faulty = Estimator::new(new_ekf());
+    let faulty = run_with_ranges_long_from_20_s(1000.0);
     let health = kalmap_ekf::HealthConfig::default();
-    for input in circle_inputs(600, &landmarks, 6, 4) {
-        let input = match input {
-            Input::Scan {
-                stamp_ns,
-                mut observations,
-            } if stamp_ns >= 20_000_000_000 => {
-                for o in &mut observations {
-                    o.z.range_m += 1000.0;
-                }
-                Input::Scan {
-                    stamp_ns,
-                    observations,
-                }
-            }
-            other => other,
-        };
-        faulty.process(&input).expect("in order");
-    }
     let cov = faulty.ekf().state().pose_cov();
     let position_sigma = (cov[(0, 0)] + cov[(1, 1)]).sqrt();
     let heading_sigma = cov[(2, 2)].sqrt();
