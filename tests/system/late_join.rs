@@ -1,16 +1,57 @@
 //! An estimator that joins a running group without a checkpoint, on a dataset that publishes
-//! no ground truth (MRCLAM Dataset1): in slam mode it starts a new map at the origin of a new
-//! frame within a few seconds and says it joined late; in localization mode it cannot place the
-//! robot in the map, publishes nothing and says why (it used to wait silently forever).
+//! no ground truth (MRCLAM Dataset9): in slam mode it starts a new map at the origin of a new
+//! frame within a few seconds and says it joined late; in localization mode it places the robot
+//! in the map from the sightings since it joined (global initialisation), and agrees with the
+//! offline run, which starts from the file's first sightings.
 
 use super::support::{Domain, Proc, Tap, wait_until};
 use kalmap_protocol::{Estimate, Odometry, estimate_flags, services};
+use std::collections::HashMap;
 use std::path::PathBuf;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn dataset1() -> String {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/mrclam/Dataset1");
+fn dataset9() -> String {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/mrclam/Dataset9");
     format!("mrclam:{}", dir.display())
+}
+
+/// `kalmap eval`'s localization trajectory of robot 1: position by stamp.
+fn offline_localization(spec: &str, domain: &Domain) -> HashMap<u64, (f64, f64)> {
+    let path = domain.path("offline.tum");
+    let out = Command::new(super::support::bin("kalmap"))
+        .args([
+            "eval",
+            "--dataset",
+            spec,
+            "--robot",
+            "1",
+            "--mode",
+            "localization",
+        ])
+        .arg("--trajectory-out")
+        .arg(&path)
+        .output()
+        .expect("run kalmap eval");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&path).expect("the trajectory");
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let cols: Vec<&str> = l.split_whitespace().collect();
+            let (s, ns) = cols[0].split_once('.').expect("t as s.ns");
+            let stamp =
+                s.parse::<u64>().expect("s") * 1_000_000_000 + ns.parse::<u64>().expect("ns");
+            (
+                stamp,
+                (cols[1].parse().expect("x"), cols[2].parse().expect("y")),
+            )
+        })
+        .collect()
 }
 
 fn estimator(domain: &Domain, spec: &str, mode: &str) -> Proc {
@@ -23,9 +64,9 @@ fn estimator(domain: &Domain, spec: &str, mode: &str) -> Proc {
 }
 
 #[test]
-fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_says_why_it_cannot() {
+fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_places_itself_in_the_map() {
     let _serial = super::support::exclusive();
-    let spec = dataset1();
+    let spec = dataset9();
     let domain = Domain::new("join");
     let mut sensor = Proc::spawn(
         &domain,
@@ -79,22 +120,57 @@ fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_says_why_it_ca
     );
 
     let mut localization = estimator(&domain, &spec, "localization");
-    std::thread::sleep(Duration::from_secs(5));
-    let mut published = 0;
-    estimates
-        .drain(|e| published += usize::from(e.mode == kalmap_protocol::Mode::Localization as u32));
-    assert_eq!(
-        published, 0,
-        "localization cannot place the robot without ground truth"
+    let joined = Instant::now();
+    // (stamp_ns, flags, x_m, y_m) of each localization estimate.
+    let mut located: Vec<(u64, u32, f64, f64)> = Vec::new();
+    // 30 s of sim time after its start (the window it places the robot from is up to 60 s).
+    wait_until(
+        "the late localization estimator to place the robot and track it for 30 s",
+        Duration::from_secs(90),
+        || {
+            estimates.drain(|e| {
+                if e.mode == kalmap_protocol::Mode::Localization as u32 {
+                    located.push((e.stamp_ns, e.flags, e.x_m, e.y_m));
+                }
+            });
+            located
+                .first()
+                .zip(located.last())
+                .is_some_and(|(a, b)| b.0 >= a.0 + 30_000_000_000)
+        },
     );
-    assert!(localization.alive(), "it waits: {}", localization.log());
+    let (first_stamp, first_flags, first_x, first_y) = located[0];
+    assert!(
+        first_flags & estimate_flags::JOINED_LATE != 0,
+        "flags {first_flags:#x}"
+    );
+    let offline = offline_localization(&spec, &domain);
+    // Once both have had 10 s to settle, the same place (without ground truth, the offline
+    // run, which meets the localization targets from its global initialisation, is the check).
+    let settled = first_stamp + 10_000_000_000;
+    let gaps: Vec<f64> = located
+        .iter()
+        .filter(|e| e.0 >= settled)
+        .filter_map(|&(stamp, _, x, y)| offline.get(&stamp).map(|o| (x - o.0).hypot(y - o.1)))
+        .collect();
+    let worst = gaps.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "localization joined late: first estimate {:.1} s after it started, at ({:.3}, {:.3}); \
+         against the offline run over {} stamps: worst {worst:.3} m",
+        joined.elapsed().as_secs_f64(),
+        first_x,
+        first_y,
+        gaps.len()
+    );
+    assert!(gaps.len() > 100, "{} stamps compared", gaps.len());
+    assert!(worst < 0.3, "worst {worst} m from the offline localization");
     localization.signal(libc::SIGINT);
     let exit = localization.wait(Duration::from_secs(20));
     let log = localization.log();
     assert!(exit.success(), "localization: {log}");
     assert!(
-        log.contains("cannot place the robot in its map"),
-        "says why it publishes nothing: {log}"
+        log.contains("placed the robot in its map"),
+        "says how it started: {log}"
     );
     for p in [&mut robot, &mut sensor] {
         p.kill9();

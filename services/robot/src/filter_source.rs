@@ -5,12 +5,13 @@
 
 use crate::sim::{Scenario, ScenarioError, SetupError};
 use kalmap_datasets::DatasetError;
+pub use kalmap_datasets::setup::global_init::GlobalFix;
 use kalmap_datasets::setup::{DatasetRef, Loaded, RunError, SourceError, initial_estimator};
 use kalmap_ekf::filter::ModeError;
 use kalmap_ekf::{
     AssociationConfig, AssociationMethod, Ekf, Estimator, LandmarkMap, Linearisation, Mode,
 };
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 #[derive(Debug, thiserror::Error)]
 pub enum FilterSourceError {
@@ -113,12 +114,23 @@ impl FilterSource {
         }
     }
 
+    /// Where `inputs` place the robot in the world's landmark map, with the start σ
+    /// (x_m, y_m, θ_rad): global initialisation for a late joiner without ground truth (MRCLAM;
+    /// a simulation always has ground truth, Victoria Park has no map).
+    pub fn locate(&self, inputs: &[kalmap_ekf::Input]) -> Option<(GlobalFix, [f64; 3])> {
+        match self {
+            Self::Sim { .. } => None,
+            Self::Dataset(loaded) => loaded.locate(inputs),
+        }
+    }
+
     /// A fresh filter placed at `pose` at `stamp_ns` (a late join), in `mode` with
-    /// `association`.
+    /// `association`; its pose σ (x_m, y_m, θ_rad) is `pose_sigma`, else the world's start σ.
     pub fn restart_at(
         &self,
         stamp_ns: u64,
         pose: Vector3<f64>,
+        pose_sigma: Option<[f64; 3]>,
         mode: Mode,
         association: AssociationConfig,
     ) -> Result<Estimator> {
@@ -126,11 +138,21 @@ impl FilterSource {
             Self::Sim { scenario, seed } => {
                 let mut scenario = scenario.clone();
                 scenario.initial_pose = [pose[0], pose[1], pose[2]];
+                if let Some(sigma) = pose_sigma {
+                    scenario.initial_pose_sigma = sigma;
+                }
                 Estimator::new(scenario.filter_for(mode, *seed, association, None, None)?)
             }
             Self::Dataset(loaded) => {
                 let mut setup = loaded.setup(mode, None, None)?;
                 setup.initial_pose = pose;
+                if let Some(s) = pose_sigma {
+                    setup.initial_pose_cov = Matrix3::from_diagonal(&Vector3::new(
+                        s[0] * s[0],
+                        s[1] * s[1],
+                        s[2] * s[2],
+                    ));
+                }
                 setup.start_stamp_ns = stamp_ns;
                 setup.association = Some(association);
                 initial_estimator(setup)?

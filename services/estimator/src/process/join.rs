@@ -1,5 +1,6 @@
 //! Where the filter starts: at the scenario's start, or, for an estimator that joins a running
-//! group without a checkpoint, from ground truth or (SLAM without ground truth) a new frame.
+//! group without a checkpoint, from ground truth, or without it from the sightings of the
+//! known map (localization, prior-slam) or in a new frame (slam).
 
 use super::Core;
 use kalmap_protocol::{GroundTruth, Ipc};
@@ -9,10 +10,12 @@ use std::time::Duration;
 /// Decides where the filter starts. A group started together begins at the scenario's start,
 /// exactly like `kalmap eval`. An estimator that joins a running group (a restart) has no idea
 /// where the robot is; in simulation it takes the pose from ground truth once, says so, and
-/// tracks from there (a real robot would relocalise against the map). Where no ground truth
-/// comes within [`NO_TRUTH_AFTER`] (a dataset without it), SLAM starts a new map at the origin
-/// of a new frame, as a fresh SLAM run on such a dataset does; localization and prior-SLAM
-/// need the world frame and keep waiting, saying why every [`NO_TRUTH_AFTER`].
+/// tracks from there. Where no ground truth comes within [`NO_TRUTH_AFTER`] (a dataset without
+/// it), SLAM starts a new map at the origin of a new frame, as a fresh SLAM run on such a
+/// dataset does; localization and prior-SLAM need the world frame and find it as a fresh
+/// localization run on such a dataset does, by global initialisation against the known map from
+/// the sightings queued since the estimator joined, saying every [`NO_TRUTH_AFTER`] while they
+/// do not place the robot yet.
 pub fn initialise(
     core: &mut Core,
     truth: &iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>,
@@ -49,7 +52,7 @@ pub fn initialise(
     let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
     core.estimator = core
         .source
-        .restart_at(gt.stamp_ns, pose, mode, association)?;
+        .restart_at(gt.stamp_ns, pose, None, mode, association)?;
     let dropped = core.reorder.drop_before(gt.stamp_ns);
     core.scoring.restart(gt.stamp_ns);
     core.joined_late = true;
@@ -67,27 +70,45 @@ pub fn initialise(
 pub const NO_TRUTH_AFTER: Duration = Duration::from_secs(2);
 
 /// A late joiner in a group without ground truth: SLAM starts over at the origin; the other
-/// modes cannot place the robot in their map and wait (a checkpoint would have avoided this).
+/// modes place the robot in their map from the queued sightings, or wait for more.
 fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow::Result<()> {
     let (mode, association) = (
         core.estimator.ekf().mode(),
         *core.estimator.ekf().association(),
     );
     if mode != kalmap_ekf::Mode::Slam {
+        if let Some((fix, sigma)) = locate_from_queue(core) {
+            core.estimator =
+                core.source
+                    .restart_at(fix.stamp_ns, fix.pose, Some(sigma), mode, association)?;
+            let dropped = core.reorder.drop_before(fix.stamp_ns);
+            core.scoring.restart(fix.stamp_ns);
+            core.joined_late = true;
+            core.initialised = true;
+            tracing::info!(
+                stamp_ns = fix.stamp_ns,
+                pose = ?fix.pose,
+                sightings = fix.sightings,
+                spread_m = fix.spread_m,
+                dropped,
+                "joined a running group that publishes no ground truth: {mode} placed the robot in its map from the sightings since it joined (global initialisation)"
+            );
+            return Ok(());
+        }
         let periods = waited.as_millis() / NO_TRUTH_AFTER.as_millis().max(1);
         if periods > core.no_truth_warnings {
             core.no_truth_warnings = periods;
             tracing::warn!(
                 %mode,
                 waited_s = waited.as_secs(),
-                "joined a running group that publishes no ground truth, without a checkpoint: {mode} cannot place the robot in its map, so no estimate is published (restart the estimator with --checkpoint, or switch it to slam)"
+                "joined a running group that publishes no ground truth, without a checkpoint: {mode} cannot place the robot in its map yet, so no estimate is published; it needs 20 sightings of at least 4 landmarks spanning 1 m within 60 s (restart the estimator with --checkpoint to avoid the wait, or switch it to slam)"
             );
         }
         return Ok(());
     }
     core.estimator = core
         .source
-        .restart_at(first, Vector3::zeros(), mode, association)?;
+        .restart_at(first, Vector3::zeros(), None, mode, association)?;
     let dropped = core.reorder.drop_before(first);
     core.scoring.restart(first);
     core.joined_late = true;
@@ -98,4 +119,22 @@ fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow:
         "joined a running group that publishes no ground truth, without a checkpoint: slam starts a new map at the origin of a new frame"
     );
     Ok(())
+}
+
+/// Global initialisation from the queued inputs, tried only when a scan came since the last try
+/// (the queue grows until the robot is placed).
+fn locate_from_queue(
+    core: &mut Core,
+) -> Option<(kalmap_robot::filter_source::GlobalFix, [f64; 3])> {
+    let scans = core
+        .reorder
+        .queued()
+        .filter(|i| matches!(i, kalmap_ekf::Input::Scan { .. }))
+        .count();
+    if scans <= core.located_at_scans {
+        return None;
+    }
+    core.located_at_scans = scans;
+    let inputs: Vec<kalmap_ekf::Input> = core.reorder.queued().cloned().collect();
+    core.source.locate(&inputs)
 }

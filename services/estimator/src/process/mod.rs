@@ -100,6 +100,8 @@ pub(crate) struct Core {
     pub resume: checkpoint::Resume,
     /// Warnings given so far that a late joiner cannot start without ground truth.
     pub no_truth_warnings: u128,
+    /// Queued scans when global initialisation was last tried (a late joiner without truth).
+    pub located_at_scans: usize,
     /// Association scored against the scans' truth ids.
     pub scoring: scoring::Scoring,
 }
@@ -132,6 +134,7 @@ pub fn run(args: Args) -> Result<()> {
         rejections: rejections::Rejections::default(),
         resume: checkpoint::Resume::default(),
         no_truth_warnings: 0,
+        located_at_scans: 0,
         scoring: scoring::Scoring::default(),
     };
     let mut checkpointer = args.checkpoint.as_ref().map(|path| {

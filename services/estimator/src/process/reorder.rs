@@ -164,6 +164,11 @@ impl ReorderBuffer {
         dropped
     }
 
+    /// The queued inputs, in the order they will be released.
+    pub fn queued(&self) -> impl Iterator<Item = &Input> {
+        self.pending.values()
+    }
+
     #[allow(dead_code)]
     pub fn pending(&self) -> usize {
         self.pending.len()

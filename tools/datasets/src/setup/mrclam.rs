@@ -129,7 +129,12 @@ pub fn setup(
 /// The pose at the first sighting of `map`, from at least 4 distinct landmarks within 60 s of
 /// it (3 is ambiguous on MRCLAM: pairs of landmarks 0.18 m apart repeat across the arena).
 pub fn global_start(data: &MrclamData, map: &LandmarkMap) -> Option<GlobalFix> {
-    super::global_init::locate(&data.spec.inputs, map, 4, 60.0)
+    locate(&data.spec.inputs, map)
+}
+
+/// [`global_start`] from `inputs` (an estimator that joined a running group has only those).
+pub fn locate(inputs: &[kalmap_ekf::Input], map: &LandmarkMap) -> Option<GlobalFix> {
+    super::global_init::locate(inputs, map, 4, 60.0)
 }
 
 /// Association with the barcodes hidden: the defaults (3-of-5 provisional landmarks), no

@@ -1,11 +1,12 @@
 //! A dataset named the way every kalmap process takes it (`--dataset mrclam:<DIR> --robot N`,
 //! `--dataset victoria-park:<DIR>`), read once and set up on demand.
 
+use super::global_init::GlobalFix;
 use super::mrclam::{self, MrclamConfig, MrclamData};
 use super::victoria_park::{self, VictoriaConfig, VictoriaData};
 use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
-use kalmap_ekf::{AssociationConfig, AssociationMethod, LandmarkMap, Linearisation, Mode};
+use kalmap_ekf::{AssociationConfig, AssociationMethod, Input, LandmarkMap, Linearisation, Mode};
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
@@ -81,6 +82,18 @@ pub enum Loaded {
 }
 
 impl Loaded {
+    /// The robot's pose found from `inputs` against the dataset's landmark map, as an MRCLAM run
+    /// without ground truth starts localization ([`mrclam::global_start`]), with the σ
+    /// (x_m, y_m, θ_rad) to start from; `None` until the inputs place it, and always for
+    /// Victoria Park (no map).
+    pub fn locate(&self, inputs: &[Input]) -> Option<(GlobalFix, [f64; 3])> {
+        match self {
+            Loaded::Mrclam { data, config } => mrclam::locate(inputs, &data.run.landmarks)
+                .map(|fix| (fix, config.global_init_sigma)),
+            Loaded::VictoriaPark { .. } => None,
+        }
+    }
+
     /// Evaluates the Jacobians at `linearisation` instead of the dataset's default.
     pub fn set_linearisation(&mut self, linearisation: Linearisation) {
         match self {
