@@ -5,7 +5,8 @@ use crate::common::{mrclam_dir, run_mrclam};
 use kalmap_cli::dataset;
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_datasets::mrclam::{Calibration, read_robot};
-use kalmap_ekf::{Fate, LandmarkMap, MapLandmark, Mode};
+use kalmap_ekf::{Fate, Input, LandmarkMap, MapLandmark, Mode};
+use nalgebra::{Matrix3, Vector3};
 
 #[test]
 fn mrclam_reader_counts_match_the_published_files() {
@@ -210,4 +211,64 @@ fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
             "{linearisation:?}: NEES summed over the robots {sum} against {plain_sum}"
         );
     }
+}
+
+#[test]
+fn localization_from_a_global_fix_anywhere_in_the_run_converges_within_a_minute() {
+    // What a late-joining localization estimator does without ground truth: global
+    // initialisation from the sightings after it joined, then the filter. Dataset6's ground
+    // truth scores it from starts every 60 s of every robot's run. The fix itself is off by up to
+    // 1.7 m and 24° where its sightings span a long dead-reckoned stretch; the filter, started
+    // with σ (0.3 m, 0.3 m, 0.1 rad), pulls in from almost all of those.
+    let config = MrclamConfig::default();
+    let (mut converged, mut tried, mut fix_errors) = (0, 0, Vec::new());
+    for robot in 1..=5 {
+        let data = mrclam::load(&mrclam_dir(6), robot, &config).expect("reads");
+        let truth = data.spec.truth.as_ref().expect("Dataset6 has ground truth");
+        let t0 = data.spec.inputs[0].stamp_ns();
+        for k in 0..20 {
+            let from = t0 + k * 60_000_000_000;
+            let inputs: Vec<Input> = data
+                .spec
+                .inputs
+                .iter()
+                .filter(|i| i.stamp_ns() >= from)
+                .cloned()
+                .collect();
+            let Some(fix) = mrclam::locate(&inputs, &data.run.landmarks) else {
+                continue;
+            };
+            let later_ns = fix.stamp_ns + 60_000_000_000;
+            let (Some(at_fix), Some(_)) = (truth.at(fix.stamp_ns), truth.at(later_ns)) else {
+                continue;
+            };
+            fix_errors.push((fix.pose.xy() - at_fix.xy()).norm());
+            let mut setup = mrclam::setup(&data, &config, Mode::Localization, None, None);
+            let s = config.global_init_sigma;
+            setup.initial_pose = fix.pose;
+            setup.initial_pose_cov =
+                Matrix3::from_diagonal(&Vector3::new(s[0] * s[0], s[1] * s[1], s[2] * s[2]));
+            setup.start_stamp_ns = fix.stamp_ns;
+            let mut error_later = None;
+            dataset::run_with(&data.spec, setup, |index, _, estimator| {
+                let stamp = data.spec.inputs[index].stamp_ns();
+                if error_later.is_none() && stamp >= later_ns {
+                    let pose = estimator.ekf().state().pose();
+                    error_later = truth.at(stamp).map(|t| (pose.xy() - t.xy()).norm());
+                }
+            })
+            .expect("runs");
+            tried += 1;
+            converged += usize::from(error_later.is_some_and(|e| e < 0.6));
+        }
+    }
+    let worst_fix = fix_errors.iter().copied().fold(0.0, f64::max);
+    println!(
+        "global fixes anywhere: {converged} of {tried} within 0.6 m a minute later (worst fix {worst_fix:.2} m)"
+    );
+    assert!(tried >= 60, "{tried} starts");
+    assert!(
+        converged as f64 >= 0.95 * tried as f64,
+        "{converged} of {tried}"
+    );
 }
