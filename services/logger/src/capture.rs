@@ -19,6 +19,7 @@ use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, ProtocolError, Scan,
 use serde::Serialize;
 use thiserror::Error;
 
+use crate::gaps::SeqEvent;
 use crate::recorder::{RecordError, Recorder};
 use crate::state_json::StateJson;
 use crate::topics::{self, Topic};
@@ -67,6 +68,35 @@ macro_rules! stamped {
     )*};
 }
 stamped!(Odometry, GroundTruth, Scan, Estimate);
+
+/// How a message goes into the file: as it is, except estimates (their landmarks only when
+/// they changed, [`crate::estimate_json`]).
+pub trait Recordable: Serialize + Stamped + Sized {
+    fn record_into(
+        &self,
+        rec: &mut Recorder,
+        topic: &Topic,
+        publisher: u128,
+    ) -> Result<SeqEvent, RecordError> {
+        let (stamp, seq) = self.stamp_seq();
+        rec.record(topic, publisher, seq, stamp, self)
+    }
+}
+
+impl Recordable for Odometry {}
+impl Recordable for GroundTruth {}
+impl Recordable for Scan {}
+
+impl Recordable for Estimate {
+    fn record_into(
+        &self,
+        rec: &mut Recorder,
+        _topic: &Topic,
+        publisher: u128,
+    ) -> Result<SeqEvent, RecordError> {
+        rec.record_estimate(publisher, self)
+    }
+}
 
 /// Messages the visualization channels are derived from.
 pub trait Visualize {
@@ -143,12 +173,7 @@ struct FixedTap<T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>
 
 impl<T> Tap for FixedTap<T>
 where
-    T: core::fmt::Debug
-        + iceoryx2::prelude::ZeroCopySend
-        + Serialize
-        + Stamped
-        + Visualize
-        + 'static,
+    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Recordable + Visualize + 'static,
 {
     fn listener(&self) -> &Listener<Ipc> {
         &self.listener
@@ -161,10 +186,8 @@ where
             .receive()
             .map_err(|e| ipc_err("receive")(&e))?
         {
-            let (stamp, seq) = sample.stamp_seq();
             let publisher = sample.header().publisher_id().value();
-            sink.recorder
-                .record(&self.topic, publisher, seq, stamp, &*sample)?;
+            sample.record_into(sink.recorder, &self.topic, publisher)?;
             sink.derive(&*sample)?;
             n += 1;
         }
@@ -207,12 +230,7 @@ fn fixed_tap<T>(
     buffer: usize,
 ) -> Result<Box<dyn Tap>, CaptureError>
 where
-    T: core::fmt::Debug
-        + iceoryx2::prelude::ZeroCopySend
-        + Serialize
-        + Stamped
-        + Visualize
-        + 'static,
+    T: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Recordable + Visualize + 'static,
 {
     let subscriber = service
         .subscriber_builder()

@@ -3,6 +3,7 @@
 //! * [`topics`]: the recorded topics (iceoryx2 service ↔ MCAP channel ↔ JSON schema).
 //! * [`schema`]: JSON Schemas (draft-07) of the recorded messages.
 //! * [`recorder`]: the MCAP writer with the flush policy and seq-gap bookkeeping.
+//! * [`estimate_json`]: an estimate as recorded (its landmarks only when they changed).
 //! * [`gaps`]: per-publisher `seq` gap counting.
 //! * [`state_json`]: JSON form of the `[f64]` state slice.
 //! * [`read`]: reading a recording back (complete or truncated by `kill -9`).
@@ -13,6 +14,7 @@
 
 pub mod capture;
 pub mod ellipse;
+pub mod estimate_json;
 pub mod gaps;
 pub mod read;
 pub mod recorder;
@@ -22,5 +24,7 @@ pub mod topics;
 pub mod viz;
 pub mod world;
 
-pub use read::{ReadError, Recorded, Recording, read_messages, read_recording};
+pub use read::{
+    ReadError, Recorded, Recording, RecordingInfo, read_messages, read_recording, visit_recording,
+};
 pub use recorder::{FlushPolicy, RecordError, Recorder};

@@ -69,6 +69,16 @@ struct Args {
     #[arg(long, default_value_t = 1000)]
     viz_path_ms: u64,
 
+    /// Sim time (µs) per landmark between two map scenes, when that is longer than
+    /// --viz-scene-ms: bounds the landmarks written per second (500 landmarks: every 5 s).
+    #[arg(long, default_value_t = 10_000)]
+    viz_scene_us_per_landmark: u64,
+
+    /// Sim time (µs) per path pose between two path messages, when that is longer than
+    /// --viz-path-ms: keeps a long path's file growth linear (10 000 poses: every 20 s).
+    #[arg(long, default_value_t = 2_000)]
+    viz_path_us_per_pose: u64,
+
     /// Close a chunk after this many bytes of uncompressed messages.
     #[arg(long, default_value_t = mcap::WriteOptions::DEFAULT_CHUNK_SIZE)]
     flush_bytes: u64,
@@ -115,6 +125,8 @@ fn main() -> anyhow::Result<()> {
     let mut visualizer = Visualizer::new(VizConfig {
         scene_period_ns: args.viz_scene_ms.saturating_mul(1_000_000),
         path_period_ns: args.viz_path_ms.saturating_mul(1_000_000),
+        scene_ns_per_landmark: args.viz_scene_us_per_landmark.saturating_mul(1_000),
+        path_ns_per_pose: args.viz_path_us_per_pose.saturating_mul(1_000),
         truth_landmarks: world.landmarks,
         ..VizConfig::default()
     });

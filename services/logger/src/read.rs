@@ -7,13 +7,22 @@
 //! }
 //! # Ok::<(), kalmap_logger::ReadError>(())
 //! ```
+//!
+//! Estimates come back whole: the logger leaves out a map equal to the previous estimate's
+//! ([`crate::estimate_json`]) and the reader puts it back, one shared copy per map
+//! ([`Recorded::landmarks`]; [`Recorded::decode`] and [`Recorded::into_value`] see it in
+//! place). [`visit_recording`] hands the messages over one at a time.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use mcap::read::Options;
 use serde::de::DeserializeOwned;
+use serde::de::value::MapDeserializer;
 use thiserror::Error;
+
+use crate::topics::ESTIMATE_CHANNEL;
 
 #[derive(Debug, Error)]
 pub enum ReadError {
@@ -40,13 +49,67 @@ pub struct Recorded {
     /// ns; equals the message's `stamp_ns`.
     pub log_time: u64,
     pub publish_time: u64,
+    /// The message; an estimate's without its `landmarks` (they are in [`Self::landmarks`]).
     pub value: serde_json::Value,
+    /// An estimate's landmarks (the JSON array), restored where the logger left out a map
+    /// equal to the previous estimate's: consecutive estimates with the same map share one
+    /// copy. `None` on other topics (and for an estimate without a map before it in the file).
+    pub landmarks: Option<Arc<serde_json::Value>>,
 }
 
 impl Recorded {
-    /// Decode into a protocol type (e.g. `kalmap_protocol::Odometry`), bit-exact.
+    /// Decode into a protocol type (e.g. `kalmap_protocol::Odometry`), bit-exact; an estimate
+    /// gets its landmarks back.
     pub fn decode<T: DeserializeOwned>(&self) -> Result<T, serde_json::Error> {
-        T::deserialize(&self.value)
+        match (&self.value, &self.landmarks) {
+            (serde_json::Value::Object(fields), Some(landmarks)) => {
+                let fields = fields
+                    .iter()
+                    .map(|(k, v)| (k.as_str(), v))
+                    .chain(std::iter::once((LANDMARKS, &**landmarks)));
+                T::deserialize(MapDeserializer::<_, serde_json::Error>::new(fields))
+            }
+            _ => T::deserialize(&self.value),
+        }
+    }
+
+    /// The message as the publisher sent it (an estimate with its landmarks in place).
+    pub fn into_value(self) -> serde_json::Value {
+        let mut value = self.value;
+        if let (serde_json::Value::Object(fields), Some(landmarks)) = (&mut value, self.landmarks) {
+            let landmarks = Arc::try_unwrap(landmarks).unwrap_or_else(|shared| (*shared).clone());
+            fields.insert(LANDMARKS.to_owned(), landmarks);
+        }
+        value
+    }
+}
+
+const LANDMARKS: &str = "landmarks";
+
+/// Puts back the landmarks the logger left out of estimates (see
+/// [`crate::estimate_json`]): an estimate without `landmarks` has the previous estimate's.
+#[derive(Debug, Default)]
+struct LandmarkRestorer {
+    last: Option<Arc<serde_json::Value>>,
+}
+
+impl LandmarkRestorer {
+    /// Takes an estimate's landmarks out of `value`, or gives the previous estimate's.
+    fn restore(
+        &mut self,
+        topic: &str,
+        value: &mut serde_json::Value,
+    ) -> Option<Arc<serde_json::Value>> {
+        if topic != ESTIMATE_CHANNEL {
+            return None;
+        }
+        let serde_json::Value::Object(fields) = value else {
+            return None;
+        };
+        if let Some(landmarks) = fields.remove(LANDMARKS) {
+            self.last = Some(Arc::new(landmarks));
+        }
+        self.last.clone()
     }
 }
 
@@ -64,21 +127,25 @@ pub struct Recording {
     pub truncated: Option<String>,
 }
 
-/// Read every message of a recording, in file order. Fails on a truncated file; use
-/// [`read_recording`] to salvage one.
+/// What a recording holds besides its messages (see [`visit_recording`]).
+#[derive(Debug, Clone, Default)]
+pub struct RecordingInfo {
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub complete: bool,
+    pub truncated: Option<String>,
+}
+
+/// Read every message of a recording, in file order, estimates with their landmarks in place.
+/// Fails on a truncated file; use [`read_recording`] to salvage one.
 pub fn read_messages(
     path: impl AsRef<Path>,
 ) -> Result<Vec<(String, u64, serde_json::Value)>, ReadError> {
     let bytes = read_file(path.as_ref())?;
+    let mut restorer = LandmarkRestorer::default();
     let mut out = Vec::new();
     for (index, m) in mcap::MessageStream::new(&bytes)?.enumerate() {
-        let m = m?;
-        let value = serde_json::from_slice(&m.data).map_err(|source| ReadError::Json {
-            topic: m.channel.topic.clone(),
-            index,
-            source,
-        })?;
-        out.push((m.channel.topic.clone(), m.log_time, value));
+        let m = recorded(&m?, index, &mut restorer)?;
+        out.push((m.topic.clone(), m.log_time, m.into_value()));
     }
     Ok(out)
 }
@@ -86,38 +153,69 @@ pub fn read_messages(
 /// Read a recording, tolerating a missing end (a logger killed with `kill -9`): messages
 /// up to the last flushed chunk are returned and `truncated` says why reading stopped.
 pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, ReadError> {
+    let mut messages = Vec::new();
+    let info = visit_recording(path, |m| {
+        messages.push(m);
+        Ok::<(), ReadError>(())
+    })?;
+    Ok(Recording {
+        messages,
+        metadata: info.metadata,
+        complete: info.complete,
+        truncated: info.truncated,
+    })
+}
+
+/// [`read_recording`] one message at a time: `visit` gets every message in file order and
+/// keeps what it needs, so a long recording need not be held in memory as JSON.
+pub fn visit_recording<E: From<ReadError>>(
+    path: impl AsRef<Path>,
+    mut visit: impl FnMut(Recorded) -> Result<(), E>,
+) -> Result<RecordingInfo, E> {
     let bytes = read_file(path.as_ref())?;
-    let mut rec = Recording::default();
+    let mut info = RecordingInfo::default();
     let summary = mcap::Summary::read(&bytes).ok().flatten();
     if let Some(summary) = &summary {
-        rec.complete = true;
+        info.complete = true;
         for idx in &summary.metadata_indexes {
-            let m = mcap::read::metadata(&bytes, idx)?;
-            rec.metadata.insert(m.name, m.metadata);
+            let m = mcap::read::metadata(&bytes, idx).map_err(ReadError::from)?;
+            info.metadata.insert(m.name, m.metadata);
         }
     }
-    let stream = mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())?;
+    let stream = mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
+        .map_err(ReadError::from)?;
+    let mut restorer = LandmarkRestorer::default();
     for (index, m) in stream.enumerate() {
         let m = match m {
             Ok(m) => m,
             Err(e) => {
-                rec.truncated = Some(e.to_string());
+                info.truncated = Some(e.to_string());
                 break;
             }
         };
-        let value = serde_json::from_slice(&m.data).map_err(|source| ReadError::Json {
-            topic: m.channel.topic.clone(),
-            index,
-            source,
-        })?;
-        rec.messages.push(Recorded {
-            topic: m.channel.topic.clone(),
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-            value,
-        });
+        visit(recorded(&m, index, &mut restorer)?)?;
     }
-    Ok(rec)
+    Ok(info)
+}
+
+fn recorded(
+    m: &mcap::Message,
+    index: usize,
+    restorer: &mut LandmarkRestorer,
+) -> Result<Recorded, ReadError> {
+    let mut value = serde_json::from_slice(&m.data).map_err(|source| ReadError::Json {
+        topic: m.channel.topic.clone(),
+        index,
+        source,
+    })?;
+    let landmarks = restorer.restore(&m.channel.topic, &mut value);
+    Ok(Recorded {
+        topic: m.channel.topic.clone(),
+        log_time: m.log_time,
+        publish_time: m.publish_time,
+        value,
+        landmarks,
+    })
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {

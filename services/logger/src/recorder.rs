@@ -21,6 +21,7 @@ use mcap::{WriteOptions, Writer};
 use serde::Serialize;
 use thiserror::Error;
 
+use crate::estimate_json::{EstimateJson, LandmarkChanges};
 use crate::gaps::{SeqEvent, SeqTracker, TopicCounts};
 use crate::schema;
 use crate::topics::{self, Topic};
@@ -86,6 +87,8 @@ pub struct Recorder {
     newest_stamp: HashMap<&'static str, u64>,
     /// MCAP sequence per visualization channel.
     viz_seq: HashMap<&'static str, u32>,
+    /// The map of the last recorded estimate (estimates carry it only when it changed).
+    landmarks: LandmarkChanges,
 }
 
 impl Recorder {
@@ -140,6 +143,7 @@ impl Recorder {
             seqs: SeqTracker::new(),
             newest_stamp: HashMap::new(),
             viz_seq: HashMap::new(),
+            landmarks: LandmarkChanges::default(),
             policy,
             unflushed: 0,
             written: 0,
@@ -196,6 +200,23 @@ impl Recorder {
             self.flush()?;
         }
         Ok(event)
+    }
+
+    /// Record one estimate on `/kalmap/estimate`, its landmarks only if they differ from the
+    /// previous estimate's (see [`crate::estimate_json`]).
+    pub fn record_estimate(
+        &mut self,
+        publisher: u128,
+        e: &kalmap_protocol::Estimate,
+    ) -> Result<SeqEvent, RecordError> {
+        let with_landmarks = self.landmarks.changed(&e.landmarks);
+        let json = EstimateJson::new(e, with_landmarks);
+        self.record(&topics::ESTIMATE, publisher, e.seq, e.stamp_ns, &json)
+    }
+
+    /// (estimates recorded with their landmarks, estimates that repeated the previous map).
+    pub fn landmark_counts(&self) -> (u64, u64) {
+        self.landmarks.counts()
     }
 
     /// Record one derived visualization message (`log_time = publish_time = stamp_ns`).

@@ -180,7 +180,7 @@ pub fn estimate() -> Value {
         },
         "required": ["landmark_id", "x_m", "y_m", "cov_m2"],
     });
-    object(
+    let mut v = object(
         "kalmap.Estimate",
         "Pose estimate with covariance, counters and landmark map.",
         stamp_seq(json!({
@@ -199,9 +199,16 @@ pub fn estimate() -> Value {
             "rejected": rejected(),
             "health": health(),
             "association_stats": association_stats(),
-            "landmarks": {"type": "array", "items": lm, "maxItems": kalmap_protocol::MAX_LANDMARKS},
+            "landmarks": {"type": "array", "items": lm, "maxItems": kalmap_protocol::MAX_LANDMARKS,
+                "description": "the map; left out when it equals, bit for bit, the map of the \
+                                estimate before this one in the file, which it then has"},
         })),
-    )
+    );
+    // Recorded only when the map changed (crate::estimate_json).
+    if let Some(required) = v.get_mut("required").and_then(Value::as_array_mut) {
+        required.retain(|r| r != "landmarks");
+    }
+    v
 }
 
 /// Full filter state (header fields + decoded slice).

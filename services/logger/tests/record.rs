@@ -208,7 +208,8 @@ fn records_all_topics_and_finishes_on_sigint() {
         est[0].value["x_m"].as_f64().map(f64::to_bits),
         Some((0.1f64 + 0.2).to_bits())
     );
-    assert_eq!(est[0].value["landmarks"][0]["landmark_id"], 7);
+    let restored = est[0].clone().into_value();
+    assert_eq!(restored["landmarks"][0]["landmark_id"], 7);
 
     assert_eq!(on("/kalmap/ground_truth").len(), 3);
     let scans = on("/kalmap/scan");
