@@ -22,8 +22,19 @@ fn dataset6() -> String {
 }
 
 /// Seqs 0, 1, … n−1 in order.
-fn contiguous(seqs: impl Iterator<Item = u64>) -> bool {
+pub(super) fn contiguous(seqs: impl Iterator<Item = u64>) -> bool {
     seqs.enumerate().all(|(i, s)| s == i as u64)
+}
+
+/// A recorded estimate's pose and covariance equal an offline record's bit for bit.
+pub(super) fn same_pose(e: &mcap::RecordedPose, r: &dataset::PoseRecord) -> bool {
+    let pose = [e.x_m, e.y_m, e.theta_rad].map(f64::to_bits);
+    let cov: Vec<u64> = (0..9)
+        .map(|k| r.pose_cov[(k / 3, k % 3)].to_bits())
+        .collect();
+    e.stamp_ns == r.stamp_ns
+        && pose == [r.pose[0], r.pose[1], r.pose[2]].map(f64::to_bits)
+        && e.pose_cov.map(f64::to_bits).as_slice() == cov.as_slice()
 }
 
 #[test]
@@ -127,18 +138,9 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
         offline.records.len(),
         "an estimate at every scan and record stamp, none lost"
     );
-    let same = |e: &mcap::RecordedPose, r: &dataset::PoseRecord| {
-        let pose = [e.x_m, e.y_m, e.theta_rad].map(f64::to_bits);
-        let cov: Vec<u64> = (0..9)
-            .map(|k| r.pose_cov[(k / 3, k % 3)].to_bits())
-            .collect();
-        e.stamp_ns == r.stamp_ns
-            && pose == [r.pose[0], r.pose[1], r.pose[2]].map(f64::to_bits)
-            && e.pose_cov.map(f64::to_bits).as_slice() == cov.as_slice()
-    };
     for (e, r) in run.estimates.iter().zip(&offline.records) {
         assert!(
-            same(e, r),
+            same_pose(e, r),
             "estimate {} at {} ns: {e:?} vs {r:?}",
             e.seq,
             e.stamp_ns
@@ -151,7 +153,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
         let e = by_stamp
             .get(&r.stamp_ns)
             .expect("an estimate at every record stamp");
-        assert!(same(e, r), "eval record at {} ns", r.stamp_ns);
+        assert!(same_pose(e, r), "eval record at {} ns", r.stamp_ns);
     }
 
     // Offline re-estimation from the recording's inputs.

@@ -22,3 +22,4 @@ mod replay;
 mod soak;
 mod tracking;
 mod validation;
+mod victoria_park_replay;

@@ -10,7 +10,6 @@
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
-use kalmap_logger::Recording;
 use kalmap_protocol::{Association, MotionModel, Odometry, Scan, estimate_flags};
 use kalmap_robot::filter_source::{FilterSource, FilterSourceError};
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -65,18 +64,11 @@ pub struct RecordedRun {
 }
 
 fn decode<T: serde::de::DeserializeOwned>(
-    recording: &Recording,
+    m: &kalmap_logger::Recorded,
     topic: &'static str,
-) -> Result<Vec<T>, McapError> {
-    recording
-        .messages
-        .iter()
-        .filter(|m| m.topic == topic)
-        .map(|m| {
-            m.decode()
-                .map_err(|source| McapError::Decode { topic, source })
-        })
-        .collect()
+) -> Result<T, McapError> {
+    m.decode()
+        .map_err(|source| McapError::Decode { topic, source })
 }
 
 fn number(
@@ -93,27 +85,39 @@ fn number(
     }
 }
 
-/// Reads the inputs, estimates and ground truth of a recording.
+/// Reads the inputs, estimates and ground truth of a recording, one message at a time (the
+/// recording's JSON is never held whole: Victoria Park's has ~7 000 maps of hundreds of
+/// landmarks).
 pub fn read(path: &Path) -> Result<RecordedRun, McapError> {
-    let recording = kalmap_logger::read_recording(path)?;
-    let meta = recording
-        .metadata
-        .get(kalmap_logger::recorder::RUN_METADATA);
+    let mut odometry = Vec::new();
+    let mut scans = Vec::new();
+    let mut estimates = Vec::new();
+    let mut truth = Vec::new();
+    let info = kalmap_logger::visit_recording(path, |m| {
+        match m.topic.as_str() {
+            "/kalmap/odometry" => odometry.push(decode(&m, "/kalmap/odometry")?),
+            "/kalmap/scan" => scans.push(decode(&m, "/kalmap/scan")?),
+            "/kalmap/estimate" => estimates.push(decode(&m, "/kalmap/estimate")?),
+            "/kalmap/ground_truth" => {
+                let g: kalmap_protocol::GroundTruth = decode(&m, "/kalmap/ground_truth")?;
+                truth.push((g.stamp_ns, Vector3::new(g.x_m, g.y_m, g.theta_rad)));
+            }
+            _ => {}
+        }
+        Ok::<(), McapError>(())
+    })?;
+    let meta = info.metadata.get(kalmap_logger::recorder::RUN_METADATA);
     let dataset = meta
         .and_then(|m| m.get("dataset"))
         .cloned()
         .ok_or(McapError::NoDataset)?;
-    let truth = decode::<kalmap_protocol::GroundTruth>(&recording, "/kalmap/ground_truth")?
-        .into_iter()
-        .map(|g| (g.stamp_ns, Vector3::new(g.x_m, g.y_m, g.theta_rad)))
-        .collect();
     Ok(RecordedRun {
         seed: number(meta, "seed", 1)?,
         robot: u32::try_from(number(meta, "robot", 1)?).unwrap_or(u32::MAX),
         dataset,
-        odometry: decode(&recording, "/kalmap/odometry")?,
-        scans: decode(&recording, "/kalmap/scan")?,
-        estimates: decode(&recording, "/kalmap/estimate")?,
+        odometry,
+        scans,
+        estimates,
         truth,
     })
 }

@@ -1,0 +1,278 @@
+//! Victoria Park through the launched group: the whole dataset (61 945 controls, id-less tree
+//! detections, slam with nn association, 517 landmarks at the end) replayed by `kalmap-robot`
+//! and `kalmap-sensor` at `--rate max` into the estimator and the logger, with the flags of
+//! `tools/launch/configs/victoria-park.toml`. Every recorded estimate equals the offline
+//! pipeline's (`kalmap eval --dataset victoria-park:…`, the same setup and inputs) bit for bit,
+//! the last recorded map equals eval's final map bit for bit, nothing is dropped or missing, and
+//! re-estimating from the recording gives the recorded estimates again.
+//!
+//! The recording is read one message at a time, so the test's memory stays bounded: its peak
+//! RSS is checked (the estimates repeat the map between scans; held as JSON, all ~69 000 of
+//! them would not fit in memory). Run time: about a minute in the debug profile on 2 cores.
+
+use super::dataset_replay::{contiguous, same_pose};
+use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
+use kalmap_cli::dataset::{self, mcap};
+use kalmap_datasets::setup::DatasetRef;
+use kalmap_datasets::setup::replay::{controls, estimate_stamps};
+use kalmap_ekf::Mode;
+use kalmap_protocol::{Estimate, LandmarkEstimate};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The test process may not grow past this (peak RSS): the dataset, eval's records, the
+/// recording's bytes (~320 MB) and its inputs and poses, decoded.
+const PEAK_RSS_LIMIT_KB: u64 = 2 * 1024 * 1024;
+
+fn victoria_park() -> String {
+    let dir =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/victoria_park/rfs_slam_processed");
+    format!("victoria-park:{}", dir.display())
+}
+
+/// Peak resident set of this process since [`reset_peak_rss`], in KiB.
+fn peak_rss_kb() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or(0)
+}
+
+/// Starts the peak RSS over from the current RSS (what other tests of this binary left).
+fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+/// The bits of a landmark list, for exact comparison.
+fn map_bits(landmarks: impl Iterator<Item = LandmarkEstimate>) -> Vec<(u32, [u64; 6])> {
+    landmarks
+        .map(|l| {
+            let [a, b, c, d] = l.cov_m2.map(f64::to_bits);
+            (
+                l.landmark_id,
+                [l.x_m.to_bits(), l.y_m.to_bits(), a, b, c, d],
+            )
+        })
+        .collect()
+}
+
+/// The estimates' maps, read back one message at a time.
+struct RecordedMaps {
+    /// The last estimate, whole.
+    last: Box<Estimate>,
+    /// Distinct maps (one shared copy each).
+    maps: usize,
+    /// Every estimate had all of its landmarks (`landmarks_total` of them).
+    whole: bool,
+    /// The logger's `kalmap.seq_gaps` metadata.
+    gaps: std::collections::BTreeMap<String, String>,
+}
+
+fn recorded_maps(path: &std::path::Path) -> RecordedMaps {
+    let mut last: Option<Box<Estimate>> = None;
+    let mut maps = 0;
+    let mut whole = true;
+    let mut previous: Option<Arc<serde_json::Value>> = None;
+    let info = kalmap_logger::visit_recording(path, |m| {
+        if m.topic != "/kalmap/estimate" {
+            return Ok(());
+        }
+        if let Some(l) = &m.landmarks
+            && !previous.as_ref().is_some_and(|p| Arc::ptr_eq(p, l))
+        {
+            maps += 1;
+            previous = Some(l.clone());
+        }
+        let e: Box<Estimate> = m.decode().expect("an estimate decodes, landmarks restored");
+        whole &= e.landmarks.len() as u64 == e.landmarks_total;
+        last = Some(e);
+        Ok::<(), kalmap_logger::ReadError>(())
+    })
+    .expect("the recording reads");
+    RecordedMaps {
+        last: last.expect("estimates"),
+        maps,
+        whole,
+        gaps: info
+            .metadata
+            .get(kalmap_logger::recorder::GAPS_METADATA)
+            .cloned()
+            .unwrap_or_default(),
+    }
+}
+
+#[test]
+fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
+    let _serial = super::support::exclusive();
+    reset_peak_rss();
+    let spec = victoria_park();
+    let loaded = DatasetRef::parse(&spec, 1)
+        .expect("a victoria-park spec")
+        .load()
+        .expect("Victoria Park reads");
+    let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
+    let start_ns = setup().start_stamp_ns;
+    // `kalmap eval`: the estimate at every control stamp.
+    let eval = dataset::run(loaded.spec(), setup()).expect("eval");
+    // The same run, the estimate taken wherever the group publishes one.
+    let mut at_estimates = loaded.spec().clone();
+    at_estimates.record_stamps_ns = estimate_stamps(loaded.spec(), start_ns);
+    let offline = dataset::run(&at_estimates, setup()).expect("offline");
+
+    let domain = Domain::new("vp");
+    let recording = domain.path("run.mcap");
+    let out = recording.to_str().expect("utf-8 path");
+    let mut logger = Proc::spawn(
+        &domain,
+        "logger",
+        "kalmap-logger",
+        &["--out", out, "--dataset", &spec],
+    );
+    // As in the launch config: nn (the dataset's association), the full state rarely (8.6 MB
+    // at the end), a stall timeout of seconds so a starved sensor is waited for.
+    let mut estimator = Proc::spawn(
+        &domain,
+        "estimator",
+        "kalmap-estimator",
+        &[
+            "--dataset",
+            &spec,
+            "--mode",
+            "slam",
+            "--association",
+            "nn",
+            "--state-every",
+            "5000",
+            "--stall-timeout-ms",
+            "3000",
+        ],
+    );
+    let mut sensor = Proc::spawn(&domain, "sensor", "kalmap-sensor", &["--dataset", &spec]);
+    wait_until("the logger to subscribe", Duration::from_secs(10), || {
+        logger_is_up(&domain)
+    });
+    let mut probe = EstimateProbe::new(&domain);
+    let started = Instant::now();
+    let mut robot = Proc::spawn(
+        &domain,
+        "robot",
+        "kalmap-robot",
+        &[
+            "--dataset",
+            &spec,
+            "--rate",
+            "max",
+            "--lead-ticks",
+            "20",
+            "--linger-s",
+            "1",
+        ],
+    );
+    assert!(
+        robot.wait(Duration::from_secs(400)).success(),
+        "robot: {}",
+        robot.log()
+    );
+    let expected = offline.records.len() as u64;
+    wait_until("the last estimates", Duration::from_secs(30), || {
+        probe.poll().latest_seq + 1 >= expected
+    });
+    let group_s = started.elapsed().as_secs_f64();
+    stop_all(
+        &mut [&mut sensor, &mut estimator, &mut logger],
+        Duration::from_secs(30),
+    );
+    let file_mb = std::fs::metadata(&recording).map_or(0, |m| m.len()) as f64 / 1e6;
+
+    let run = mcap::read(&recording).expect("the recording reads");
+    assert_eq!(
+        run.odometry.len(),
+        controls(loaded.spec(), start_ns).len(),
+        "every control"
+    );
+    assert!(
+        contiguous(run.odometry.iter().map(|o| o.seq)),
+        "odometry seq"
+    );
+    assert!(contiguous(run.scans.iter().map(|s| s.seq)), "scan seq");
+    assert!(
+        contiguous(run.estimates.iter().map(|e| e.seq)),
+        "estimate seq"
+    );
+    assert_eq!(
+        run.estimates.len(),
+        offline.records.len(),
+        "an estimate at every scan and control stamp, none lost"
+    );
+    for (e, r) in run.estimates.iter().zip(&offline.records) {
+        assert!(
+            same_pose(e, r),
+            "estimate {} at {} ns: {e:?} vs {r:?}",
+            e.seq,
+            e.stamp_ns
+        );
+    }
+    let by_stamp: std::collections::HashMap<u64, &mcap::RecordedPose> =
+        run.estimates.iter().map(|e| (e.stamp_ns, e)).collect();
+    for r in &eval.records {
+        let e = by_stamp
+            .get(&r.stamp_ns)
+            .expect("an estimate at every control stamp");
+        assert!(same_pose(e, r), "eval record at {} ns", r.stamp_ns);
+    }
+
+    // The map: restored in every estimate, and the last one is eval's final map.
+    let maps = recorded_maps(&recording);
+    assert!(maps.whole, "every estimate has all of its landmarks");
+    let eval_map = eval
+        .estimator
+        .ekf()
+        .confirmed_landmarks()
+        .map(|(id, mean, c)| LandmarkEstimate {
+            landmark_id: id,
+            x_m: mean[0],
+            y_m: mean[1],
+            cov_m2: [c[(0, 0)], c[(0, 1)], c[(1, 0)], c[(1, 1)]],
+            ..LandmarkEstimate::default()
+        });
+    let last_map: Vec<LandmarkEstimate> = maps.last.landmarks.iter().copied().collect();
+    assert_eq!(
+        map_bits(last_map.iter().copied()),
+        map_bits(eval_map),
+        "the final map"
+    );
+    assert!(last_map.len() > 400, "{} landmarks", last_map.len());
+    assert!(
+        maps.maps < run.estimates.len() / 5,
+        "{} maps written for {} estimates",
+        maps.maps,
+        run.estimates.len()
+    );
+    // Nothing dropped: by the estimator (its count is in every estimate) or the logger.
+    assert_eq!(maps.last.inputs_dropped, 0, "estimator drops");
+    for topic in ["odometry", "scan", "estimate"] {
+        let missing = maps.gaps.get(&format!("/kalmap/{topic}.missing"));
+        assert_eq!(missing.map(String::as_str), Some("0"), "logger: {topic}");
+    }
+
+    // Offline re-estimation from the recording's inputs.
+    let (again, _) = mcap::reestimate(&run).expect("re-estimates");
+    assert_eq!(again.len(), run.estimates.len());
+    for (a, e) in again.iter().zip(&run.estimates) {
+        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
+    }
+    let peak_kb = peak_rss_kb();
+    eprintln!(
+        "{} estimates, {} eval records, all bit for bit; {} maps recorded, {} landmarks at \
+         the end; group {group_s:.1} s, recording {file_mb:.1} MB, test peak RSS {:.0} MiB",
+        run.estimates.len(),
+        eval.records.len(),
+        maps.maps,
+        last_map.len(),
+        peak_kb as f64 / 1024.0
+    );
+    assert!(peak_kb < PEAK_RSS_LIMIT_KB, "peak RSS {peak_kb} KiB");
+}
