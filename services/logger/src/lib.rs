@@ -25,6 +25,7 @@ pub mod viz;
 pub mod world;
 
 pub use read::{
-    ReadError, Recorded, Recording, RecordingInfo, read_messages, read_recording, visit_recording,
+    ReadError, Recorded, Recording, RecordingInfo, read_messages, read_recording, visit_bytes,
+    visit_recording,
 };
 pub use recorder::{FlushPolicy, RecordError, Recorder};

@@ -133,6 +133,22 @@ pub struct RecordingInfo {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub complete: bool,
     pub truncated: Option<String>,
+    /// From the summary's statistics (a finished file).
+    pub message_count: Option<u64>,
+}
+
+/// The number of messages of a finished recording (its summary's statistics).
+pub fn message_count(bytes: &[u8]) -> Option<u64> {
+    let summary = mcap::Summary::read(bytes).ok().flatten()?;
+    summary.stats.map(|s| s.message_count)
+}
+
+/// The bytes of a recording.
+pub fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
+    std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 /// Read every message of a recording, in file order, estimates with their landmarks in place.
@@ -170,19 +186,27 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, ReadError> {
 /// keeps what it needs, so a long recording need not be held in memory as JSON.
 pub fn visit_recording<E: From<ReadError>>(
     path: impl AsRef<Path>,
+    visit: impl FnMut(Recorded) -> Result<(), E>,
+) -> Result<RecordingInfo, E> {
+    visit_bytes(&read_file(path.as_ref())?, visit)
+}
+
+/// [`visit_recording`] on a file already read.
+pub fn visit_bytes<E: From<ReadError>>(
+    bytes: &[u8],
     mut visit: impl FnMut(Recorded) -> Result<(), E>,
 ) -> Result<RecordingInfo, E> {
-    let bytes = read_file(path.as_ref())?;
     let mut info = RecordingInfo::default();
-    let summary = mcap::Summary::read(&bytes).ok().flatten();
+    let summary = mcap::Summary::read(bytes).ok().flatten();
     if let Some(summary) = &summary {
         info.complete = true;
+        info.message_count = summary.stats.as_ref().map(|s| s.message_count);
         for idx in &summary.metadata_indexes {
-            let m = mcap::read::metadata(&bytes, idx).map_err(ReadError::from)?;
+            let m = mcap::read::metadata(bytes, idx).map_err(ReadError::from)?;
             info.metadata.insert(m.name, m.metadata);
         }
     }
-    let stream = mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
+    let stream = mcap::MessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())
         .map_err(ReadError::from)?;
     let mut restorer = LandmarkRestorer::default();
     for (index, m) in stream.enumerate() {
@@ -215,12 +239,5 @@ fn recorded(
         publish_time: m.publish_time,
         value,
         landmarks,
-    })
-}
-
-fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
-    std::fs::read(path).map_err(|source| ReadError::Io {
-        path: path.to_owned(),
-        source,
     })
 }

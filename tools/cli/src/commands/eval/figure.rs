@@ -39,22 +39,18 @@ pub fn draw(spec: &DatasetSpec, run: &DatasetRun, out: &Path, title: &str) -> Re
                     c[(2, 1)],
                     c[(2, 2)],
                 ],
-                landmarks: Vec::new(),
+                landmarks: Default::default(),
             }
         })
         .collect();
     if let Some(last) = estimates.last_mut() {
-        last.landmarks = run
-            .estimator
-            .ekf()
-            .current_map()
-            .iter()
-            .map(|l| Landmark {
-                x_m: l.position_m[0],
-                y_m: l.position_m[1],
-                cov_m2: row_major_2(&l.cov_m2),
-            })
-            .collect();
+        let map = run.estimator.ekf().current_map();
+        let landmarks = map.iter().map(|l| Landmark {
+            x_m: l.position_m[0],
+            y_m: l.position_m[1],
+            cov_m2: row_major_2(&l.cov_m2),
+        });
+        last.landmarks = std::sync::Arc::new(landmarks.collect());
     }
     let (truth, truth_label) = match &spec.truth {
         Some(track) => (

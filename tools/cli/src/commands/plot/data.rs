@@ -3,10 +3,10 @@
 
 use std::io::IsTerminal;
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use kalmap_logger::Recording;
 use kalmap_protocol::{Odometry, Scan};
 use serde::Deserialize;
 
@@ -27,8 +27,9 @@ pub struct Estimate {
     pub y_m: f64,
     pub theta_rad: f64,
     pub pose_cov: [f64; 9],
-    #[serde(default)]
-    pub landmarks: Vec<Landmark>,
+    /// Shared between consecutive estimates with the same map (set by [`load`]).
+    #[serde(skip)]
+    pub landmarks: Arc<Vec<Landmark>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -73,20 +74,9 @@ pub fn progress(len: u64, what: &'static str) -> ProgressBar {
     bar
 }
 
-/// The true landmarks drawn by the logger (cubes of the last `/kalmap/viz/truth_map` scene).
-fn scene_landmarks(recording: &Recording) -> Vec<[f64; 2]> {
-    let Some(last) = recording
-        .messages
-        .iter()
-        .rev()
-        .find(|m| m.topic == "/kalmap/viz/truth_map")
-    else {
-        return Vec::new();
-    };
-    let entities = last.value["entities"]
-        .as_array()
-        .cloned()
-        .unwrap_or_default();
+/// The true landmarks drawn by the logger (cubes of a `/kalmap/viz/truth_map` scene).
+fn scene_landmarks(scene: &serde_json::Value) -> Vec<[f64; 2]> {
+    let entities = scene["entities"].as_array().cloned().unwrap_or_default();
     entities
         .iter()
         .flat_map(|e| e["cubes"].as_array().cloned().unwrap_or_default())
@@ -97,39 +87,71 @@ fn scene_landmarks(recording: &Recording) -> Vec<[f64; 2]> {
         .collect()
 }
 
-pub fn load(path: &Path) -> Result<RunData> {
-    let recording = kalmap_logger::read_recording(path)
-        .with_context(|| format!("reading {}", path.display()))?;
-    if let Some(why) = &recording.truncated {
-        tracing::warn!(
-            "{} is truncated ({why}); using what is there",
-            path.display()
-        );
+/// An estimate's map, decoded once per map the recording shares between estimates.
+#[derive(Default)]
+struct Maps {
+    raw: Option<Arc<serde_json::Value>>,
+    decoded: Arc<Vec<Landmark>>,
+}
+
+impl Maps {
+    fn of(&mut self, m: &kalmap_logger::Recorded) -> serde_json::Result<Arc<Vec<Landmark>>> {
+        let Some(raw) = &m.landmarks else {
+            return Ok(Arc::default());
+        };
+        if !self.raw.as_ref().is_some_and(|r| Arc::ptr_eq(r, raw)) {
+            self.decoded = Arc::new(Vec::<Landmark>::deserialize(&**raw)?);
+            self.raw = Some(raw.clone());
+        }
+        Ok(self.decoded.clone())
     }
-    let bar = progress(recording.messages.len() as u64, "reading");
+}
+
+pub fn load(path: &Path) -> Result<RunData> {
+    let bytes = kalmap_logger::read::read_file(path)
+        .with_context(|| format!("reading {}", path.display()))?;
+    let total = kalmap_logger::read::message_count(&bytes).unwrap_or(0);
+    let bar = progress(total, "reading");
     let mut data = RunData::default();
-    for m in &recording.messages {
+    let mut maps = Maps::default();
+    let mut truth_scene = None;
+    // One message at a time: a long recording is not held as JSON.
+    let info = kalmap_logger::visit_bytes(&bytes, |m| -> Result<()> {
         bar.inc(1);
         let what = || format!("decoding {} at {} ns", m.topic, m.log_time);
         match m.topic.as_str() {
             "/kalmap/ground_truth" => data.truth.push(m.decode().with_context(what)?),
-            "/kalmap/estimate" => data.estimates.push(m.decode().with_context(what)?),
+            "/kalmap/estimate" => {
+                let mut e: Estimate = m.decode().with_context(what)?;
+                e.landmarks = maps.of(&m).with_context(what)?;
+                data.estimates.push(e);
+            }
             "/kalmap/odometry" => data
                 .inputs
                 .push(Input::Odometry(m.decode().with_context(what)?)),
             "/kalmap/scan" => data
                 .inputs
                 .push(Input::Scan(Box::new(m.decode().with_context(what)?))),
+            "/kalmap/viz/truth_map" => truth_scene = Some(m.value),
             _ => {}
         }
-    }
+        Ok(())
+    })
+    .with_context(|| format!("reading {}", path.display()))?;
     bar.finish_and_clear();
-    let run = recording
-        .metadata
-        .get(kalmap_logger::recorder::RUN_METADATA);
+    if let Some(why) = &info.truncated {
+        tracing::warn!(
+            "{} is truncated ({why}); using what is there",
+            path.display()
+        );
+    }
+    let run = info.metadata.get(kalmap_logger::recorder::RUN_METADATA);
     data.dataset = run.and_then(|r| r.get("dataset")).cloned();
     data.seed = run.and_then(|r| r.get("seed")).and_then(|s| s.parse().ok());
-    data.true_landmarks = scene_landmarks(&recording);
+    data.true_landmarks = truth_scene
+        .as_ref()
+        .map(scene_landmarks)
+        .unwrap_or_default();
     if data.true_landmarks.is_empty()
         && let Some(spec) = data.dataset.as_deref().filter(|d| d.starts_with("sim:"))
         && let Ok(world) = kalmap_robot::sim::Scenario::from_spec(spec).and_then(|s| s.world())
