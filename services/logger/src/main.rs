@@ -26,9 +26,15 @@ use tracing_subscriber::EnvFilter;
 /// bytes, whichever is first, so a `kill -9` loses at most that much (the rest is readable
 /// without a summary).
 ///
+/// An estimate carries its `landmarks` only when they differ (bit for bit) from the previous
+/// recorded estimate's: one without them has the map of the estimate before it, and
+/// `kalmap_logger::read` restores it (predictions repeat the map; with hundreds of landmarks
+/// it is nearly all of the message).
+///
 /// Visualization channels for Foxglove/Lichtblick (`/tf`, `/kalmap/viz/*`, Foxglove's
 /// well-known schemas) are derived from the estimates and ground truth; the true landmarks
-/// come from `--dataset`, the same flag the other processes take.
+/// come from `--dataset`, the same flag the other processes take. The map scene and the
+/// paths are sent less often as they grow (the --viz-* flags).
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
