@@ -6,9 +6,11 @@
 //! the last recorded map equals eval's final map bit for bit, nothing is dropped or missing, and
 //! re-estimating from the recording gives the recorded estimates again.
 //!
-//! The recording is read one message at a time, so the test's memory stays bounded: its peak
-//! RSS is checked (the estimates repeat the map between scans; held as JSON, all ~69 000 of
-//! them would not fit in memory). Run time: about a minute in the debug profile on 2 cores.
+//! The recording (~320 MB) is read once, one message at a time, so the test's memory stays
+//! bounded: its peak RSS is checked (the estimates repeat the map between scans; held as JSON,
+//! all ~69 000 of them would not fit in memory). Run time: the whole dataset, about 40 s in the
+//! debug profile on 2 cores at load 1.5 (the group ~14 s, eval twice 7 s, reading 11 s,
+//! re-estimating 3.5 s).
 
 use super::dataset_replay::{contiguous, same_pose};
 use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
@@ -16,7 +18,7 @@ use kalmap_cli::dataset::{self, mcap};
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{controls, estimate_stamps};
 use kalmap_ekf::Mode;
-use kalmap_protocol::{Estimate, LandmarkEstimate};
+use kalmap_protocol::LandmarkEstimate;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -59,49 +61,39 @@ fn map_bits(landmarks: impl Iterator<Item = LandmarkEstimate>) -> Vec<(u32, [u64
         .collect()
 }
 
-/// The estimates' maps, read back one message at a time.
+/// The estimates' maps, as the recording is read.
+#[derive(Default)]
 struct RecordedMaps {
-    /// The last estimate, whole.
-    last: Box<Estimate>,
+    /// The last estimate's.
+    last: Option<Arc<serde_json::Value>>,
     /// Distinct maps (one shared copy each).
     maps: usize,
-    /// Every estimate had all of its landmarks (`landmarks_total` of them).
-    whole: bool,
-    /// The logger's `kalmap.seq_gaps` metadata.
-    gaps: std::collections::BTreeMap<String, String>,
+    /// Estimates whose map does not hold `landmarks_total` landmarks.
+    partial: usize,
 }
 
-fn recorded_maps(path: &std::path::Path) -> RecordedMaps {
-    let mut last: Option<Box<Estimate>> = None;
-    let mut maps = 0;
-    let mut whole = true;
-    let mut previous: Option<Arc<serde_json::Value>> = None;
-    let info = kalmap_logger::visit_recording(path, |m| {
+impl RecordedMaps {
+    fn see(&mut self, m: &kalmap_logger::Recorded) {
         if m.topic != "/kalmap/estimate" {
-            return Ok(());
+            return;
         }
-        if let Some(l) = &m.landmarks
-            && !previous.as_ref().is_some_and(|p| Arc::ptr_eq(p, l))
-        {
-            maps += 1;
-            previous = Some(l.clone());
+        let landmarks = m.landmarks.clone();
+        if landmarks.is_some() && !arc_eq(&landmarks, &self.last) {
+            self.maps += 1;
         }
-        let e: Box<Estimate> = m.decode().expect("an estimate decodes, landmarks restored");
-        whole &= e.landmarks.len() as u64 == e.landmarks_total;
-        last = Some(e);
-        Ok::<(), kalmap_logger::ReadError>(())
-    })
-    .expect("the recording reads");
-    RecordedMaps {
-        last: last.expect("estimates"),
-        maps,
-        whole,
-        gaps: info
-            .metadata
-            .get(kalmap_logger::recorder::GAPS_METADATA)
-            .cloned()
-            .unwrap_or_default(),
+        let len = landmarks
+            .as_deref()
+            .and_then(|l| l.as_array())
+            .map_or(0, Vec::len);
+        if m.value["landmarks_total"].as_u64() != Some(len as u64) {
+            self.partial += 1;
+        }
+        self.last = landmarks;
     }
+}
+
+fn arc_eq(a: &Option<Arc<serde_json::Value>>, b: &Option<Arc<serde_json::Value>>) -> bool {
+    matches!((a, b), (Some(a), Some(b)) if Arc::ptr_eq(a, b))
 }
 
 #[test]
@@ -187,7 +179,8 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
     );
     let file_mb = std::fs::metadata(&recording).map_or(0, |m| m.len()) as f64 / 1e6;
 
-    let run = mcap::read(&recording).expect("the recording reads");
+    let mut maps = RecordedMaps::default();
+    let run = mcap::read_visiting(&recording, |m| maps.see(m)).expect("the recording reads");
     assert_eq!(
         run.odometry.len(),
         controls(loaded.spec(), start_ns).len(),
@@ -225,8 +218,9 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
     }
 
     // The map: restored in every estimate, and the last one is eval's final map.
-    let maps = recorded_maps(&recording);
-    assert!(maps.whole, "every estimate has all of its landmarks");
+    assert_eq!(maps.partial, 0, "estimates without all of their landmarks");
+    let last_map: Vec<LandmarkEstimate> =
+        serde_json::from_value((*maps.last.clone().expect("a map")).clone()).expect("a map");
     let eval_map = eval
         .estimator
         .ekf()
@@ -238,7 +232,6 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
             cov_m2: [c[(0, 0)], c[(0, 1)], c[(1, 0)], c[(1, 1)]],
             ..LandmarkEstimate::default()
         });
-    let last_map: Vec<LandmarkEstimate> = maps.last.landmarks.iter().copied().collect();
     assert_eq!(
         map_bits(last_map.iter().copied()),
         map_bits(eval_map),
@@ -251,12 +244,13 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         maps.maps,
         run.estimates.len()
     );
-    // Nothing dropped: by the estimator (its count is in every estimate) or the logger.
-    assert_eq!(maps.last.inputs_dropped, 0, "estimator drops");
-    for topic in ["odometry", "scan", "estimate"] {
-        let missing = maps.gaps.get(&format!("/kalmap/{topic}.missing"));
-        assert_eq!(missing.map(String::as_str), Some("0"), "logger: {topic}");
-    }
+    // Nothing dropped by the estimator (its count is in every estimate); the logger missed
+    // nothing either (the seqs above are contiguous).
+    assert_eq!(
+        run.estimates.last().map(|e| e.inputs_dropped),
+        Some(0),
+        "estimator drops"
+    );
 
     // Offline re-estimation from the recording's inputs.
     let (again, _) = mcap::reestimate(&run).expect("re-estimates");

@@ -49,6 +49,9 @@ pub struct RecordedPose {
     pub y_m: f64,
     pub theta_rad: f64,
     pub pose_cov: [f64; 9],
+    /// The estimator's count of inputs it lost or dropped so far.
+    #[serde(default)]
+    pub inputs_dropped: u64,
 }
 
 /// A recorded run, read back.
@@ -89,11 +92,20 @@ fn number(
 /// recording's JSON is never held whole: Victoria Park's has ~7 000 maps of hundreds of
 /// landmarks).
 pub fn read(path: &Path) -> Result<RecordedRun, McapError> {
+    read_visiting(path, |_| {})
+}
+
+/// [`read`], showing every message to `also` first (to take more from the same pass).
+pub fn read_visiting(
+    path: &Path,
+    mut also: impl FnMut(&kalmap_logger::Recorded),
+) -> Result<RecordedRun, McapError> {
     let mut odometry = Vec::new();
     let mut scans = Vec::new();
     let mut estimates = Vec::new();
     let mut truth = Vec::new();
     let info = kalmap_logger::visit_recording(path, |m| {
+        also(&m);
         match m.topic.as_str() {
             "/kalmap/odometry" => odometry.push(decode(&m, "/kalmap/odometry")?),
             "/kalmap/scan" => scans.push(decode(&m, "/kalmap/scan")?),
