@@ -7,8 +7,8 @@
 //! re-estimating from the recording gives the recorded estimates again.
 //!
 //! The recording (~320 MB) is read once, one message at a time, so the test's memory stays
-//! bounded: its peak RSS is checked (the estimates repeat the map between scans; held as JSON,
-//! all ~69 000 of them would not fit in memory). Run time: the whole dataset, about 40 s in the
+//! bounded: its peak RSS is checked (a recording with the map in every estimate, read whole as
+//! JSON, did not fit in 24 GB). Run time: the whole dataset, about 40 s in the
 //! debug profile on 2 cores at load 1.5 (the group ~14 s, eval twice 7 s, reading 11 s,
 //! re-estimating 3.5 s).
 

@@ -215,8 +215,12 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
     for index in [2, 1, 0] {
         group.stop(index)?; // sensor, estimator, then the logger finishes the file
     }
-    let rec = kalmap_logger::read_recording(&recording)?;
-    let count = |topic: &str| rec.messages.iter().filter(|m| m.topic == topic).count() as u64;
+    let mut per_topic: std::collections::HashMap<String, u64> = Default::default();
+    kalmap_logger::visit_recording(&recording, |m| {
+        *per_topic.entry(m.topic).or_default() += 1;
+        Ok::<(), kalmap_logger::ReadError>(())
+    })?;
+    let count = |topic: &str| per_topic.get(topic).copied().unwrap_or(0);
     let lost = |expected: u64, topic: &str| expected.saturating_sub(count(topic));
     let messages_lost = lost(controls.len() as u64, "/kalmap/odometry")
         + lost(expected_truth, "/kalmap/ground_truth")

@@ -85,19 +85,20 @@ fn control_period_ns(items: &[Item]) -> u64 {
 }
 
 pub fn execute(args: ReplayArgs) -> Result<()> {
-    let recording = kalmap_logger::read_recording(&args.file)
-        .with_context(|| format!("reading {}", args.file.display()))?;
-    if let Some(why) = &recording.truncated {
+    // One message at a time: only the inputs are kept, not the recording's JSON.
+    let mut items = Vec::new();
+    let info = kalmap_logger::visit_recording(&args.file, |m| -> Result<()> {
+        if let Some(item) = decode(&m)? {
+            items.push(item);
+        }
+        Ok(())
+    })
+    .with_context(|| format!("reading {}", args.file.display()))?;
+    if let Some(why) = &info.truncated {
         tracing::warn!(
             "{} is truncated ({why}); replaying what is there",
             args.file.display()
         );
-    }
-    let mut items = Vec::new();
-    for m in &recording.messages {
-        if let Some(item) = decode(m)? {
-            items.push(item);
-        }
     }
     if items.is_empty() {
         bail!(
