@@ -151,8 +151,9 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
     })
 }
 
-/// Read every message of a recording, in file order, estimates with their landmarks in place.
-/// Fails on a truncated file; use [`read_recording`] to salvage one.
+/// Read every message of a recording, in file order, estimates with their landmarks in place
+/// (a copy each: for long recordings, [`visit_recording`]). Fails on a truncated file; use
+/// [`read_recording`] to salvage one.
 pub fn read_messages(
     path: impl AsRef<Path>,
 ) -> Result<Vec<(String, u64, serde_json::Value)>, ReadError> {
