@@ -89,6 +89,7 @@ fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow:
                 stamp_ns = fix.stamp_ns,
                 pose = ?fix.pose,
                 sightings = fix.sightings,
+                window_sightings = fix.window_sightings,
                 spread_m = fix.spread_m,
                 dropped,
                 "joined a running group that publishes no ground truth: {mode} placed the robot in its map from the sightings since it joined (global initialisation)"

@@ -21,7 +21,10 @@ pub struct GlobalFix {
     pub pose: Vector3<f64>,
     /// RMS spread of the implied start positions, m.
     pub spread_m: f64,
+    /// Sightings the fix explains (within 3× the median residual) ...
     pub sightings: usize,
+    /// ... of the window's.
+    pub window_sightings: usize,
 }
 
 /// The sighted landmarks must span at least this much (largest pairwise distance): a few
@@ -206,5 +209,6 @@ fn locate_from(
         pose: Vector3::new(position[0], position[1], theta),
         spread_m,
         sightings: kept.len(),
+        window_sightings: all.len(),
     })
 }
