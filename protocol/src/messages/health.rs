@@ -70,8 +70,11 @@ pub struct HealthReport {
     pub nis_sum: f64,
     /// Degrees of freedom of `nis_sum`.
     pub dof: u32,
-    #[serde(skip)]
-    pub _pad: u32,
+    /// Times the pose covariance was inflated to re-acquire after everything was gated out
+    /// (`HealthConfig::lost_pose_inflation`), since this estimator instance started; saturates.
+    /// Recordings made before it existed read as 0.
+    #[serde(default)]
+    pub pose_inflations: u32,
     /// `nis_sum` above this is `degraded`.
     pub degraded_above: f64,
     /// `nis_sum` above this is `lost`.

@@ -136,7 +136,7 @@ fn estimate() {
             window_observations: 40,
             nis_sum: F[5],
             dof: 80,
-            _pad: 0,
+            pose_inflations: 7,
             degraded_above: F[1],
             lost_above: F[3],
             since_accepted_s: F[0],
@@ -220,4 +220,20 @@ fn mode_request_and_reply() {
     assert!(static_str(&rep.reason).starts_with("???"));
     let back = roundtrip(&rep);
     assert!(back.is_accepted());
+}
+
+#[test]
+fn a_health_report_recorded_before_pose_inflations_existed_reads_as_none() {
+    let report = HealthReport {
+        state: Health::Lost.as_u32(),
+        pose_inflations: 3,
+        ..HealthReport::default()
+    };
+    let mut json = serde_json::to_value(roundtrip(&report)).expect("serialize");
+    json.as_object_mut()
+        .expect("an object")
+        .remove("pose_inflations");
+    let old: HealthReport = serde_json::from_value(json).expect("deserialize");
+    assert_eq!(old.pose_inflations, 0);
+    assert_eq!(old.state, report.state);
 }

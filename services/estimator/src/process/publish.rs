@@ -18,8 +18,8 @@ use kalmap_protocol::{
 };
 use std::time::{Duration, Instant};
 
-/// The filter's health verdict in its wire form.
-pub fn health_report(h: &kalmap_ekf::HealthStatus) -> HealthReport {
+/// The filter's health verdict in its wire form, with how often it inflated its pose covariance.
+pub fn health_report(h: &kalmap_ekf::HealthStatus, pose_inflations: u64) -> HealthReport {
     let state = match h.health {
         kalmap_ekf::Health::Ok => Health::Ok,
         kalmap_ekf::Health::Degraded => Health::Degraded,
@@ -31,7 +31,7 @@ pub fn health_report(h: &kalmap_ekf::HealthStatus) -> HealthReport {
         // JSON has no infinity: a gated-out innovation with an infinite NIS is sent as MAX.
         nis_sum: h.nis_sum.min(f64::MAX),
         dof: h.dof,
-        _pad: 0,
+        pose_inflations: u32::try_from(pose_inflations).unwrap_or(u32::MAX),
         degraded_above: h.degraded_above,
         lost_above: h.lost_above,
         since_accepted_s: h.since_accepted_s,
@@ -154,7 +154,7 @@ impl Publisher {
             e.flags |= estimate_flags::JOINED_LATE;
         }
         e.rejected = *core.rejections.counts();
-        e.health = health_report(&core.estimator.health());
+        e.health = health_report(&core.estimator.health(), core.estimator.pose_inflations());
         e.association_stats = core.scoring.stats(ekf);
         if core.resume.resumed {
             e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
@@ -227,6 +227,25 @@ mod tests {
     use super::*;
     use kalmap_ekf::observation::RangeBearing;
     use kalmap_ekf::{AssociationMethod, Input, Mode, Observation};
+
+    #[test]
+    fn the_health_report_carries_the_pose_inflations_and_saturates() {
+        let status = kalmap_ekf::HealthStatus {
+            health: kalmap_ekf::Health::Lost,
+            window_observations: 3,
+            nis_sum: f64::INFINITY,
+            dof: 6,
+            degraded_above: 12.0,
+            lost_above: 20.0,
+            since_accepted_s: 7.5,
+            lost_after_s: 5.0,
+        };
+        let report = health_report(&status, 17);
+        assert_eq!(report.pose_inflations, 17);
+        assert_eq!(report.health().expect("valid"), Health::Lost);
+        assert_eq!(report.nis_sum, f64::MAX, "JSON has no infinity");
+        assert_eq!(health_report(&status, u64::MAX).pose_inflations, u32::MAX);
+    }
 
     /// The state message, received through shared memory, equals the filter's ids, mean and
     /// covariance in every element (P row-major, both triangles).

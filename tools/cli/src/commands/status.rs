@@ -114,6 +114,8 @@ struct HealthStatus {
     lost_above: f64,
     since_accepted_s: f64,
     lost_after_s: f64,
+    /// Times the pose covariance was inflated to re-acquire.
+    pose_inflations: u32,
 }
 
 fn health_status(h: &HealthReport) -> HealthStatus {
@@ -129,6 +131,7 @@ fn health_status(h: &HealthReport) -> HealthStatus {
         lost_above: h.lost_above,
         since_accepted_s: h.since_accepted_s,
         lost_after_s: h.lost_after_s,
+        pose_inflations: h.pose_inflations,
     }
 }
 
@@ -144,7 +147,7 @@ fn rejected(counts: &RejectionCounts) -> BTreeMap<&'static str, u64> {
 fn print_validation_and_health(e: &EstimatorStatus) {
     let h = &e.health;
     println!(
-        "  health {}: NIS {:.1} over {} innovations ({} dof); degraded above {:.1}, lost above {:.1}; last fused {:.1} s ago (lost after {:.0} s)",
+        "  health {}: NIS {:.1} over {} innovations ({} dof); degraded above {:.1}, lost above {:.1}; last fused {:.1} s ago (lost after {:.0} s); pose covariance inflated {} times to re-acquire",
         h.state,
         h.nis_sum,
         h.window_observations,
@@ -152,7 +155,8 @@ fn print_validation_and_health(e: &EstimatorStatus) {
         h.degraded_above,
         h.lost_above,
         h.since_accepted_s,
-        h.lost_after_s
+        h.lost_after_s,
+        h.pose_inflations
     );
     let refused: Vec<String> = e
         .rejected
