@@ -37,6 +37,68 @@ pub(super) fn same_pose(e: &mcap::RecordedPose, r: &dataset::PoseRecord) -> bool
         && e.pose_cov.map(f64::to_bits).as_slice() == cov.as_slice()
 }
 
+/// The dataset's slam run offline: its start stamp, `kalmap eval`'s run (the estimate at every
+/// record stamp), and the same run with the estimate taken wherever the group publishes one.
+pub(super) fn offline_slam_runs(
+    loaded: &kalmap_datasets::setup::Loaded,
+) -> (u64, dataset::DatasetRun, dataset::DatasetRun) {
+    let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
+    let start_ns = setup().start_stamp_ns;
+    let eval = dataset::run(loaded.spec(), setup()).expect("eval");
+    let mut at_estimates = loaded.spec().clone();
+    at_estimates.record_stamps_ns = estimate_stamps(loaded.spec(), start_ns);
+    let offline = dataset::run(&at_estimates, setup()).expect("offline");
+    (start_ns, eval, offline)
+}
+
+/// A replayed recording against the offline runs: every control and scan recorded with
+/// contiguous seqs, one estimate per `offline` record equal to it bit for bit, and `eval`'s
+/// trajectory among them.
+pub(super) fn assert_recording_equals_offline(
+    run: &mcap::RecordedRun,
+    spec: &dataset::DatasetSpec,
+    start_ns: u64,
+    offline: &dataset::DatasetRun,
+    eval: &dataset::DatasetRun,
+) {
+    assert_eq!(
+        run.odometry.len(),
+        controls(spec, start_ns).len(),
+        "every control"
+    );
+    assert!(
+        contiguous(run.odometry.iter().map(|o| o.seq)),
+        "odometry seq"
+    );
+    assert!(contiguous(run.scans.iter().map(|s| s.seq)), "scan seq");
+    assert!(
+        contiguous(run.estimates.iter().map(|e| e.seq)),
+        "estimate seq"
+    );
+    assert_eq!(
+        run.estimates.len(),
+        offline.records.len(),
+        "an estimate at every scan and record stamp, none lost"
+    );
+    for (e, r) in run.estimates.iter().zip(&offline.records) {
+        assert!(
+            same_pose(e, r),
+            "estimate {} at {} ns: {e:?} vs {r:?}",
+            e.seq,
+            e.stamp_ns
+        );
+    }
+    // The trajectory `kalmap eval` reports is among them, bit for bit.
+    let by_stamp: std::collections::HashMap<u64, &mcap::RecordedPose> =
+        run.estimates.iter().map(|e| (e.stamp_ns, e)).collect();
+    for r in &eval.records {
+        let e = by_stamp
+            .get(&r.stamp_ns)
+            .expect("an estimate at every record stamp");
+        assert!(same_pose(e, r), "eval record at {} ns", r.stamp_ns);
+    }
+}
+
 #[test]
 fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     let _serial = super::support::exclusive();
@@ -45,14 +107,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
         .expect("an mrclam spec")
         .load()
         .expect("Dataset6 reads");
-    let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
-    let start_ns = setup().start_stamp_ns;
-    // `kalmap eval`: the estimate at every record stamp.
-    let eval = dataset::run(loaded.spec(), setup()).expect("eval");
-    // The same run, the estimate taken wherever the group publishes one.
-    let mut at_estimates = loaded.spec().clone();
-    at_estimates.record_stamps_ns = estimate_stamps(loaded.spec(), start_ns);
-    let offline = dataset::run(&at_estimates, setup()).expect("offline");
+    let (start_ns, eval, offline) = offline_slam_runs(&loaded);
 
     let domain = Domain::new("mrc");
     let recording = domain.path("run.mcap");
@@ -119,42 +174,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     );
 
     let run = mcap::read(&recording).expect("the recording reads");
-    assert_eq!(
-        run.odometry.len(),
-        controls(loaded.spec(), start_ns).len(),
-        "every control"
-    );
-    assert!(
-        contiguous(run.odometry.iter().map(|o| o.seq)),
-        "odometry seq"
-    );
-    assert!(contiguous(run.scans.iter().map(|s| s.seq)), "scan seq");
-    assert!(
-        contiguous(run.estimates.iter().map(|e| e.seq)),
-        "estimate seq"
-    );
-    assert_eq!(
-        run.estimates.len(),
-        offline.records.len(),
-        "an estimate at every scan and record stamp, none lost"
-    );
-    for (e, r) in run.estimates.iter().zip(&offline.records) {
-        assert!(
-            same_pose(e, r),
-            "estimate {} at {} ns: {e:?} vs {r:?}",
-            e.seq,
-            e.stamp_ns
-        );
-    }
-    // The trajectory `kalmap eval` reports is among them, bit for bit.
-    let by_stamp: std::collections::HashMap<u64, &mcap::RecordedPose> =
-        run.estimates.iter().map(|e| (e.stamp_ns, e)).collect();
-    for r in &eval.records {
-        let e = by_stamp
-            .get(&r.stamp_ns)
-            .expect("an estimate at every record stamp");
-        assert!(same_pose(e, r), "eval record at {} ns", r.stamp_ns);
-    }
+    assert_recording_equals_offline(&run, loaded.spec(), start_ns, &offline, &eval);
 
     // Offline re-estimation from the recording's inputs.
     let (again, _) = mcap::reestimate(&run, None).expect("re-estimates");

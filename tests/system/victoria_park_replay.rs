@@ -12,12 +12,10 @@
 //! debug profile on 2 cores at load 1.5 (the group ~14 s, eval twice 7 s, reading 11 s,
 //! re-estimating 3.5 s).
 
-use super::dataset_replay::{contiguous, same_pose};
+use super::dataset_replay::{assert_recording_equals_offline, offline_slam_runs};
 use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
-use kalmap_cli::dataset::{self, mcap};
+use kalmap_cli::dataset::mcap;
 use kalmap_datasets::setup::DatasetRef;
-use kalmap_datasets::setup::replay::{controls, estimate_stamps};
-use kalmap_ekf::Mode;
 use kalmap_protocol::LandmarkEstimate;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -105,14 +103,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         .expect("a victoria-park spec")
         .load()
         .expect("Victoria Park reads");
-    let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
-    let start_ns = setup().start_stamp_ns;
-    // `kalmap eval`: the estimate at every control stamp.
-    let eval = dataset::run(loaded.spec(), setup()).expect("eval");
-    // The same run, the estimate taken wherever the group publishes one.
-    let mut at_estimates = loaded.spec().clone();
-    at_estimates.record_stamps_ns = estimate_stamps(loaded.spec(), start_ns);
-    let offline = dataset::run(&at_estimates, setup()).expect("offline");
+    let (start_ns, eval, offline) = offline_slam_runs(&loaded);
 
     let domain = Domain::new("vp");
     let recording = domain.path("run.mcap");
@@ -181,41 +172,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
 
     let mut maps = RecordedMaps::default();
     let run = mcap::read_visiting(&recording, |m| maps.see(m)).expect("the recording reads");
-    assert_eq!(
-        run.odometry.len(),
-        controls(loaded.spec(), start_ns).len(),
-        "every control"
-    );
-    assert!(
-        contiguous(run.odometry.iter().map(|o| o.seq)),
-        "odometry seq"
-    );
-    assert!(contiguous(run.scans.iter().map(|s| s.seq)), "scan seq");
-    assert!(
-        contiguous(run.estimates.iter().map(|e| e.seq)),
-        "estimate seq"
-    );
-    assert_eq!(
-        run.estimates.len(),
-        offline.records.len(),
-        "an estimate at every scan and control stamp, none lost"
-    );
-    for (e, r) in run.estimates.iter().zip(&offline.records) {
-        assert!(
-            same_pose(e, r),
-            "estimate {} at {} ns: {e:?} vs {r:?}",
-            e.seq,
-            e.stamp_ns
-        );
-    }
-    let by_stamp: std::collections::HashMap<u64, &mcap::RecordedPose> =
-        run.estimates.iter().map(|e| (e.stamp_ns, e)).collect();
-    for r in &eval.records {
-        let e = by_stamp
-            .get(&r.stamp_ns)
-            .expect("an estimate at every control stamp");
-        assert!(same_pose(e, r), "eval record at {} ns", r.stamp_ns);
-    }
+    assert_recording_equals_offline(&run, loaded.spec(), start_ns, &offline, &eval);
 
     // The map: restored in every estimate, and the last one is eval's final map.
     assert_eq!(maps.partial, 0, "estimates without all of their landmarks");

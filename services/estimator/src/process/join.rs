@@ -44,19 +44,8 @@ pub fn initialise(
     if !(gt.x_m.is_finite() && gt.y_m.is_finite() && gt.theta_rad.is_finite()) {
         return Ok(());
     }
-    // Same mode and association as the filter it replaces.
-    let (mode, association) = (
-        core.estimator.ekf().mode(),
-        *core.estimator.ekf().association(),
-    );
     let pose = Vector3::new(gt.x_m, gt.y_m, gt.theta_rad);
-    core.estimator = core
-        .source
-        .restart_at(gt.stamp_ns, pose, None, mode, association)?;
-    let dropped = core.reorder.drop_before(gt.stamp_ns);
-    core.scoring.restart(gt.stamp_ns);
-    core.joined_late = true;
-    core.initialised = true;
+    let dropped = start_fresh_at(core, gt.stamp_ns, pose, None)?;
     tracing::info!(
         stamp_ns = gt.stamp_ns,
         pose = ?Vector3::new(gt.x_m, gt.y_m, gt.theta_rad),
@@ -72,19 +61,10 @@ pub const NO_TRUTH_AFTER: Duration = Duration::from_secs(2);
 /// A late joiner in a group without ground truth: SLAM starts over at the origin; the other
 /// modes place the robot in their map from the queued sightings, or wait for more.
 fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow::Result<()> {
-    let (mode, association) = (
-        core.estimator.ekf().mode(),
-        *core.estimator.ekf().association(),
-    );
+    let mode = core.estimator.ekf().mode();
     if mode != kalmap_ekf::Mode::Slam {
         if let Some((fix, sigma)) = locate_from_queue(core) {
-            core.estimator =
-                core.source
-                    .restart_at(fix.stamp_ns, fix.pose, Some(sigma), mode, association)?;
-            let dropped = core.reorder.drop_before(fix.stamp_ns);
-            core.scoring.restart(fix.stamp_ns);
-            core.joined_late = true;
-            core.initialised = true;
+            let dropped = start_fresh_at(core, fix.stamp_ns, fix.pose, Some(sigma))?;
             tracing::info!(
                 stamp_ns = fix.stamp_ns,
                 pose = ?fix.pose,
@@ -107,19 +87,36 @@ fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow:
         }
         return Ok(());
     }
-    core.estimator = core
-        .source
-        .restart_at(first, Vector3::zeros(), None, mode, association)?;
-    let dropped = core.reorder.drop_before(first);
-    core.scoring.restart(first);
-    core.joined_late = true;
-    core.initialised = true;
+    let dropped = start_fresh_at(core, first, Vector3::zeros(), None)?;
     tracing::warn!(
         stamp_ns = first,
         dropped,
         "joined a running group that publishes no ground truth, without a checkpoint: slam starts a new map at the origin of a new frame"
     );
     Ok(())
+}
+
+/// Replaces the filter with a fresh one at `pose` at `stamp_ns` (σ `pose_sigma`, else the
+/// world's start σ), in the same mode and association as the one it replaces, and drops the
+/// queued inputs before it; returns how many were dropped.
+fn start_fresh_at(
+    core: &mut Core,
+    stamp_ns: u64,
+    pose: Vector3<f64>,
+    pose_sigma: Option<[f64; 3]>,
+) -> anyhow::Result<usize> {
+    let (mode, association) = (
+        core.estimator.ekf().mode(),
+        *core.estimator.ekf().association(),
+    );
+    core.estimator = core
+        .source
+        .restart_at(stamp_ns, pose, pose_sigma, mode, association)?;
+    let dropped = core.reorder.drop_before(stamp_ns);
+    core.scoring.restart(stamp_ns);
+    core.joined_late = true;
+    core.initialised = true;
+    Ok(dropped)
 }
 
 /// Global initialisation from the queued inputs, tried only when a scan came since the last try
