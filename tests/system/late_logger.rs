@@ -2,8 +2,7 @@
 //! at the same time.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, stop_all, topic,
-    wait_until,
+    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until,
 };
 use kalmap_protocol::Estimate;
 use std::time::Duration;
@@ -41,15 +40,7 @@ fn late_logger_gets_the_current_estimate_and_two_loggers_record() {
         "late logger: {}",
         late.log()
     );
-    stop_all(
-        &mut [
-            &mut group.robot,
-            &mut group.sensor,
-            &mut group.estimator,
-            &mut group.logger,
-        ],
-        Duration::from_secs(10),
-    );
+    group.stop(Duration::from_secs(10));
 
     let late_estimates: Vec<Estimate> = topic(&read(&late_file), "/kalmap/estimate");
     let first = late_estimates

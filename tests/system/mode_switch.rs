@@ -3,7 +3,7 @@
 //! `seq` is missing on any topic.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, read, start_group, stop_all, topic, wait_until,
+    Domain, EstimateProbe, GroupSpec, Proc, read, start_group, topic, wait_until,
 };
 use kalmap_protocol::{Estimate, Mode};
 use std::collections::BTreeMap;
@@ -53,15 +53,7 @@ fn switches_land_exactly_at_the_acknowledged_estimate() {
         acks.push((reply["first_estimate_seq"].as_u64().expect("seq"), mode));
     }
     wait_for_estimates(40);
-    stop_all(
-        &mut [
-            &mut group.robot,
-            &mut group.sensor,
-            &mut group.estimator,
-            &mut group.logger,
-        ],
-        Duration::from_secs(10),
-    );
+    group.stop(Duration::from_secs(10));
 
     let recording = read(&group.recording);
     let recorded: Vec<Estimate> = topic(&recording, "/kalmap/estimate");

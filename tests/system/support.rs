@@ -221,6 +221,22 @@ pub struct Group {
     pub recording: PathBuf,
 }
 
+impl Group {
+    /// Stops the group in order (robot, sensor, estimator, logger), each cleanly within
+    /// `timeout`.
+    pub fn stop(&mut self, timeout: Duration) {
+        stop_all(
+            &mut [
+                &mut self.robot,
+                &mut self.sensor,
+                &mut self.estimator,
+                &mut self.logger,
+            ],
+            timeout,
+        );
+    }
+}
+
 pub struct GroupSpec<'a> {
     pub dataset: &'a str,
     pub seed: u64,

@@ -148,11 +148,12 @@ impl Estimator {
                 let inflation = health.lost_pose_inflation;
                 let all_gated =
                     !fates.is_empty() && fates.iter().all(|f| matches!(f, Fate::Rejected { .. }));
-                let pose_cov = self.ekf.state().pose_cov();
-                let below_caps = (pose_cov[(0, 0)] + pose_cov[(1, 1)]).sqrt()
-                    < health.lost_position_sigma_max_m
-                    && pose_cov[(2, 2)].sqrt() < health.lost_heading_sigma_max_rad;
-                if inflation > 1.0 && all_gated && below_caps && self.health.starved() {
+                let below_caps = || {
+                    let pose_cov = self.ekf.state().pose_cov();
+                    (pose_cov[(0, 0)] + pose_cov[(1, 1)]).sqrt() < health.lost_position_sigma_max_m
+                        && pose_cov[(2, 2)].sqrt() < health.lost_heading_sigma_max_rad
+                };
+                if inflation > 1.0 && all_gated && self.health.starved() && below_caps() {
                     self.ekf.inflate_pose_covariance(inflation);
                     self.pose_inflations += 1;
                 }

@@ -304,7 +304,7 @@ pub(super) fn core(mode: Mode, method: AssociationMethod) -> Core {
         rejections: Rejections::default(),
         resume: super::checkpoint::Resume::default(),
         no_truth_warnings: 0,
-        located_at_scans: 0,
+        located_at_ns: None,
         scoring: super::scoring::Scoring::default(),
     }
 }

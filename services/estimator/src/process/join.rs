@@ -119,20 +119,16 @@ fn start_fresh_at(
     Ok(dropped)
 }
 
-/// Global initialisation from the queued inputs, tried only when a scan came since the last try
-/// (the queue grows until the robot is placed).
+/// Global initialisation from the queued inputs, tried again only once the queue reaches a
+/// newer stamp (the queue grows until the robot is placed; a fix needs new sightings).
 fn locate_from_queue(
     core: &mut Core,
 ) -> Option<(kalmap_robot::filter_source::GlobalFix, [f64; 3])> {
-    let scans = core
-        .reorder
-        .queued()
-        .filter(|i| matches!(i, kalmap_ekf::Input::Scan { .. }))
-        .count();
-    if scans <= core.located_at_scans {
+    let newest = core.reorder.last_stamp()?;
+    if core.located_at_ns.is_some_and(|t| newest <= t) {
         return None;
     }
-    core.located_at_scans = scans;
+    core.located_at_ns = Some(newest);
     let inputs: Vec<kalmap_ekf::Input> = core.reorder.queued().cloned().collect();
     core.source.locate(&inputs)
 }

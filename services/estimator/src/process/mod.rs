@@ -100,8 +100,9 @@ pub(crate) struct Core {
     pub resume: checkpoint::Resume,
     /// Warnings given so far that a late joiner cannot start without ground truth.
     pub no_truth_warnings: u128,
-    /// Queued scans when global initialisation was last tried (a late joiner without truth).
-    pub located_at_scans: usize,
+    /// The newest queued stamp when global initialisation was last tried (a late joiner
+    /// without truth).
+    pub located_at_ns: Option<u64>,
     /// Association scored against the scans' truth ids.
     pub scoring: scoring::Scoring,
 }
@@ -134,7 +135,7 @@ pub fn run(args: Args) -> Result<()> {
         rejections: rejections::Rejections::default(),
         resume: checkpoint::Resume::default(),
         no_truth_warnings: 0,
-        located_at_scans: 0,
+        located_at_ns: None,
         scoring: scoring::Scoring::default(),
     };
     let mut checkpointer = args.checkpoint.as_ref().map(|path| {

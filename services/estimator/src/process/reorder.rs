@@ -164,6 +164,11 @@ impl ReorderBuffer {
         dropped
     }
 
+    /// The newest queued stamp.
+    pub fn last_stamp(&self) -> Option<u64> {
+        self.pending.keys().next_back().map(|k| k.0)
+    }
+
     /// The queued inputs, in the order they will be released.
     pub fn queued(&self) -> impl Iterator<Item = &Input> {
         self.pending.values()
