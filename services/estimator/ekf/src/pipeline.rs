@@ -94,6 +94,11 @@ impl Estimator {
         self.ekf
     }
 
+    /// Brings the filter's covariance up to date everywhere ([`Ekf::settle`]).
+    pub fn settle(&mut self) {
+        self.ekf.settle();
+    }
+
     pub fn ekf_mut(&mut self) -> &mut Ekf {
         &mut self.ekf
     }

@@ -90,14 +90,16 @@ impl Estimator {
         let ekf = &self.ekf;
         let state = ekf.state();
         let d = state.dim();
-        let cov = state.cov();
         EstimatorSnapshot {
             ekf: EkfSnapshot {
                 mode: ekf.mode,
                 config: ekf.config,
                 association: ekf.association,
                 mean: state.mean().iter().copied().collect(),
-                cov: (0..d * d).map(|k| cov[(k / d, k % d)]).collect(),
+                cov: {
+                    let cov = ekf.covariance_now();
+                    (0..d * d).map(|k| cov[(k / d, k % d)]).collect()
+                },
                 ids: state.landmark_ids().to_vec(),
                 fixed_map: ekf
                     .fixed_map

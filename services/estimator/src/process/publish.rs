@@ -181,7 +181,7 @@ impl Publisher {
         let d = POSE_DIM + 2 * n;
         let ids = state.landmark_ids();
         let mean = state.mean();
-        let cov = state.cov();
+        let cov = ekf.covariance_now();
         let mut sample = self
             .state
             .loan_slice_uninit(state_len(n))

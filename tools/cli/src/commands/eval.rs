@@ -67,6 +67,13 @@ pub struct EvalArgs {
     /// fitted on Dataset6 at the Vicon poses) or `D0,D2`. See the README's MRCLAM section.
     #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
     pub range_distortion: Option<String>,
+    /// Datasets: how slam updates P. `dense` updates all of it at every scan; `compressed` runs
+    /// the compressed EKF (Guivant & Nebot), which keeps only the pose and the landmarks seen
+    /// lately current and brings the rest up to date in one product every few hundred updates:
+    /// the same estimate in exact arithmetic (it differs in rounding). Default: `compressed` on
+    /// Victoria Park, `dense` on MRCLAM.
+    #[arg(long)]
+    pub covariance: Option<CovarianceForm>,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
     #[arg(long)]
     pub clutter: Option<f64>,
@@ -78,9 +85,19 @@ pub struct EvalArgs {
     pub hide_ids: bool,
 }
 
+/// How slam updates the covariance (`--covariance`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CovarianceForm {
+    Dense,
+    Compressed,
+}
+
 pub fn execute(args: EvalArgs) -> Result<()> {
     if args.dataset.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
+    }
+    if args.covariance.is_some() {
+        bail!("--covariance applies to mrclam: and victoria-park: datasets");
     }
     if args.range_distortion.is_some() {
         bail!("--range-distortion corrects MRCLAM's cameras; a simulation has none");

@@ -46,6 +46,8 @@ pub struct RunSetup {
     pub prior: Option<LandmarkMap>,
     /// Data association (default: known).
     pub association: Option<kalmap_ekf::association::AssociationConfig>,
+    /// Run slam with the compressed EKF ([`Ekf::set_compressed`]).
+    pub compressed: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -71,6 +73,7 @@ pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
     if let Some(association) = setup.association {
         ekf.set_association(association);
     }
+    ekf.set_compressed(setup.compressed);
     let mode_error = |source| RunError::Mode { mode, source };
     match mode {
         Mode::Slam => {}

@@ -123,6 +123,7 @@ pub fn setup(
         map: Some(map.unwrap_or_else(|| data.run.landmarks.clone())),
         prior: Some(prior.unwrap_or_else(|| data.run.landmarks.clone())),
         association: None,
+        compressed: false,
     }
 }
 

@@ -24,6 +24,9 @@ pub struct VictoriaConfig {
     pub heading_baseline_m: f64,
     /// Use only the inputs up to this many seconds (tuning runs); `None`: the whole run.
     pub end_s: Option<f64>,
+    /// Run the compressed EKF (the same estimate in exact arithmetic, several times faster on
+    /// this map; see `kalmap_ekf::Ekf::set_compressed`).
+    pub compressed: bool,
 }
 
 impl Default for VictoriaConfig {
@@ -52,6 +55,7 @@ impl Default for VictoriaConfig {
             initial_pose_sigma: [1.0, 1.0, 0.05],
             heading_baseline_m: 5.0,
             end_s: None,
+            compressed: true,
         }
     }
 }
@@ -117,5 +121,6 @@ pub fn setup(data: &VictoriaData, config: &VictoriaConfig) -> RunSetup {
         map: None,
         prior: None,
         association: Some(config.association),
+        compressed: config.compressed,
     }
 }

@@ -30,7 +30,7 @@ impl Ekf {
         };
         for id in failed {
             self.first_estimates.landmarks.remove(&id);
-            if self.state.remove_landmark(id) {
+            if self.remove_landmark(id) {
                 self.counters.landmarks_removed += 1;
             }
         }

@@ -35,7 +35,7 @@ const MARGIN_SIGMAS: f64 = 2.0;
 impl Ekf {
     /// Whether landmark `id` is predicted inside `view` from the current pose (no margin).
     pub(crate) fn in_view(&self, id: u32, view: &SensorView) -> bool {
-        let Some((position, _)) = self.state.landmark(id) else {
+        let Some((position, _)) = self.landmark_now(id) else {
             return false;
         };
         self.config
@@ -48,7 +48,7 @@ impl Ekf {
 
     /// Whether confirmed landmark `id` is inside `view` with margin, from the current pose.
     fn surely_in_view(&self, id: u32, view: &SensorView) -> bool {
-        let Some((position, cov)) = self.state.landmark(id) else {
+        let Some((position, cov)) = self.landmark_now(id) else {
             return false;
         };
         let pose = self.state.pose();
@@ -97,7 +97,7 @@ impl Ekf {
         for id in expired {
             self.misses_in_view.remove(&id);
             self.first_estimates.landmarks.remove(&id);
-            if self.state.remove_landmark(id) {
+            if self.remove_landmark(id) {
                 self.counters.landmarks_removed += 1;
             }
         }

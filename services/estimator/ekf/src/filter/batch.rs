@@ -82,6 +82,7 @@ impl Ekf {
     /// initialised afterwards. Returns one outcome per observation, in scan order, and counts
     /// them like [`Ekf::update`].
     pub fn update_batch(&mut self, observations: &[Observation]) -> Vec<UpdateOutcome> {
+        self.settle();
         let mut outcomes = vec![UpdateOutcome::Degenerate; observations.len()];
         let mut deferred = Vec::new();
         let mut rows = std::mem::take(&mut self.scratch.rows);

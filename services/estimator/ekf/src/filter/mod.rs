@@ -11,6 +11,7 @@
 //! Mode switches are described on [`Ekf::switch_mode`].
 
 mod batch;
+mod compressed;
 mod downdate;
 mod first_estimates;
 pub mod iterated;
@@ -154,6 +155,9 @@ pub struct Ekf {
     /// observation.
     pub(crate) pending: pending::PendingDowndates,
     pub(crate) hold_downdates: bool,
+    /// The compressed filter (see [`compressed`]), on between two global updates when enabled.
+    pub(crate) compressed: compressed::Compressed,
+    compress: bool,
     scan_update: ScanUpdate,
     pub(crate) association: AssociationConfig,
     /// Tentative landmarks (nn / jcbb with provisional landmarks on).
@@ -197,6 +201,8 @@ impl Ekf {
             scratch: Scratch::default(),
             pending: pending::PendingDowndates::default(),
             hold_downdates: false,
+            compressed: compressed::Compressed::default(),
+            compress: false,
             scan_update: ScanUpdate::default(),
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
@@ -231,24 +237,102 @@ impl Ekf {
         self.pending.flush(&mut self.state.cov);
     }
 
+    /// Brings P up to date everywhere: applies held-back downdates and ends a compressed
+    /// interval with its global update. Before anything reads the landmarks' covariances from
+    /// [`Ekf::state`] while compression is on (the mean and the pose covariance are always
+    /// current).
+    pub fn settle(&mut self) {
+        self.flush_downdates();
+        self.compressed.flush(&mut self.state.cov);
+    }
+
+    /// P now: the stored one, or in a compressed interval a copy brought up to date (O(N²·|A₀|),
+    /// the interval going on, so the estimate is the same whether or not this is called).
+    pub fn covariance_now(&self) -> std::borrow::Cow<'_, crate::state::SymmetricCov> {
+        debug_assert!(self.pending.is_empty(), "read between scans");
+        if self.compressed.is_on() {
+            std::borrow::Cow::Owned(self.compressed.materialise(&self.state.cov))
+        } else {
+            std::borrow::Cow::Borrowed(&self.state.cov)
+        }
+    }
+
+    /// Whether slam scans run the compressed filter (see [`Ekf::set_compressed`]).
+    pub fn compressed(&self) -> bool {
+        self.compress
+    }
+
+    /// Runs slam and prior-slam scans (known association one observation at a time, or nn)
+    /// with the compressed EKF: the same estimate in exact arithmetic, with the O(N²) work
+    /// done once per interval of scans instead of once per scan. Turning it off settles P.
+    pub fn set_compressed(&mut self, on: bool) {
+        if !on {
+            self.settle();
+        }
+        self.compress = on;
+    }
+
+    /// When a compressed interval ends (at the next scan): once its basis exceeds `basis`
+    /// state indices or A exceeds `active` (defaults 64 and 128, the fastest on Victoria Park).
+    pub fn set_compressed_caps(&mut self, basis: usize, active: usize) {
+        self.compressed.basis_cap = basis;
+        self.compressed.active_cap = active;
+    }
+
+    /// Global updates of the compressed filter so far.
+    pub fn global_updates(&self) -> u64 {
+        self.compressed.global_updates
+    }
+
+    /// Starts (or, past its caps, renews) a compressed interval, if enabled, at a scan.
+    pub(crate) fn begin_compressed_scan(&mut self) {
+        if !self.compress || self.mode == Mode::Localization {
+            return;
+        }
+        if self.compressed.is_full() {
+            self.settle();
+        }
+        if !self.compressed.is_on() {
+            self.flush_downdates();
+            self.compressed.begin(&self.state.cov);
+        }
+    }
+
     /// `P[r][c]`, through any held-back downdates.
     pub(crate) fn cov_entry(&self, r: usize, c: usize) -> f64 {
+        if self.compressed.is_on() {
+            return self.compressed.entry(&self.state.cov, r, c);
+        }
         self.pending.entry(&self.state.cov, r, c)
     }
 
     /// `P[i.., i..]` (2×2), through any held-back downdates.
     pub(crate) fn cov_diagonal_block(&self, i: usize) -> Matrix2<f64> {
+        if self.compressed.is_on() {
+            return self.compressed.diagonal_block(&self.state.cov, i);
+        }
         self.pending.diagonal_block(&self.state.cov, i)
     }
 
     /// The largest trace of a landmark's 2×2 marginal, through any held-back downdates (at
     /// least 0; infinite if one is NaN).
     pub(crate) fn largest_landmark_trace(&self) -> f64 {
-        self.pending.largest_block_trace(
-            &self.state.cov,
-            crate::state::POSE_DIM,
-            self.state.landmark_count(),
-        )
+        let first = crate::state::POSE_DIM;
+        let blocks = self.state.landmark_count();
+        if self.compressed.is_on() {
+            let mut largest = 0.0_f64;
+            for k in 0..blocks {
+                let i = first + 2 * k;
+                let trace = self.compressed.diagonal(i) + self.compressed.diagonal(i + 1);
+                if trace.is_nan() {
+                    return f64::INFINITY;
+                }
+                largest = largest.max(trace);
+            }
+            return largest;
+        }
+        self.pending
+            .largest_block_trace(&self.state.cov, first, blocks)
     }
 
     /// Makes room for `landmarks` in the state, so initialising one up to there is O(N) (beyond
@@ -306,9 +390,28 @@ impl Ekf {
     pub fn confirmed_landmarks(
         &self,
     ) -> impl Iterator<Item = (u32, nalgebra::Vector2<f64>, Matrix2<f64>)> + '_ {
-        self.state
-            .landmarks()
+        self.landmarks_now()
             .filter(|(id, _, _)| !self.provisional.is_tentative(*id))
+    }
+
+    /// `(id, mean, marginal covariance)` of every landmark of the state, in slot order, current
+    /// in a compressed interval too (unlike [`EkfState::landmarks`], which reads the stored P).
+    pub fn landmarks_now(
+        &self,
+    ) -> impl Iterator<Item = (u32, nalgebra::Vector2<f64>, Matrix2<f64>)> + '_ {
+        let ids = self.state.landmark_ids().iter().enumerate();
+        ids.map(|(slot, &id)| {
+            let i = crate::state::POSE_DIM + 2 * slot;
+            let mean = self.state.mean.fixed_rows::<2>(i).into_owned();
+            (id, mean, self.cov_diagonal_block(i))
+        })
+    }
+
+    /// Mean and marginal covariance of landmark `id` now (see [`Ekf::landmarks_now`]).
+    pub fn landmark_now(&self, id: u32) -> Option<(nalgebra::Vector2<f64>, Matrix2<f64>)> {
+        let i = self.state.landmark_index(id)?;
+        let mean = self.state.mean.fixed_rows::<2>(i).into_owned();
+        Some((mean, self.cov_diagonal_block(i)))
     }
 
     pub fn config(&self) -> &FilterConfig {
@@ -322,7 +425,7 @@ impl Ekf {
     /// Scales the pose block of P by `factor` ≥ 1, cross-covariances unchanged: P plus
     /// (factor − 1)·P_pose in the corner, a sum of two PSD matrices, so P stays PSD.
     pub fn inflate_pose_covariance(&mut self, factor: f64) {
-        self.flush_downdates();
+        self.settle();
         let cov = &mut self.state.cov;
         for row in 0..3 {
             for col in 0..=row {
@@ -354,7 +457,9 @@ impl Ekf {
     pub fn current_map(&self) -> LandmarkMap {
         match self.mode {
             Mode::Localization => self.fixed_map.clone(),
-            Mode::Slam | Mode::PriorSlam => mode::map_from_state(&self.state, &self.provisional),
+            Mode::Slam | Mode::PriorSlam => {
+                mode::map_from_state(self.landmarks_now(), &self.provisional)
+            }
         }
     }
 }

@@ -3,7 +3,6 @@
 use super::{Ekf, UpdateOutcome};
 use crate::association::provisional::Provisional;
 use crate::map::{LandmarkMap, MapLandmark};
-use crate::state::EkfState;
 use nalgebra::Matrix2x3;
 
 /// The estimator's mode.
@@ -71,12 +70,12 @@ pub enum ModeError {
 }
 
 /// The state's landmarks as a map: means with their 2×2 marginals.
-pub(crate) fn map_from_state(state: &EkfState, provisional: &Provisional) -> LandmarkMap {
+pub(crate) fn map_from_state(
+    landmarks: impl Iterator<Item = (u32, nalgebra::Vector2<f64>, nalgebra::Matrix2<f64>)>,
+    provisional: &Provisional,
+) -> LandmarkMap {
     let mut map = LandmarkMap::new();
-    for (id, position_m, cov_m2) in state
-        .landmarks()
-        .filter(|(id, _, _)| !provisional.is_tentative(*id))
-    {
+    for (id, position_m, cov_m2) in landmarks.filter(|(id, _, _)| !provisional.is_tentative(*id)) {
         let cov_m2 = (cov_m2 + cov_m2.transpose()) * 0.5;
         // The marginal of a PSD matrix is PSD; if rounding says otherwise, keep the diagonal.
         let landmark = MapLandmark {
@@ -123,6 +122,7 @@ impl Ekf {
         map: Option<&LandmarkMap>,
         priors: Option<&LandmarkMap>,
     ) -> Result<ModeChange, ModeError> {
+        self.settle();
         let previous = self.mode;
         let from_localization = previous == Mode::Localization;
         if map.is_some() && !from_localization && target != Mode::Localization {
@@ -142,7 +142,7 @@ impl Ekf {
                 let frozen = match map {
                     Some(m) => m.clone(),
                     None if from_localization => self.fixed_map.clone(),
-                    None => map_from_state(&self.state, &self.provisional),
+                    None => map_from_state(self.landmarks_now(), &self.provisional),
                 };
                 if frozen.is_empty() {
                     return Err(ModeError::NoMap);

@@ -24,6 +24,12 @@ impl Ekf {
         };
 
         let cov = &mut self.state.cov;
+        if self.compressed.is_on() {
+            self.compressed.predict(&f, &q);
+            self.store_compressed_pose_block();
+            self.finish_prediction(&pose, &step.pose, dt_s);
+            return;
+        }
         let p_rr = cov.block::<3, 3>(0, 0);
         let new_rr = f * p_rr * f.transpose() + q;
         for r in 0..POSE_DIM {
@@ -37,9 +43,13 @@ impl Ekf {
             let moved = f * Vector3::new(*p0, *p1, *p2);
             (*p0, *p1, *p2) = (moved[0], moved[1], moved[2]);
         }
-        self.heading_rate_radps = crate::angle::wrap_angle(step.pose[2] - pose[2]) / dt_s;
-        self.state.mean.fixed_rows_mut::<3>(0).copy_from(&step.pose);
-        self.first_estimates.predicted_pose = Some(step.pose);
+        self.finish_prediction(&pose, &step.pose, dt_s);
+    }
+
+    fn finish_prediction(&mut self, pose: &Vector3<f64>, predicted: &Vector3<f64>, dt_s: f64) {
+        self.heading_rate_radps = crate::angle::wrap_angle(predicted[2] - pose[2]) / dt_s;
+        self.state.mean.fixed_rows_mut::<3>(0).copy_from(predicted);
+        self.first_estimates.predicted_pose = Some(*predicted);
         self.counters.predictions += 1;
     }
 }

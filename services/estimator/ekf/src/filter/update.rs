@@ -154,7 +154,7 @@ impl Ekf {
         r: &Matrix2<f64>,
         iterations: u32,
     ) -> UpdateOutcome {
-        self.flush_downdates();
+        self.settle();
         let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
             return UpdateOutcome::Degenerate;
         };
@@ -186,6 +186,13 @@ impl Ekf {
         }
         self.reacquire_votes_this_scan.clear();
         self.reacquire_held_this_scan.clear();
+        match config.method {
+            AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self.settle(),
+            AssociationMethod::Jcbb => self.settle(),
+            AssociationMethod::Known | AssociationMethod::NearestNeighbor => {
+                self.begin_compressed_scan()
+            }
+        }
         let fates: Vec<Fate> = match config.method {
             AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self
                 .update_batch(observations)
@@ -241,6 +248,9 @@ impl Ekf {
     /// With downdates held back they stay held: the new rows come from the robot's rows read
     /// through them, no held term covers the new rows, and the scan still makes one pass over P.
     fn initialise_landmark(&mut self, observation: &Observation) -> UpdateOutcome {
+        if self.compressed.is_on() {
+            return self.initialise_landmark_compressed(observation);
+        }
         if !self.hold_downdates {
             self.flush_downdates();
         }
@@ -305,6 +315,9 @@ impl Ekf {
         r: Matrix2<f64>,
         gated: bool,
     ) -> UpdateOutcome {
+        if self.compressed.is_on() {
+            return self.kalman_update_compressed(jac_pose, jac_landmark, nu, r, gated);
+        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F (checked just above).

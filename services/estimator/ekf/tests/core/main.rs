@@ -4,6 +4,7 @@ mod association;
 mod batch;
 mod clutter_association;
 mod common;
+mod compressed;
 mod dense_reference;
 mod iterated;
 mod jacobians;

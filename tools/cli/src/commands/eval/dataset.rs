@@ -57,6 +57,9 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         prior = Some(subset);
     }
     let mut setup = loaded.setup(args.mode, map, prior)?;
+    if let Some(form) = args.covariance {
+        setup.compressed = form == super::CovarianceForm::Compressed;
+    }
     let (report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
         setup.association = Some(association);

@@ -1,0 +1,192 @@
+//! The compressed EKF against the dense one: the same estimate (to rounding) at every step,
+//! across global updates, landmark activations, new landmarks and removals.
+
+use super::common::{Normals, circle_inputs, new_ekf, ring_landmarks};
+use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
+use kalmap_ekf::filter::{Observation, UNKNOWN_ID};
+use kalmap_ekf::observation::RangeBearing;
+use kalmap_ekf::{Estimator, Fate, Input};
+
+/// Largest |a − b| over the largest |b|, so 1e-9 means agreement to nine digits of the scale.
+fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = b.iter().fold(0.0_f64, |m, v| m.max(v.abs())).max(1e-300);
+    let diff = a
+        .iter()
+        .zip(b)
+        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+    diff / scale
+}
+
+fn landmark_values(estimator: &Estimator) -> Vec<f64> {
+    estimator
+        .ekf()
+        .landmarks_now()
+        .flat_map(|(id, mean, cov)| {
+            [
+                f64::from(id),
+                mean[0],
+                mean[1],
+                cov[(0, 0)],
+                cov[(1, 0)],
+                cov[(1, 1)],
+            ]
+        })
+        .collect()
+}
+
+fn pair(compressed: bool) -> Estimator {
+    let mut ekf = new_ekf();
+    ekf.set_compressed(compressed);
+    Estimator::new(ekf)
+}
+
+/// A compressed filter with small caps: short intervals, many activations.
+fn small_caps() -> Estimator {
+    let mut e = pair(true);
+    e.ekf_mut().set_compressed_caps(13, 24);
+    e
+}
+
+/// The two filters agree on the pose at every step, on every landmark's marginal and on all of
+/// P (read through the interval) every 50 steps, and after settling.
+fn assert_runs_agree(dense: &mut Estimator, compressed: &mut Estimator, inputs: &[Input]) {
+    for (k, input) in inputs.iter().enumerate() {
+        let a = dense.process(input).expect("in order");
+        let b = compressed.process(input).expect("in order");
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(
+                std::mem::discriminant(x),
+                std::mem::discriminant(y),
+                "step {k}"
+            );
+        }
+        let (d, c) = (dense.ekf().state(), compressed.ekf().state());
+        assert!(relative_difference(c.mean().as_slice(), d.mean().as_slice()) < 1e-9);
+        let pose = |p: nalgebra::Matrix3<f64>| p.as_slice().to_vec();
+        let pose_difference = relative_difference(&pose(c.pose_cov()), &pose(d.pose_cov()));
+        assert!(
+            pose_difference < 1e-9,
+            "step {k}: pose covariance {pose_difference:e}"
+        );
+        if k % 50 == 0 {
+            let marginals =
+                relative_difference(&landmark_values(compressed), &landmark_values(dense));
+            assert!(marginals < 1e-9, "step {k}: marginals {marginals:e}");
+            let now = compressed.ekf().covariance_now().to_dense();
+            let p = relative_difference(now.as_slice(), d.cov().to_dense().as_slice());
+            assert!(p < 1e-9, "step {k}: P {p:e}");
+        }
+    }
+    compressed.settle();
+    let (d, c) = (dense.ekf().state(), compressed.ekf().state());
+    let p = relative_difference(c.cov().to_dense().as_slice(), d.cov().to_dense().as_slice());
+    assert!(p < 1e-9, "settled P {p:e}");
+}
+
+#[test]
+fn compressed_slam_equals_the_dense_filter_across_global_updates() {
+    let landmarks = ring_landmarks(60);
+    let inputs = circle_inputs(2000, &landmarks, 6, 7);
+    let (mut dense, mut compressed) = (pair(false), small_caps());
+    assert_runs_agree(&mut dense, &mut compressed, &inputs);
+    let c = compressed.ekf();
+    assert_eq!(
+        c.state().landmark_count(),
+        dense.ekf().state().landmark_count()
+    );
+    assert!(c.state().landmark_count() >= 50);
+    // Sixty landmarks overflow the basis many times over the laps.
+    assert!(
+        c.global_updates() >= 10,
+        "{} global updates",
+        c.global_updates()
+    );
+    assert_eq!(dense.ekf().global_updates(), 0);
+}
+
+/// Hides the ids and adds a false detection to every other scan.
+fn with_clutter(inputs: &[Input], seed: u64) -> Vec<Input> {
+    let mut rng = Normals::new(seed);
+    let mut scans = 0;
+    inputs
+        .iter()
+        .map(|input| match input {
+            Input::Scan {
+                stamp_ns,
+                observations,
+            } => {
+                let mut observations: Vec<Observation> = observations
+                    .iter()
+                    .map(|o| Observation {
+                        landmark_id: UNKNOWN_ID,
+                        z: o.z,
+                    })
+                    .collect();
+                scans += 1;
+                if scans % 2 == 0 {
+                    observations.push(Observation {
+                        landmark_id: UNKNOWN_ID,
+                        z: RangeBearing {
+                            range_m: 4.0 + 2.0 * rng.next().abs(),
+                            bearing_rad: 0.5 * rng.next(),
+                        },
+                    });
+                }
+                Input::Scan {
+                    stamp_ns: *stamp_ns,
+                    observations,
+                }
+            }
+            control => control.clone(),
+        })
+        .collect()
+}
+
+#[test]
+fn compressed_nn_association_makes_the_same_choices_and_removes_tentative_landmarks_in_place() {
+    let landmarks = ring_landmarks(40);
+    let inputs = with_clutter(&circle_inputs(1500, &landmarks, 5, 11), 3);
+    let nn = AssociationConfig::with_method(AssociationMethod::NearestNeighbor);
+    let run = |mut compressed: Estimator| {
+        let mut dense = pair(false);
+        for e in [&mut dense, &mut compressed] {
+            e.ekf_mut().set_association(nn);
+        }
+        assert_runs_agree(&mut dense, &mut compressed, &inputs);
+        let (d, c) = (dense.ekf().counters(), compressed.ekf().counters());
+        assert_eq!(d.landmarks_removed, c.landmarks_removed);
+        assert_eq!(d.observations_used, c.observations_used);
+        (*c, compressed.ekf().global_updates())
+    };
+    // Short intervals: landmarks activated, removed ones among them.
+    let (_, global) = run(small_caps());
+    assert!(global >= 10, "{global} global updates");
+    // The false detections start tentative landmarks that are dropped a few scans later,
+    // inside the interval that started them: with the default caps, no global update for them.
+    let (c, global) = run(pair(true));
+    assert!(c.landmarks_removed >= 50, "{} removed", c.landmarks_removed);
+    assert!(
+        global < c.landmarks_removed / 10,
+        "{global} global updates for {} removals",
+        c.landmarks_removed
+    );
+}
+
+#[test]
+fn reading_p_in_an_interval_leaves_the_estimate_unchanged_bit_for_bit() {
+    let landmarks = ring_landmarks(30);
+    let inputs = circle_inputs(600, &landmarks, 6, 5);
+    let (mut quiet, mut read) = (small_caps(), small_caps());
+    for (k, input) in inputs.iter().enumerate() {
+        let a: Vec<Fate> = quiet.process(input).expect("in order");
+        let b = read.process(input).expect("in order");
+        assert_eq!(a, b);
+        if k % 7 == 0 {
+            let _ = read.ekf().covariance_now();
+            let _ = read.snapshot();
+        }
+    }
+    assert_eq!(quiet.ekf().state(), read.ekf().state());
+}
