@@ -177,7 +177,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     assert_recording_equals_offline(&run, loaded.spec(), start_ns, &offline, &eval);
 
     // Offline re-estimation from the recording's inputs.
-    let (again, _) = mcap::reestimate(&run, None).expect("re-estimates");
+    let (again, _) = mcap::reestimate(&run, None, None).expect("re-estimates");
     assert_eq!(again.len(), run.estimates.len());
     for (a, e) in again.iter().zip(&run.estimates) {
         assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
@@ -195,7 +195,7 @@ fn a_simulated_run_re_estimates_from_its_recording_bit_for_bit() {
     let domain = Domain::new("mcs");
     let recording = super::recording_group::record(&domain, "sim:loop", "slam");
     let run = mcap::read(&recording).expect("the recording reads");
-    let (again, _) = mcap::reestimate(&run, None).expect("re-estimates");
+    let (again, _) = mcap::reestimate(&run, None, None).expect("re-estimates");
     assert!(!run.estimates.is_empty());
     assert_eq!(again.len(), run.estimates.len(), "one per recorded scan");
     for (a, e) in again.iter().zip(&run.estimates) {

@@ -210,7 +210,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
     );
 
     // Offline re-estimation from the recording's inputs.
-    let (again, _) = mcap::reestimate(&run, None).expect("re-estimates");
+    let (again, _) = mcap::reestimate(&run, None, None).expect("re-estimates");
     assert_eq!(again.len(), run.estimates.len());
     for (a, e) in again.iter().zip(&run.estimates) {
         assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);

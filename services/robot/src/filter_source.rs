@@ -9,7 +9,8 @@ pub use kalmap_datasets::setup::global_init::GlobalFix;
 use kalmap_datasets::setup::{DatasetRef, Loaded, RunError, SourceError, initial_estimator};
 use kalmap_ekf::filter::ModeError;
 use kalmap_ekf::{
-    AssociationConfig, AssociationMethod, Ekf, Estimator, LandmarkMap, Linearisation, Mode,
+    AssociationConfig, AssociationMethod, CovarianceForm, Ekf, Estimator, LandmarkMap,
+    Linearisation, Mode,
 };
 use nalgebra::{Matrix3, Vector3};
 
@@ -35,7 +36,12 @@ type Result<T> = std::result::Result<T, FilterSourceError>;
 
 /// The world a filter is set up for.
 pub enum FilterSource {
-    Sim { scenario: Box<Scenario>, seed: u64 },
+    Sim {
+        scenario: Box<Scenario>,
+        seed: u64,
+        /// The compressed EKF (a simulated world's default: dense).
+        compressed: bool,
+    },
     Dataset(Box<Loaded>),
 }
 
@@ -65,7 +71,17 @@ impl FilterSource {
         Ok(Self::Sim {
             scenario: Box::new(scenario),
             seed,
+            compressed: false,
         })
+    }
+
+    /// Updates P in `form` instead of the world's default (`kalmap eval --covariance`).
+    pub fn set_covariance(&mut self, form: CovarianceForm) {
+        let on = form == CovarianceForm::Compressed;
+        match self {
+            Self::Sim { compressed, .. } => *compressed = on,
+            Self::Dataset(loaded) => loaded.set_compressed(on),
+        }
     }
 
     /// The filter a group started together begins with.
@@ -80,9 +96,14 @@ impl FilterSource {
 
     pub fn initial(&self, mode: Mode, method: AssociationMethod) -> Result<Estimator> {
         match self {
-            Self::Sim { scenario, seed } => {
+            Self::Sim {
+                scenario,
+                seed,
+                compressed,
+            } => {
                 let association = scenario.association_config(method);
-                let ekf = scenario.filter_for(mode, *seed, association, None, None)?;
+                let mut ekf = scenario.filter_for(mode, *seed, association, None, None)?;
+                ekf.set_compressed(*compressed);
                 Ok(Estimator::new(ekf))
             }
             Self::Dataset(loaded) => {
@@ -135,13 +156,19 @@ impl FilterSource {
         association: AssociationConfig,
     ) -> Result<Estimator> {
         let mut estimator = match self {
-            Self::Sim { scenario, seed } => {
+            Self::Sim {
+                scenario,
+                seed,
+                compressed,
+            } => {
                 let mut scenario = scenario.clone();
                 scenario.initial_pose = [pose[0], pose[1], pose[2]];
                 if let Some(sigma) = pose_sigma {
                     scenario.initial_pose_sigma = sigma;
                 }
-                Estimator::new(scenario.filter_for(mode, *seed, association, None, None)?)
+                let mut ekf = scenario.filter_for(mode, *seed, association, None, None)?;
+                ekf.set_compressed(*compressed);
+                Estimator::new(ekf)
             }
             Self::Dataset(loaded) => {
                 let mut setup = loaded.setup(mode, None, None)?;
@@ -181,7 +208,7 @@ impl FilterSource {
         prior: Option<&LandmarkMap>,
     ) -> Result<()> {
         let loaded = match self {
-            Self::Sim { scenario, seed } => {
+            Self::Sim { scenario, seed, .. } => {
                 scenario.switch_filter(ekf, mode, *seed, map, prior)?;
                 return Ok(());
             }

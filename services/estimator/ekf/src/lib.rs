@@ -23,8 +23,8 @@ pub use association::{
     AssociationConfig, AssociationMethod, AssociationReport, AssociationTally, Fate,
 };
 pub use filter::{
-    Counters, Ekf, FilterConfig, Linearisation, Mode, Observation, ScanUpdate, UNKNOWN_ID,
-    UpdateOutcome,
+    Counters, CovarianceForm, Ekf, FilterConfig, Linearisation, Mode, Observation, ScanUpdate,
+    UNKNOWN_ID, UpdateOutcome,
 };
 pub use health::{Health, HealthConfig, HealthMonitor, HealthStatus};
 pub use map::{LandmarkMap, MapLandmark};

@@ -158,6 +158,8 @@ fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (RangeBearing, Ex
 #[derive(Default)]
 struct Tally {
     messages: u64,
+    /// The filter's global updates (compressed) by the end.
+    global_updates: u64,
     queued: u64,
     refused: u64,
     observations: u64,
@@ -292,6 +294,7 @@ pub(super) fn core(mode: Mode, method: AssociationMethod) -> Core {
         source: FilterSource::Sim {
             scenario: Box::new(scenario),
             seed: 1,
+            compressed: false,
         },
         estimator: Estimator::new(ekf),
         reorder: ReorderBuffer::new(Duration::from_millis(500), Duration::from_secs(60)),
@@ -324,8 +327,11 @@ fn drain(core: &mut Core, now: Instant, tally: &mut Tally, filter_budget: u64) {
 
 /// Runs `messages` messages from `seed`; returns the tally.
 fn fuzz(messages: u64, seed: u64, start: (Mode, AssociationMethod), budget: u64) -> Tally {
+    fuzz_core(core(start.0, start.1), messages, seed, budget)
+}
+
+fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
     let mut rng = Rng(seed);
-    let mut core = core(start.0, start.1);
     let files = Files::new(&core);
     let l = core.limits;
     let mut tally = Tally::default();
@@ -508,6 +514,7 @@ fn fuzz(messages: u64, seed: u64, start: (Mode, AssociationMethod), budget: u64)
     let health = core.estimator.health();
     assert!(health.nis_sum >= 0.0 && health.degraded_above.is_finite());
     let _ = wire::mode_code(core.estimator.ekf().mode());
+    tally.global_updates = core.estimator.ekf().global_updates();
     tally
 }
 
@@ -612,6 +619,21 @@ fn fuzz_a_million_messages() {
         report(&format!("{start:?}"), &t, started.elapsed());
     }
     assert_eq!(total, 1_000_000);
+}
+
+/// The same through the compressed filter (mode switches settle it, landmarks come and go).
+#[test]
+fn fuzz_the_compressed_filter() {
+    let started = Instant::now();
+    for (k, start) in STARTS.iter().enumerate() {
+        let mut c = core(start.0, start.1);
+        c.estimator.ekf_mut().set_compressed(true);
+        c.estimator.ekf_mut().set_compressed_caps(16, 32);
+        let t = fuzz_core(c, 50_000, 0xc0ffee + k as u64, u64::MAX);
+        assert_eq!(t.messages, 50_000);
+        assert!(t.global_updates > 0, "{start:?}: the compressed filter ran");
+        report(&format!("compressed {start:?}"), &t, started.elapsed());
+    }
 }
 
 #[test]

@@ -54,6 +54,11 @@ pub struct Args {
     /// `current`).
     #[arg(long)]
     pub linearisation: Option<kalmap_ekf::Linearisation>,
+    /// How slam updates P: `dense`, or `compressed` (the compressed EKF: the same estimate to
+    /// rounding, much cheaper on large maps), as `kalmap eval --covariance`. Default: the
+    /// world's (compressed on Victoria Park, else dense).
+    #[arg(long)]
+    pub covariance: Option<kalmap_ekf::CovarianceForm>,
     /// Publish the full state (mean + covariance) after every N-th estimate.
     #[arg(long, default_value_t = 10)]
     pub state_every: u64,
@@ -116,7 +121,10 @@ fn instance_id() -> u64 {
 
 pub fn run(args: Args) -> Result<()> {
     args.limits.check()?;
-    let source = FilterSource::open(&args.dataset, args.robot, args.seed, args.linearisation)?;
+    let mut source = FilterSource::open(&args.dataset, args.robot, args.seed, args.linearisation)?;
+    if let Some(form) = args.covariance {
+        source.set_covariance(form);
+    }
     let estimator = source.initial(args.mode, args.association)?;
 
     let mut core = Core {

@@ -26,6 +26,8 @@ pub enum BenchWhat {
     Association(super::bench_ekf::AssociationBenchArgs),
     /// Scan → estimate latency and memory of an estimator process holding a large map.
     Map(super::bench_map::MapBenchArgs),
+    /// The whole Victoria Park run offline, dense and compressed filter in turns.
+    VictoriaPark(super::bench_victoria::VictoriaBenchArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -96,6 +98,7 @@ pub fn execute(args: BenchArgs) -> Result<()> {
         BenchWhat::Ekf(a) => super::bench_ekf::ekf(a),
         BenchWhat::Association(a) => super::bench_ekf::association(a),
         BenchWhat::Map(a) => super::bench_map::map(a),
+        BenchWhat::VictoriaPark(a) => super::bench_victoria::victoria_park(a),
     }
 }
 

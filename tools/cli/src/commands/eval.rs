@@ -71,9 +71,10 @@ pub struct EvalArgs {
     /// the compressed EKF (Guivant & Nebot), which keeps only the pose and the landmarks seen
     /// lately current and brings the rest up to date in one product every few hundred updates:
     /// the same estimate in exact arithmetic (it differs in rounding). Default: `compressed` on
-    /// Victoria Park, `dense` on MRCLAM.
+    /// Victoria Park, `dense` on MRCLAM; for `mcap:`, the recorded world's (say it if the group
+    /// ran the other one, as for `--linearisation`).
     #[arg(long)]
-    pub covariance: Option<CovarianceForm>,
+    pub covariance: Option<kalmap_ekf::CovarianceForm>,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
     #[arg(long)]
     pub clutter: Option<f64>,
@@ -85,19 +86,12 @@ pub struct EvalArgs {
     pub hide_ids: bool,
 }
 
-/// How slam updates the covariance (`--covariance`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum CovarianceForm {
-    Dense,
-    Compressed,
-}
-
 pub fn execute(args: EvalArgs) -> Result<()> {
     if args.dataset.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
     }
     if args.covariance.is_some() {
-        bail!("--covariance applies to mrclam: and victoria-park: datasets");
+        bail!("--covariance applies to mrclam:, victoria-park: and mcap: runs");
     }
     if args.range_distortion.is_some() {
         bail!("--range-distortion corrects MRCLAM's cameras; a simulation has none");

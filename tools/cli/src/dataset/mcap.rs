@@ -224,11 +224,15 @@ fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapEr
 pub fn reestimate(
     run: &RecordedRun,
     linearisation: Option<kalmap_ekf::Linearisation>,
+    covariance: Option<kalmap_ekf::CovarianceForm>,
 ) -> Result<(Vec<Reestimate>, Estimator), McapError> {
     let (mode, association) = recorded_setup(run)?;
-    // The recording does not say which linearisation the group ran: the world's default
-    // unless the caller says (`kalmap eval --linearisation`).
-    let source = FilterSource::open(&run.dataset, run.robot, run.seed, linearisation)?;
+    // The recording does not say which linearisation or covariance form the group ran: the
+    // world's default unless the caller says (`kalmap eval --linearisation`, `--covariance`).
+    let mut source = FilterSource::open(&run.dataset, run.robot, run.seed, linearisation)?;
+    if let Some(form) = covariance {
+        source.set_covariance(form);
+    }
     let mut estimator = source.initial(mode, association)?;
     let mut out = Vec::with_capacity(run.estimates.len());
     for input in inputs(run, association) {

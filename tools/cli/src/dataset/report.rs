@@ -22,6 +22,10 @@ pub struct DatasetReport {
     pub scored_steps: usize,
     /// Landmarks in the final map that are not in the landmark truth.
     pub landmarks_unmatched: usize,
+    /// How slam updated P: `dense` or `compressed` (`--covariance`), and the compressed
+    /// filter's global updates (0 for dense).
+    pub covariance: String,
+    pub global_updates: u64,
 }
 
 /// Root mean square; `None` for no values.
@@ -122,5 +126,12 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         gps_rmse_m: gps_rmse,
         scored_steps: scored.len(),
         landmarks_unmatched: unmatched,
+        covariance: if ekf.compressed() {
+            kalmap_ekf::CovarianceForm::Compressed
+        } else {
+            kalmap_ekf::CovarianceForm::Dense
+        }
+        .to_string(),
+        global_updates: ekf.global_updates(),
     }
 }

@@ -3,6 +3,7 @@
 
 mod association;
 mod consistency;
+mod covariance_setting;
 mod health;
 mod linearisation_setting;
 mod loop_closure;

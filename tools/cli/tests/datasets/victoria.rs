@@ -49,3 +49,60 @@ fn victoria_tuning() {
         row(&format!("control noise x{k}"), &c);
     }
 }
+
+/// The compressed EKF (Victoria Park's default) against the dense filter on the first 400 s:
+/// the same association decisions and the same estimate to rounding.
+#[test]
+fn compressed_filter_equals_the_dense_one_on_victoria_park() {
+    let compressed = victoria_park::VictoriaConfig {
+        end_s: Some(400.0),
+        ..Default::default()
+    };
+    assert!(compressed.compressed, "the default");
+    let dense = victoria_park::VictoriaConfig {
+        compressed: false,
+        ..compressed
+    };
+    let data = victoria_park::load(&dir(), &compressed).expect("reads");
+    let a = dataset::run(&data.spec, victoria_park::setup(&data, &dense)).expect("runs");
+    let b = dataset::run(&data.spec, victoria_park::setup(&data, &compressed)).expect("runs");
+    let (ea, eb) = (a.estimator.ekf(), b.estimator.ekf());
+    assert_eq!(ea.global_updates(), 0);
+    assert!(eb.global_updates() >= 10, "{}", eb.global_updates());
+    let (ca, cb) = (ea.counters(), eb.counters());
+    assert_eq!(ca.observations_used, cb.observations_used);
+    assert_eq!(ca.landmarks_initialised, cb.landmarks_initialised);
+    assert_eq!(ca.landmarks_removed, cb.landmarks_removed);
+    assert!(
+        ca.landmarks_removed > 100,
+        "tentative landmarks removed in intervals"
+    );
+    assert_eq!(a.records.len(), b.records.len());
+    let worst_pose_m = a
+        .records
+        .iter()
+        .zip(&b.records)
+        .map(|(x, y)| (x.pose.fixed_rows::<2>(0) - y.pose.fixed_rows::<2>(0)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst_pose_m < 1e-6, "pose {worst_pose_m:e} m");
+    let (ma, mb) = (ea.current_map(), eb.current_map());
+    assert!(ma.len() > 100);
+    assert_eq!(ma.len(), mb.len());
+    for (x, y) in ma.iter().zip(mb.iter()) {
+        assert_eq!(x.id, y.id);
+        assert!(
+            (x.position_m - y.position_m).norm() < 1e-6,
+            "landmark {}",
+            x.id
+        );
+        let relative = (x.cov_m2 - y.cov_m2).abs().max() / x.cov_m2.abs().max();
+        assert!(relative < 1e-6, "landmark {} covariance {relative:e}", x.id);
+    }
+    // P itself, read through the last interval.
+    let (pa, pb) = (
+        ea.covariance_now().to_dense(),
+        eb.covariance_now().to_dense(),
+    );
+    let relative = (&pa - &pb).abs().max() / pa.abs().max();
+    assert!(relative < 1e-6, "P {relative:e}");
+}

@@ -20,6 +20,8 @@ pub struct MrclamConfig {
     pub initial_pose_sigma: [f64; 3],
     /// σ of a start pose found by global initialisation.
     pub global_init_sigma: [f64; 3],
+    /// Run slam with the compressed EKF (off: MRCLAM's maps are small).
+    pub compressed: bool,
 }
 
 impl Default for MrclamConfig {
@@ -52,6 +54,7 @@ impl Default for MrclamConfig {
             },
             initial_pose_sigma: [0.01, 0.01, 0.01],
             global_init_sigma: [0.3, 0.3, 0.1],
+            compressed: false,
         }
     }
 }
@@ -123,7 +126,7 @@ pub fn setup(
         map: Some(map.unwrap_or_else(|| data.run.landmarks.clone())),
         prior: Some(prior.unwrap_or_else(|| data.run.landmarks.clone())),
         association: None,
-        compressed: false,
+        compressed: config.compressed,
     }
 }
 

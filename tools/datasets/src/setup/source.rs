@@ -102,6 +102,14 @@ impl Loaded {
         }
     }
 
+    /// Runs slam with the compressed EKF, or not, instead of the dataset's default.
+    pub fn set_compressed(&mut self, compressed: bool) {
+        match self {
+            Loaded::Mrclam { config, .. } => config.compressed = compressed,
+            Loaded::VictoriaPark { config, .. } => config.compressed = compressed,
+        }
+    }
+
     pub fn spec(&self) -> &DatasetSpec {
         match self {
             Loaded::Mrclam { data, .. } => &data.spec,

@@ -58,7 +58,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
     }
     let mut setup = loaded.setup(args.mode, map, prior)?;
     if let Some(form) = args.covariance {
-        setup.compressed = form == super::CovarianceForm::Compressed;
+        setup.compressed = form == kalmap_ekf::CovarianceForm::Compressed;
     }
     let (report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
@@ -129,6 +129,10 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
     println!(
         "  NEES mean {:.3}  NIS mean {:.3}  used {} rejected {}  steps {}  {:.3} s",
         c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
+    );
+    println!(
+        "  covariance {} ({} global updates)",
+        r.covariance, r.global_updates
     );
     Ok(())
 }

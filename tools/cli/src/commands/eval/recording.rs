@@ -30,7 +30,7 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
     }
     let started = Instant::now();
     let run = mcap::read(file).with_context(|| format!("reading {}", file.display()))?;
-    let (estimates, estimator) = mcap::reestimate(&run, args.linearisation)?;
+    let (estimates, estimator) = mcap::reestimate(&run, args.linearisation, args.covariance)?;
     let bit_exact = estimates
         .iter()
         .zip(&run.estimates)

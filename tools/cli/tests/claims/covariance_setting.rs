@@ -1,0 +1,74 @@
+//! `kalmap eval --covariance`: MRCLAM runs the dense filter by default, the flag switches to the
+//! compressed one, and the two give the same figures to rounding on real data.
+
+use std::process::Command;
+
+fn eval(extra: &[&str]) -> serde_json::Value {
+    let dataset = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/mrclam/Dataset6");
+    let out = Command::new(env!("CARGO_BIN_EXE_kalmap"))
+        .args(["eval", "--dataset", &format!("mrclam:{dataset}")])
+        .args(["--robot", "3", "--mode", "slam", "--json"])
+        .args(extra)
+        .output()
+        .expect("run kalmap eval");
+    assert!(
+        out.status.success(),
+        "kalmap eval failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("eval prints one JSON object")
+}
+
+const FIGURES: [&str; 5] = [
+    "position_rmse_m",
+    "heading_rmse_rad",
+    "landmark_rmse_m",
+    "nees_mean",
+    "nis_mean",
+];
+
+fn figure(report: &serde_json::Value, key: &str) -> f64 {
+    report[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} in {report}"))
+}
+
+#[test]
+fn the_covariance_flag_picks_the_filter_and_both_give_the_same_figures() {
+    let default = eval(&[]);
+    let dense = eval(&["--covariance", "dense"]);
+    let compressed = eval(&["--covariance", "compressed"]);
+    assert_eq!(default["covariance"], "dense");
+    assert_eq!(dense["covariance"], "dense");
+    assert_eq!(compressed["covariance"], "compressed");
+    for key in FIGURES {
+        let (d, c) = (figure(&dense, key), figure(&compressed, key));
+        assert_eq!(figure(&default, key), d, "{key}: the default is dense");
+        assert!(
+            (d - c).abs() <= 1e-9 * d.abs(),
+            "{key}: dense {d}, compressed {c}"
+        );
+    }
+    assert_eq!(dense["observations_used"], compressed["observations_used"]);
+    assert_eq!(dense["global_updates"], 0);
+
+    let refused = Command::new(env!("CARGO_BIN_EXE_kalmap"))
+        .args([
+            "eval",
+            "--dataset",
+            "sim:loop",
+            "--covariance",
+            "compressed",
+        ])
+        .output()
+        .expect("run kalmap eval");
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("--covariance applies to"), "{stderr}");
+    let unknown = Command::new(env!("CARGO_BIN_EXE_kalmap"))
+        .args(["eval", "--covariance", "sparse"])
+        .output()
+        .expect("run kalmap eval");
+    let stderr = String::from_utf8_lossy(&unknown.stderr);
+    assert!(stderr.contains("expected dense or compressed"), "{stderr}");
+}
