@@ -22,6 +22,9 @@ pub struct MapBenchArgs {
     /// The estimator's `--state-every` (full state published every N-th estimate).
     #[arg(long, default_value_t = 10)]
     pub state_every: u64,
+    /// The estimator's `--covariance`: `dense` (the simulated world's default) or `compressed`.
+    #[arg(long, default_value = "dense")]
+    pub covariance: kalmap_ekf::CovarianceForm,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -33,6 +36,7 @@ struct MapReport {
     observations: usize,
     samples: usize,
     state_every: u64,
+    covariance: String,
     latency_p50_us: f64,
     latency_p99_us: f64,
     latency_max_us: f64,
@@ -131,9 +135,10 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
         );
     }
     let state_every = args.state_every.to_string();
+    let covariance = args.covariance.to_string();
     let group = super::bench_estimator::BenchEstimator::start(
         "benchmap",
-        &["--state-every", &state_every],
+        &["--state-every", &state_every, "--covariance", &covariance],
     )?;
     let domain = group.domain.clone();
     let mut k = 0u64;
@@ -192,6 +197,7 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
         observations: args.observations,
         samples: latencies.len(),
         state_every: args.state_every,
+        covariance: covariance.clone(),
         latency_p50_us: pct(0.5),
         latency_p99_us: pct(0.99),
         latency_max_us: pct(1.0),
@@ -211,8 +217,9 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "map of {} landmarks, {} observations per scan, {} scans: scan → estimate p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            "map of {} landmarks ({} covariance), {} observations per scan, {} scans: scan → estimate p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
             report.map_landmarks,
+            report.covariance,
             report.observations,
             report.samples,
             report.latency_p50_us,
