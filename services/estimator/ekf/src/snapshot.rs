@@ -148,6 +148,8 @@ impl Estimator {
     /// Puts `snapshot` into `ekf`, a freshly built filter with the same configuration.
     /// Everything is checked before anything is applied: on error nothing is half loaded.
     pub fn restore(mut ekf: Ekf, snapshot: &EstimatorSnapshot) -> Result<Self, SnapshotError> {
+        // The state is replaced whole: no compressed interval may go on over it.
+        ekf.settle();
         let s = &snapshot.ekf;
         if s.config != ekf.config {
             return Err(SnapshotError::ConfigMismatch(

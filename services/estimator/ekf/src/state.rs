@@ -67,7 +67,8 @@ impl EkfState {
         self.cov.block::<3, 3>(0, 0)
     }
 
-    /// Mean and 2×2 marginal covariance of landmark `id`.
+    /// Mean and 2×2 marginal covariance of landmark `id` (from the stored P: in a compressed
+    /// interval the covariance is the interval's start, see `Ekf::landmark_now`).
     pub fn landmark(&self, id: u32) -> Option<(Vector2<f64>, Matrix2<f64>)> {
         let i = self.landmark_index(id)?;
         Some((
@@ -76,7 +77,8 @@ impl EkfState {
         ))
     }
 
-    /// `(id, mean, marginal covariance)` for every landmark in slot order.
+    /// `(id, mean, marginal covariance)` for every landmark in slot order (the stored P, as
+    /// [`Self::landmark`]; `Ekf::landmarks_now` is current in a compressed interval too).
     pub fn landmarks(&self) -> impl Iterator<Item = (u32, Vector2<f64>, Matrix2<f64>)> + '_ {
         self.ids.iter().enumerate().map(|(slot, &id)| {
             let i = POSE_DIM + 2 * slot;
@@ -92,7 +94,9 @@ impl EkfState {
         &self.mean
     }
 
-    /// P (symmetric; index it with `(row, col)`, or `to_dense()` for a full copy).
+    /// The stored P (symmetric; index it with `(row, col)`, or `to_dense()` for a full copy).
+    /// In a compressed interval only its pose block is current: `Ekf::covariance_now` reads P
+    /// through the interval, `Ekf::settle` ends it.
     pub fn cov(&self) -> &SymmetricCov {
         &self.cov
     }
