@@ -24,7 +24,7 @@
 
 use crate::covariance::SymmetricCov;
 use crate::state::POSE_DIM;
-use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, Matrix2, Matrix2x3, Matrix3};
+use nalgebra::{DMatrix, DMatrixView, Matrix2, Matrix2x3, Matrix3};
 
 /// Not in A.
 const NOT_ACTIVE: u32 = u32::MAX;
@@ -565,23 +565,7 @@ impl Compressed {
         // S_BB −= (U ψ) Uᵀ over the lower triangle, column panel by column panel (rows and
         // columns of A get zero: their rows of U are zero).
         let t = u * &psi;
-        let (data, cap) = cov.storage_mut();
-        const PANEL: usize = 128;
-        let mut j0 = 0;
-        while j0 < n0 {
-            let width = PANEL.min(n0 - j0);
-            let rows = n0 - j0;
-            let mut c = DMatrixViewMut::from_slice_with_strides_mut(
-                &mut data[j0 * cap + j0..],
-                rows,
-                width,
-                1,
-                cap,
-            );
-            let ut = u.rows(j0, width).transpose();
-            c.gemm(-1.0, &t.rows(j0, rows), &ut, 1.0);
-            j0 += width;
-        }
+        super::downdate::lower_product(cov, n0, t.as_view(), u);
         // P_AB = φ Uᵀ, and P_AA.
         let x = u * self.phi.transpose();
         for i in 0..n0 {
@@ -630,16 +614,10 @@ impl super::Ekf {
             landmark,
         };
         let s = self.compressed.innovation_cov(&h, &r);
-        let s01 = 0.5 * (s[(0, 1)] + s[(1, 0)]);
-        let det = s[(0, 0)] * s[(1, 1)] - s01 * s01;
-        if !(det > 0.0 && det.is_finite()) {
-            return UpdateOutcome::Degenerate;
-        }
-        let s_inv = Matrix2::new(s[(1, 1)] / det, -s01 / det, -s01 / det, s[(0, 0)] / det);
-        let nis = nu.dot(&(s_inv * nu));
-        if gated && (nis.is_nan() || nis > self.gate_nis) {
-            return UpdateOutcome::Rejected { nis };
-        }
+        let (s_inv, nis) = match super::update::gate(&s, &nu, gated.then_some(self.gate_nis)) {
+            Ok(gated) => gated,
+            Err(outcome) => return outcome,
+        };
         let mean = self.state.mean.as_mut_slice();
         self.compressed.update(&h, &s_inv, &[nu[0], nu[1]], mean);
         mean[2] = crate::angle::wrap_angle(mean[2]);

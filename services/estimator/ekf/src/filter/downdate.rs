@@ -246,6 +246,20 @@ const PANEL: usize = 128;
 pub(crate) fn symmetric_rank_k(p: &mut SymmetricCov, u: &[f64], k: usize) {
     let n = p.dim();
     assert!(u.len() >= n * k, "U is n × k");
+    let u = DMatrixView::from_slice(&u[..n * k], n, k);
+    lower_product(p, n, u, u);
+}
+
+/// `P[i][j] −= (A Bᵀ)[i][j]` for `j ≤ i < n` (A, B `n × k`; the caller makes `A Bᵀ` symmetric),
+/// column panel by column panel with a blocked matrix product.
+pub(crate) fn lower_product(
+    p: &mut SymmetricCov,
+    n: usize,
+    a: DMatrixView<f64>,
+    b: DMatrixView<f64>,
+) {
+    let k = a.ncols();
+    assert!(n <= p.dim() && a.nrows() == n && b.nrows() == n && b.ncols() == k);
     if n == 0 || k == 0 {
         return;
     }
@@ -263,9 +277,7 @@ pub(crate) fn symmetric_rank_k(p: &mut SymmetricCov, u: &[f64], k: usize) {
             1,
             cap,
         );
-        let a = DMatrixView::from_slice_with_strides(&u[j0..n * k], rows, k, 1, n);
-        let b = DMatrixView::from_slice_with_strides(&u[j0..n * k], k, width, n, 1);
-        c.gemm(-1.0, &a, &b, 1.0);
+        c.gemm(-1.0, &a.rows(j0, rows), &b.rows(j0, width).transpose(), 1.0);
         j0 += width;
     }
 }

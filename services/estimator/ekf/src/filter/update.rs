@@ -29,6 +29,26 @@ pub enum UpdateOutcome {
     Degenerate,
 }
 
+/// S⁻¹ and the NIS of innovation `nu` with covariance `s` (its off-diagonal averaged), or why
+/// the update stops: a singular S, or a NIS beyond `gate_nis` (`None`: not gated).
+pub(crate) fn gate(
+    s: &Matrix2<f64>,
+    nu: &Vector2<f64>,
+    gate_nis: Option<f64>,
+) -> Result<(Matrix2<f64>, f64), UpdateOutcome> {
+    let s01 = 0.5 * (s[(0, 1)] + s[(1, 0)]);
+    let det = s[(0, 0)] * s[(1, 1)] - s01 * s01;
+    if !(det > 0.0 && det.is_finite()) {
+        return Err(UpdateOutcome::Degenerate);
+    }
+    let s_inv = Matrix2::new(s[(1, 1)] / det, -s01 / det, -s01 / det, s[(0, 0)] / det);
+    let nis = nu.dot(&(s_inv * nu));
+    if gate_nis.is_some_and(|g| nis.is_nan() || nis > g) {
+        return Err(UpdateOutcome::Rejected { nis });
+    }
+    Ok((s_inv, nis))
+}
+
 /// The innovation with its bearing wrapped to (−π, π].
 pub(crate) fn innovation(measured: &Vector2<f64>, predicted: &Vector2<f64>) -> Vector2<f64> {
     Vector2::new(
@@ -415,16 +435,10 @@ impl Ekf {
                 s[(a, b)] += acc;
             }
         }
-        let s01 = 0.5 * (s[(0, 1)] + s[(1, 0)]);
-        let det = s[(0, 0)] * s[(1, 1)] - s01 * s01;
-        if !(det > 0.0 && det.is_finite()) {
-            return UpdateOutcome::Degenerate;
-        }
-        let s_inv = Matrix2::new(s[(1, 1)] / det, -s01 / det, -s01 / det, s[(0, 0)] / det);
-        let nis = nu.dot(&(s_inv * nu));
-        if gated && (nis.is_nan() || nis > self.gate_nis) {
-            return UpdateOutcome::Rejected { nis };
-        }
+        let (s_inv, nis) = match gate(&s, &nu, gated.then_some(self.gate_nis)) {
+            Ok(gated) => gated,
+            Err(outcome) => return outcome,
+        };
 
         // K = W S⁻¹; x += K ν. V = W S⁻¹ (the gain, reused for the downdate).
         let (i00, i01, i11) = (s_inv[(0, 0)], s_inv[(0, 1)], s_inv[(1, 1)]);
