@@ -101,13 +101,34 @@ pub(super) fn assert_recording_equals_offline(
 
 #[test]
 fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
+    replay_dataset6(1, None);
+}
+
+/// The sensor's `--range-distortion fitted` publishes the ranges `kalmap eval
+/// --range-distortion fitted` reads: the group equals that run bit for bit too.
+#[test]
+fn corrected_ranges_through_the_group_equal_eval_with_the_correction() {
+    replay_dataset6(3, Some("fitted"));
+}
+
+/// Replays Dataset6 robot `robot` through the group (the sensor correcting the ranges with
+/// `range_distortion`) and checks the recording against the offline runs.
+fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
     let _serial = super::support::exclusive();
     let spec = dataset6();
-    let loaded = DatasetRef::parse(&spec, 1)
+    let distortion = range_distortion
+        .map(|d| kalmap_datasets::mrclam::parse_range_distortion(d).expect("a distortion"));
+    let loaded = DatasetRef::parse(&spec, robot)
         .expect("an mrclam spec")
-        .load()
+        .load_with_range_distortion(distortion)
         .expect("Dataset6 reads");
     let (start_ns, eval, offline) = offline_slam_runs(&loaded);
+    let robot_arg = robot.to_string();
+    let meta = format!("robot={robot}");
+    let mut sensor_args = vec!["--dataset", &spec, "--robot", &robot_arg];
+    if let Some(d) = range_distortion {
+        sensor_args.extend(["--range-distortion", d]);
+    }
 
     let domain = Domain::new("mrc");
     let recording = domain.path("run.mcap");
@@ -116,7 +137,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
         &domain,
         "logger",
         "kalmap-logger",
-        &["--out", out, "--dataset", &spec, "--meta", "robot=1"],
+        &["--out", out, "--dataset", &spec, "--meta", &meta],
     );
     // A long stall timeout: on a loaded machine a starved sensor must not make the estimator
     // give up on it (that would drop its late scans); the tail waits this long once.
@@ -128,17 +149,12 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
             "--dataset",
             &spec,
             "--robot",
-            "1",
+            &robot_arg,
             "--stall-timeout-ms",
             "3000",
         ],
     );
-    let mut sensor = Proc::spawn(
-        &domain,
-        "sensor",
-        "kalmap-sensor",
-        &["--dataset", &spec, "--robot", "1"],
-    );
+    let mut sensor = Proc::spawn(&domain, "sensor", "kalmap-sensor", &sensor_args);
     wait_until("the logger to subscribe", Duration::from_secs(10), || {
         logger_is_up(&domain)
     });
@@ -151,7 +167,7 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
             "--dataset",
             &spec,
             "--robot",
-            "1",
+            &robot_arg,
             "--rate",
             "max",
             "--linger-s",

@@ -27,9 +27,9 @@ fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBea
     }
 }
 
-pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
+pub fn run(args: &Args, source: &DatasetRef, range_distortion: Option<[f64; 2]>) -> Result<()> {
     let loaded = source
-        .load()
+        .load_with_range_distortion(range_distortion)
         .with_context(|| format!("reading {}", args.dataset))?;
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());

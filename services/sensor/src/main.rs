@@ -43,6 +43,11 @@ struct Args {
     /// the estimator can score its association; they are never used to estimate.
     #[arg(long)]
     hide_ids: bool,
+    /// MRCLAM: publish the ranges corrected for the cameras' radial distortion, as `kalmap eval
+    /// --range-distortion` reads them: `none` (the default), `fitted` or `D0,D2` (a sighting at
+    /// bearing b reports (1 + D0 + D2·b²) × the true range).
+    #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
+    range_distortion: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -62,8 +67,25 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
-    if let Some(source) = kalmap_datasets::setup::DatasetRef::parse(&args.dataset, args.robot) {
-        return dataset_run::run(&args, &source);
+    let source = kalmap_datasets::setup::DatasetRef::parse(&args.dataset, args.robot);
+    let range_distortion = args
+        .range_distortion
+        .as_deref()
+        .map(kalmap_datasets::mrclam::parse_range_distortion)
+        .transpose()
+        .context("--range-distortion")?;
+    let mrclam = matches!(
+        source,
+        Some(kalmap_datasets::setup::DatasetRef::Mrclam { .. })
+    );
+    if range_distortion.is_some() && !mrclam {
+        anyhow::bail!(
+            "--range-distortion corrects MRCLAM's cameras; {} has none",
+            args.dataset
+        );
+    }
+    if let Some(source) = source {
+        return dataset_run::run(&args, &source, range_distortion);
     }
     let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     scenario.sensor.hide_ids |= args.hide_ids;

@@ -16,7 +16,8 @@ pub use files::{
     read_ground_truth, read_measurements, read_odometry,
 };
 pub use run::{
-    Calibration, FITTED_RANGE_DISTORTION, MrclamRun, ReadStats, RobotSighting, read_robot,
+    BadRangeDistortion, Calibration, FITTED_RANGE_DISTORTION, MrclamRun, ReadStats, RobotSighting,
+    parse_range_distortion, read_robot,
 };
 
 /// Robot subject ids.

@@ -39,6 +39,24 @@ pub struct Calibration {
 /// consecutive sightings' range errors correlate at 0.6–0.85 instead of 0.95.
 pub const FITTED_RANGE_DISTORTION: [f64; 2] = [0.033, -0.4606];
 
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0:?}: expected none, fitted or D0,D2 (two numbers)")]
+pub struct BadRangeDistortion(pub String);
+
+/// `none`, `fitted` ([`FITTED_RANGE_DISTORTION`]) or `D0,D2` (what `--range-distortion` takes).
+pub fn parse_range_distortion(text: &str) -> Result<[f64; 2], BadRangeDistortion> {
+    match text {
+        "none" => return Ok([0.0, 0.0]),
+        "fitted" => return Ok(FITTED_RANGE_DISTORTION),
+        _ => {}
+    }
+    let parsed: Option<Vec<f64>> = text.split(',').map(|v| v.trim().parse().ok()).collect();
+    match parsed.as_deref() {
+        Some(&[d0, d2]) if d0.is_finite() && d2.is_finite() => Ok([d0, d2]),
+        _ => Err(BadRangeDistortion(text.to_string())),
+    }
+}
+
 impl Calibration {
     /// The range a sighting reported as `range_m` at `bearing_rad` stands for. A factor far
     /// from 1 (a bearing outside any camera's view) leaves the range as reported.

@@ -4,7 +4,7 @@ use super::EvalArgs;
 use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
-use kalmap_datasets::mrclam::FITTED_RANGE_DISTORTION;
+use kalmap_datasets::mrclam::parse_range_distortion;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
@@ -28,7 +28,8 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         .range_distortion
         .as_deref()
         .map(parse_range_distortion)
-        .transpose()?;
+        .transpose()
+        .context("--range-distortion")?;
     if range_distortion.is_some() && matches!(source, DatasetRef::VictoriaPark { .. }) {
         bail!("--range-distortion corrects MRCLAM's cameras; victoria-park has none");
     }
@@ -135,18 +136,4 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
         r.covariance, r.global_updates
     );
     Ok(())
-}
-
-/// `none`, `fitted` ([`FITTED_RANGE_DISTORTION`]) or `D0,D2`.
-fn parse_range_distortion(text: &str) -> Result<[f64; 2]> {
-    match text {
-        "none" => return Ok([0.0, 0.0]),
-        "fitted" => return Ok(FITTED_RANGE_DISTORTION),
-        _ => {}
-    }
-    let parsed: Option<Vec<f64>> = text.split(',').map(|v| v.trim().parse().ok()).collect();
-    match parsed.as_deref() {
-        Some(&[d0, d2]) if d0.is_finite() && d2.is_finite() => Ok([d0, d2]),
-        _ => bail!("--range-distortion {text:?}: expected none, fitted or D0,D2 (two numbers)"),
-    }
 }
