@@ -14,6 +14,7 @@ pub mod filter;
 pub mod health;
 pub mod map;
 pub mod motion;
+mod names;
 pub mod observation;
 pub mod pipeline;
 pub mod snapshot;

@@ -35,37 +35,11 @@ pub enum AssociationMethod {
     Jcbb,
 }
 
-impl AssociationMethod {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            AssociationMethod::Known => "known",
-            AssociationMethod::NearestNeighbor => "nn",
-            AssociationMethod::Jcbb => "jcbb",
-        }
-    }
-}
-
-impl std::fmt::Display for AssociationMethod {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown association {0:?} (expected known, nn or jcbb)")]
-pub struct UnknownAssociation(pub String);
-
-impl std::str::FromStr for AssociationMethod {
-    type Err = UnknownAssociation;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "known" => Ok(Self::Known),
-            "nn" => Ok(Self::NearestNeighbor),
-            "jcbb" => Ok(Self::Jcbb),
-            other => Err(UnknownAssociation(other.to_string())),
-        }
-    }
-}
+crate::names::named_values!(AssociationMethod, UnknownAssociation, "association", {
+    Known => "known",
+    NearestNeighbor => "nn",
+    Jcbb => "jcbb",
+});
 
 /// Gates, search region and budget of the association.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -37,41 +37,11 @@ pub enum Linearisation {
     ObservabilityConstrained,
 }
 
-impl Linearisation {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Linearisation::Current => "current",
-            Linearisation::FirstEstimates => "first-estimates",
-            Linearisation::ObservabilityConstrained => "observability-constrained",
-        }
-    }
-}
-
-impl std::fmt::Display for Linearisation {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "unknown linearisation {0:?} (expected current, first-estimates or observability-constrained)"
-)]
-pub struct UnknownLinearisation(pub String);
-
-impl std::str::FromStr for Linearisation {
-    type Err = UnknownLinearisation;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        [
-            Linearisation::Current,
-            Linearisation::FirstEstimates,
-            Linearisation::ObservabilityConstrained,
-        ]
-        .into_iter()
-        .find(|l| l.as_str() == s)
-        .ok_or_else(|| UnknownLinearisation(s.to_string()))
-    }
-}
+crate::names::named_values!(Linearisation, UnknownLinearisation, "linearisation", {
+    Current => "current",
+    FirstEstimates => "first-estimates",
+    ObservabilityConstrained => "observability-constrained",
+});
 
 /// The linearisation points FEJ keeps.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -130,34 +130,10 @@ pub enum CovarianceForm {
     Compressed,
 }
 
-impl CovarianceForm {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Dense => "dense",
-            Self::Compressed => "compressed",
-        }
-    }
-}
-
-impl std::fmt::Display for CovarianceForm {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown covariance form {0:?} (expected dense or compressed)")]
-pub struct UnknownCovarianceForm(pub String);
-
-impl std::str::FromStr for CovarianceForm {
-    type Err = UnknownCovarianceForm;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        [Self::Dense, Self::Compressed]
-            .into_iter()
-            .find(|f| f.as_str() == s)
-            .ok_or_else(|| UnknownCovarianceForm(s.to_string()))
-    }
-}
+crate::names::named_values!(CovarianceForm, UnknownCovarianceForm, "covariance form", {
+    Dense => "dense",
+    Compressed => "compressed",
+});
 
 /// Per-update working memory, kept between updates.
 #[derive(Debug, Default)]

@@ -14,37 +14,11 @@ pub enum Mode {
     PriorSlam,
 }
 
-impl Mode {
-    pub const ALL: [Mode; 3] = [Mode::Localization, Mode::Slam, Mode::PriorSlam];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Mode::Localization => "localization",
-            Mode::Slam => "slam",
-            Mode::PriorSlam => "prior-slam",
-        }
-    }
-}
-
-impl std::fmt::Display for Mode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown mode {0:?} (expected localization, slam or prior-slam)")]
-pub struct UnknownMode(pub String);
-
-impl std::str::FromStr for Mode {
-    type Err = UnknownMode;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Mode::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| UnknownMode(s.to_string()))
-    }
-}
+crate::names::named_values!(Mode, UnknownMode, "mode", {
+    Localization => "localization",
+    Slam => "slam",
+    PriorSlam => "prior-slam",
+});
 
 /// The result of an accepted switch.
 #[derive(Debug, Clone, Copy, PartialEq)]
