@@ -36,12 +36,7 @@ type Result<T> = std::result::Result<T, FilterSourceError>;
 
 /// The world a filter is set up for.
 pub enum FilterSource {
-    Sim {
-        scenario: Box<Scenario>,
-        seed: u64,
-        /// The compressed EKF (a simulated world's default: dense).
-        compressed: bool,
-    },
+    Sim { scenario: Box<Scenario>, seed: u64 },
     Dataset(Box<Loaded>),
 }
 
@@ -71,16 +66,15 @@ impl FilterSource {
         Ok(Self::Sim {
             scenario: Box::new(scenario),
             seed,
-            compressed: false,
         })
     }
 
-    /// Updates P in `form` instead of the world's default (`kalmap eval --covariance`).
+    /// Updates P in `form` instead of the world's default (a scenario's `covariance`, a
+    /// dataset's default), as `kalmap eval --covariance` does.
     pub fn set_covariance(&mut self, form: CovarianceForm) {
-        let on = form == CovarianceForm::Compressed;
         match self {
-            Self::Sim { compressed, .. } => *compressed = on,
-            Self::Dataset(loaded) => loaded.set_compressed(on),
+            Self::Sim { scenario, .. } => scenario.covariance = form,
+            Self::Dataset(loaded) => loaded.set_compressed(form == CovarianceForm::Compressed),
         }
     }
 
@@ -96,14 +90,9 @@ impl FilterSource {
 
     pub fn initial(&self, mode: Mode, method: AssociationMethod) -> Result<Estimator> {
         match self {
-            Self::Sim {
-                scenario,
-                seed,
-                compressed,
-            } => {
+            Self::Sim { scenario, seed } => {
                 let association = scenario.association_config(method);
-                let mut ekf = scenario.filter_for(mode, *seed, association, None, None)?;
-                ekf.set_compressed(*compressed);
+                let ekf = scenario.filter_for(mode, *seed, association, None, None)?;
                 Ok(Estimator::new(ekf))
             }
             Self::Dataset(loaded) => {
@@ -156,19 +145,13 @@ impl FilterSource {
         association: AssociationConfig,
     ) -> Result<Estimator> {
         let mut estimator = match self {
-            Self::Sim {
-                scenario,
-                seed,
-                compressed,
-            } => {
+            Self::Sim { scenario, seed } => {
                 let mut scenario = scenario.clone();
                 scenario.initial_pose = [pose[0], pose[1], pose[2]];
                 if let Some(sigma) = pose_sigma {
                     scenario.initial_pose_sigma = sigma;
                 }
-                let mut ekf = scenario.filter_for(mode, *seed, association, None, None)?;
-                ekf.set_compressed(*compressed);
-                Estimator::new(ekf)
+                Estimator::new(scenario.filter_for(mode, *seed, association, None, None)?)
             }
             Self::Dataset(loaded) => {
                 let mut setup = loaded.setup(mode, None, None)?;
@@ -208,7 +191,7 @@ impl FilterSource {
         prior: Option<&LandmarkMap>,
     ) -> Result<()> {
         let loaded = match self {
-            Self::Sim { scenario, seed, .. } => {
+            Self::Sim { scenario, seed } => {
                 scenario.switch_filter(ekf, mode, *seed, map, prior)?;
                 return Ok(());
             }

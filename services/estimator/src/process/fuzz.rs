@@ -294,7 +294,6 @@ pub(super) fn core(mode: Mode, method: AssociationMethod) -> Core {
         source: FilterSource::Sim {
             scenario: Box::new(scenario),
             seed: 1,
-            compressed: false,
         },
         estimator: Estimator::new(ekf),
         reorder: ReorderBuffer::new(Duration::from_millis(500), Duration::from_secs(60)),

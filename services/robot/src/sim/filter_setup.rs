@@ -18,12 +18,14 @@ impl Scenario {
     /// A filter in slam mode at the scenario's nominal start, with its noise models (honest:
     /// the simulator's own).
     pub fn new_filter(&self) -> Ekf {
-        Ekf::new(
+        let mut ekf = Ekf::new(
             self.filter_config(),
             Box::new(VelocityModel::new(self.noise)),
             self.initial_pose(),
             self.initial_pose_cov(),
-        )
+        );
+        ekf.set_compressed(self.covariance == kalmap_ekf::CovarianceForm::Compressed);
+        ekf
     }
 
     /// A filter set up to start in `mode` with `association`: the one constructor `kalmap

@@ -155,6 +155,10 @@ pub struct Scenario {
     /// `first-estimates` or `observability-constrained` (see `kalmap_ekf::Linearisation`).
     #[serde(default)]
     pub linearisation: kalmap_ekf::Linearisation,
+    /// How slam and prior-slam update P: `dense` or `compressed` (the compressed EKF, see
+    /// `kalmap_ekf::CovarianceForm`).
+    #[serde(default)]
+    pub covariance: kalmap_ekf::CovarianceForm,
 }
 
 fn one() -> u32 {
@@ -444,6 +448,7 @@ mod tests {
             s.sensor.miss_probability = 0.1;
             s.sensor.hide_ids = true;
             s.linearisation = kalmap_ekf::Linearisation::ObservabilityConstrained;
+            s.covariance = kalmap_ekf::CovarianceForm::Compressed;
             let dir = std::env::temp_dir().join(format!("kalmap-scenario-{}", std::process::id()));
             std::fs::create_dir_all(&dir).expect("dir");
             let file = dir.join(format!("{name}.toml"));
@@ -461,5 +466,6 @@ mod tests {
             .to_toml()
             .expect("toml");
         assert!(text.contains("linearisation = \"current\""), "{text}");
+        assert!(text.contains("covariance = \"dense\""), "{text}");
     }
 }

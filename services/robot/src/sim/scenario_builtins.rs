@@ -40,6 +40,7 @@ fn base(
             sigma_m: 0.1,
         }),
         linearisation: Default::default(),
+        covariance: Default::default(),
     }
 }
 

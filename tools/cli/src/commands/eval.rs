@@ -67,12 +67,13 @@ pub struct EvalArgs {
     /// fitted on Dataset6 at the Vicon poses) or `D0,D2`. See the README's MRCLAM section.
     #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
     pub range_distortion: Option<String>,
-    /// Datasets: how slam updates P. `dense` updates all of it at every scan; `compressed` runs
+    /// How slam updates P. `dense` updates all of it at every scan; `compressed` runs
     /// the compressed EKF (Guivant & Nebot), which keeps only the pose and the landmarks seen
     /// lately current and brings the rest up to date in one product every few hundred updates:
     /// the same estimate in exact arithmetic (it differs in rounding). Default: `compressed` on
-    /// Victoria Park, `dense` on MRCLAM; for `mcap:`, the recorded world's (say it if the group
-    /// ran the other one, as for `--linearisation`).
+    /// Victoria Park, `dense` on MRCLAM, a scenario's `covariance` (else `dense`) in a
+    /// simulation; for `mcap:`, the recorded world's (say it if the group ran the other one, as
+    /// for `--linearisation`).
     #[arg(long)]
     pub covariance: Option<kalmap_ekf::CovarianceForm>,
     /// Simulation: mean false detections per scan (Poisson), overriding the scenario's.
@@ -90,9 +91,6 @@ pub fn execute(args: EvalArgs) -> Result<()> {
     if args.dataset.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
     }
-    if args.covariance.is_some() {
-        bail!("--covariance applies to mrclam:, victoria-park: and mcap: runs");
-    }
     if args.range_distortion.is_some() {
         bail!("--range-distortion corrects MRCLAM's cameras; a simulation has none");
     }
@@ -106,6 +104,9 @@ pub fn execute(args: EvalArgs) -> Result<()> {
     scenario.sensor.hide_ids |= args.hide_ids;
     if let Some(linearisation) = args.linearisation {
         scenario.linearisation = linearisation;
+    }
+    if let Some(covariance) = args.covariance {
+        scenario.covariance = covariance;
     }
     scenario.validate()?;
     let method: AssociationMethod = args.association.parse()?;

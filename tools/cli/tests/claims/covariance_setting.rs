@@ -1,13 +1,19 @@
 //! `kalmap eval --covariance`: MRCLAM runs the dense filter by default, the flag switches to the
-//! compressed one, and the two give the same figures to rounding on real data.
+//! compressed one, and the two give the same figures to rounding, on real data and simulated.
 
 use std::process::Command;
 
 fn eval(extra: &[&str]) -> serde_json::Value {
     let dataset = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/mrclam/Dataset6");
+    eval_on(
+        &format!("mrclam:{dataset}"),
+        &[&["--robot", "3"], extra].concat(),
+    )
+}
+
+fn eval_on(dataset: &str, extra: &[&str]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_kalmap"))
-        .args(["eval", "--dataset", &format!("mrclam:{dataset}")])
-        .args(["--robot", "3", "--mode", "slam", "--json"])
+        .args(["eval", "--dataset", dataset, "--mode", "slam", "--json"])
         .args(extra)
         .output()
         .expect("run kalmap eval");
@@ -52,19 +58,17 @@ fn the_covariance_flag_picks_the_filter_and_both_give_the_same_figures() {
     assert_eq!(dense["observations_used"], compressed["observations_used"]);
     assert_eq!(dense["global_updates"], 0);
 
-    let refused = Command::new(env!("CARGO_BIN_EXE_kalmap"))
-        .args([
-            "eval",
-            "--dataset",
-            "sim:loop",
-            "--covariance",
-            "compressed",
-        ])
-        .output()
-        .expect("run kalmap eval");
-    assert!(!refused.status.success());
-    let stderr = String::from_utf8_lossy(&refused.stderr);
-    assert!(stderr.contains("--covariance applies to"), "{stderr}");
+    // A simulated world takes it too (a scenario's `covariance`, which the flag overrides).
+    let dense = eval_on("sim:open-path", &["--covariance", "dense"]);
+    let compressed = eval_on("sim:open-path", &["--covariance", "compressed"]);
+    for key in FIGURES {
+        let (d, c) = (figure(&dense, key), figure(&compressed, key));
+        assert!(
+            (d - c).abs() <= 1e-9 * d.abs(),
+            "sim {key}: dense {d}, compressed {c}"
+        );
+    }
+
     let unknown = Command::new(env!("CARGO_BIN_EXE_kalmap"))
         .args(["eval", "--covariance", "sparse"])
         .output()

@@ -120,7 +120,8 @@ pub enum ScanUpdate {
 }
 
 /// How slam and prior-slam update P ([`Ekf::set_compressed`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum CovarianceForm {
     /// All of P at every scan.
     #[default]
