@@ -190,3 +190,41 @@ fn reading_p_in_an_interval_leaves_the_estimate_unchanged_bit_for_bit() {
     }
     assert_eq!(quiet.ekf().state(), read.ekf().state());
 }
+
+#[test]
+fn a_checkpoint_taken_in_an_interval_resumes_on_the_same_estimate() {
+    let landmarks = ring_landmarks(30);
+    let inputs = circle_inputs(1200, &landmarks, 6, 9);
+    let (first, rest) = inputs.split_at(inputs.len() / 2);
+    let mut through = small_caps();
+    let mut before = small_caps();
+    for input in first {
+        through.process(input).expect("in order");
+        before.process(input).expect("in order");
+    }
+    // The checkpoint holds P read through the interval; the resumed filter starts a new one.
+    let snapshot = before.snapshot();
+    let mut ekf = new_ekf();
+    ekf.set_compressed(true);
+    ekf.set_compressed_caps(13, 24);
+    let mut resumed = Estimator::restore(ekf, &snapshot).expect("restores");
+    let mut dense = pair(false);
+    for input in first {
+        dense.process(input).expect("in order");
+    }
+    let p = relative_difference(
+        resumed.ekf().state().cov().to_dense().as_slice(),
+        dense.ekf().state().cov().to_dense().as_slice(),
+    );
+    assert!(p < 1e-9, "checkpointed P {p:e}");
+    for input in rest {
+        through.process(input).expect("in order");
+        resumed.process(input).expect("in order");
+    }
+    let (a, b) = (through.ekf().state(), resumed.ekf().state());
+    assert!(relative_difference(b.mean().as_slice(), a.mean().as_slice()) < 1e-9);
+    assert!(resumed.ekf().compressed() && resumed.ekf().global_updates() > 0);
+    let now = |e: &Estimator| e.ekf().covariance_now().to_dense();
+    let p = relative_difference(now(&resumed).as_slice(), now(&through).as_slice());
+    assert!(p < 1e-9, "P after resuming {p:e}");
+}
