@@ -301,9 +301,10 @@ impl Ekf {
         self.compressed.global_updates
     }
 
-    /// Starts (or, past its caps, renews) a compressed interval, if enabled, at a scan.
+    /// Starts (or, past its caps, renews) a compressed interval, if enabled, at a scan. Not with
+    /// iterated updates, each of which settles P.
     pub(crate) fn begin_compressed_scan(&mut self) {
-        if !self.compress || self.mode == Mode::Localization {
+        if !self.compress || self.mode == Mode::Localization || self.config.update_iterations > 1 {
             return;
         }
         if self.compressed.is_full() {
