@@ -109,6 +109,8 @@ impl Compressed {
         while r0 < n0 {
             let len = ROWS.min(n0 - r0);
             let (mut a, mut b) = ([0.0; ROWS], [0.0; ROWS]);
+            // The same loop twice: with the block's length known when compiling, its 32 sums stay
+            // in registers; the last block is shorter.
             if len == ROWS {
                 for c in 0..k {
                     let column = &u[c * n0 + r0..c * n0 + r0 + ROWS];
