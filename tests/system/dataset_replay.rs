@@ -14,7 +14,7 @@ use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{controls, estimate_stamps};
 use kalmap_ekf::Mode;
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn dataset6() -> String {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/mrclam/Dataset6");
@@ -99,6 +99,61 @@ pub(super) fn assert_recording_equals_offline(
     }
 }
 
+/// The flags of each process of one `--rate max` replay (`--domain`, and the logger's `--out`,
+/// are added).
+pub(super) struct GroupFlags<'a> {
+    pub logger: &'a [&'a str],
+    pub estimator: &'a [&'a str],
+    pub sensor: &'a [&'a str],
+    pub robot: &'a [&'a str],
+}
+
+/// Replays a dataset through the group: logger, estimator and sensor first, then the robot
+/// (which ends by itself); waits for the `expected` estimates, stops everything and returns
+/// the recording and the seconds from the robot's start to the last estimate.
+pub(super) fn replay_through_group(
+    domain: &Domain,
+    flags: &GroupFlags<'_>,
+    expected: u64,
+) -> (PathBuf, f64) {
+    let recording = domain.path("run.mcap");
+    let out = recording.to_str().expect("utf-8 path");
+    let logger_flags = [&["--out", out][..], flags.logger].concat();
+    let mut logger = Proc::spawn(domain, "logger", "kalmap-logger", &logger_flags);
+    let mut estimator = Proc::spawn(domain, "estimator", "kalmap-estimator", flags.estimator);
+    let mut sensor = Proc::spawn(domain, "sensor", "kalmap-sensor", flags.sensor);
+    wait_until("the logger to subscribe", Duration::from_secs(10), || {
+        logger_is_up(domain)
+    });
+    let mut probe = EstimateProbe::new(domain);
+    let started = Instant::now();
+    let mut robot = Proc::spawn(domain, "robot", "kalmap-robot", flags.robot);
+    assert!(
+        robot.wait(Duration::from_secs(400)).success(),
+        "robot: {}",
+        robot.log()
+    );
+    // The scans after the last control are released once the odometry stream has stalled.
+    wait_until("the last estimates", Duration::from_secs(30), || {
+        probe.poll().latest_seq + 1 >= expected
+    });
+    let group_s = started.elapsed().as_secs_f64();
+    stop_all(
+        &mut [&mut sensor, &mut estimator, &mut logger],
+        Duration::from_secs(30),
+    );
+    (recording, group_s)
+}
+
+/// Re-estimating offline from a recording's inputs gives its estimates bit for bit.
+pub(super) fn assert_reestimates_bit_for_bit(run: &mcap::RecordedRun) {
+    let (again, _) = mcap::reestimate(run, None, None).expect("re-estimates");
+    assert_eq!(again.len(), run.estimates.len(), "one per recorded scan");
+    for (a, e) in again.iter().zip(&run.estimates) {
+        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
+    }
+}
+
 #[test]
 fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     replay_dataset6(1, None);
@@ -125,27 +180,16 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
     let (start_ns, eval, offline) = offline_slam_runs(&loaded);
     let robot_arg = robot.to_string();
     let meta = format!("robot={robot}");
-    let mut sensor_args = vec!["--dataset", &spec, "--robot", &robot_arg];
+    let mut sensor = vec!["--dataset", &spec, "--robot", &robot_arg];
     if let Some(d) = range_distortion {
-        sensor_args.extend(["--range-distortion", d]);
+        sensor.extend(["--range-distortion", d]);
     }
-
-    let domain = Domain::new("mrc");
-    let recording = domain.path("run.mcap");
-    let out = recording.to_str().expect("utf-8 path");
-    let mut logger = Proc::spawn(
-        &domain,
-        "logger",
-        "kalmap-logger",
-        &["--out", out, "--dataset", &spec, "--meta", &meta],
-    );
-    // A long stall timeout: on a loaded machine a starved sensor must not make the estimator
-    // give up on it (that would drop its late scans); the tail waits this long once.
-    let mut estimator = Proc::spawn(
-        &domain,
-        "estimator",
-        "kalmap-estimator",
-        &[
+    let flags = GroupFlags {
+        logger: &["--dataset", &spec, "--meta", &meta],
+        // A long stall timeout: on a loaded machine a starved sensor must not make the
+        // estimator give up on it (that would drop its late scans); the tail waits this long
+        // once.
+        estimator: &[
             "--dataset",
             &spec,
             "--robot",
@@ -153,17 +197,8 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
             "--stall-timeout-ms",
             "3000",
         ],
-    );
-    let mut sensor = Proc::spawn(&domain, "sensor", "kalmap-sensor", &sensor_args);
-    wait_until("the logger to subscribe", Duration::from_secs(10), || {
-        logger_is_up(&domain)
-    });
-    let mut probe = EstimateProbe::new(&domain);
-    let mut robot = Proc::spawn(
-        &domain,
-        "robot",
-        "kalmap-robot",
-        &[
+        sensor: &sensor,
+        robot: &[
             "--dataset",
             &spec,
             "--robot",
@@ -173,31 +208,13 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
             "--linger-s",
             "1",
         ],
-    );
-    assert!(
-        robot.wait(Duration::from_secs(400)).success(),
-        "robot: {}",
-        robot.log()
-    );
-    // The scans after the last control are released once the odometry stream has stalled.
-    let expected = offline.records.len() as u64;
-    wait_until("the last estimates", Duration::from_secs(30), || {
-        probe.poll().latest_seq + 1 >= expected
-    });
-    stop_all(
-        &mut [&mut sensor, &mut estimator, &mut logger],
-        Duration::from_secs(30),
-    );
+    };
+    let domain = Domain::new("mrc");
+    let (recording, _) = replay_through_group(&domain, &flags, offline.records.len() as u64);
 
     let run = mcap::read(&recording).expect("the recording reads");
     assert_recording_equals_offline(&run, loaded.spec(), start_ns, &offline, &eval);
-
-    // Offline re-estimation from the recording's inputs.
-    let (again, _) = mcap::reestimate(&run, None, None).expect("re-estimates");
-    assert_eq!(again.len(), run.estimates.len());
-    for (a, e) in again.iter().zip(&run.estimates) {
-        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
-    }
+    assert_reestimates_bit_for_bit(&run);
     eprintln!(
         "{} estimates, {} eval records, all bit for bit",
         run.estimates.len(),
@@ -211,10 +228,6 @@ fn a_simulated_run_re_estimates_from_its_recording_bit_for_bit() {
     let domain = Domain::new("mcs");
     let recording = super::recording_group::record(&domain, "sim:loop", "slam");
     let run = mcap::read(&recording).expect("the recording reads");
-    let (again, _) = mcap::reestimate(&run, None, None).expect("re-estimates");
     assert!(!run.estimates.is_empty());
-    assert_eq!(again.len(), run.estimates.len(), "one per recorded scan");
-    for (a, e) in again.iter().zip(&run.estimates) {
-        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
-    }
+    assert_reestimates_bit_for_bit(&run);
 }

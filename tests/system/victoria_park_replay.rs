@@ -12,14 +12,16 @@
 //! debug profile on 2 cores at load 1.5 (the group ~14 s, eval twice 7 s, reading 11 s,
 //! re-estimating 3.5 s).
 
-use super::dataset_replay::{assert_recording_equals_offline, offline_slam_runs};
-use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
+use super::dataset_replay::{
+    GroupFlags, assert_recording_equals_offline, assert_reestimates_bit_for_bit, offline_slam_runs,
+    replay_through_group,
+};
+use super::support::Domain;
 use kalmap_cli::dataset::mcap;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_protocol::LandmarkEstimate;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 
 /// The test process may not grow past this (peak RSS): the dataset, eval's records, the
 /// recording's bytes (~320 MB) and its inputs and poses, decoded.
@@ -105,22 +107,11 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         .expect("Victoria Park reads");
     let (start_ns, eval, offline) = offline_slam_runs(&loaded);
 
-    let domain = Domain::new("vp");
-    let recording = domain.path("run.mcap");
-    let out = recording.to_str().expect("utf-8 path");
-    let mut logger = Proc::spawn(
-        &domain,
-        "logger",
-        "kalmap-logger",
-        &["--out", out, "--dataset", &spec],
-    );
     // As in the launch config: nn (the dataset's association), the full state rarely (8.6 MB
     // at the end), a stall timeout of seconds so a starved sensor is waited for.
-    let mut estimator = Proc::spawn(
-        &domain,
-        "estimator",
-        "kalmap-estimator",
-        &[
+    let flags = GroupFlags {
+        logger: &["--dataset", &spec],
+        estimator: &[
             "--dataset",
             &spec,
             "--mode",
@@ -132,18 +123,8 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
             "--stall-timeout-ms",
             "3000",
         ],
-    );
-    let mut sensor = Proc::spawn(&domain, "sensor", "kalmap-sensor", &["--dataset", &spec]);
-    wait_until("the logger to subscribe", Duration::from_secs(10), || {
-        logger_is_up(&domain)
-    });
-    let mut probe = EstimateProbe::new(&domain);
-    let started = Instant::now();
-    let mut robot = Proc::spawn(
-        &domain,
-        "robot",
-        "kalmap-robot",
-        &[
+        sensor: &["--dataset", &spec],
+        robot: &[
             "--dataset",
             &spec,
             "--rate",
@@ -153,21 +134,9 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
             "--linger-s",
             "1",
         ],
-    );
-    assert!(
-        robot.wait(Duration::from_secs(400)).success(),
-        "robot: {}",
-        robot.log()
-    );
-    let expected = offline.records.len() as u64;
-    wait_until("the last estimates", Duration::from_secs(30), || {
-        probe.poll().latest_seq + 1 >= expected
-    });
-    let group_s = started.elapsed().as_secs_f64();
-    stop_all(
-        &mut [&mut sensor, &mut estimator, &mut logger],
-        Duration::from_secs(30),
-    );
+    };
+    let domain = Domain::new("vp");
+    let (recording, group_s) = replay_through_group(&domain, &flags, offline.records.len() as u64);
     let file_mb = std::fs::metadata(&recording).map_or(0, |m| m.len()) as f64 / 1e6;
 
     let mut maps = RecordedMaps::default();
@@ -210,11 +179,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
     );
 
     // Offline re-estimation from the recording's inputs.
-    let (again, _) = mcap::reestimate(&run, None, None).expect("re-estimates");
-    assert_eq!(again.len(), run.estimates.len());
-    for (a, e) in again.iter().zip(&run.estimates) {
-        assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
-    }
+    assert_reestimates_bit_for_bit(&run);
     let peak_kb = peak_rss_kb();
     eprintln!(
         "{} estimates, {} eval records, all bit for bit; {} maps recorded, {} landmarks at \
