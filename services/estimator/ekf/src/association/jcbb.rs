@@ -131,6 +131,8 @@ impl Ekf {
         observations: &[Observation],
         config: &AssociationConfig,
     ) -> Vec<Fate> {
+        // The search reads P directly.
+        self.settle();
         let (match_gate, new_gate) = (config.match_gate(), config.new_landmark_gate());
         let all: Vec<Vec<Candidate>> = observations
             .iter()

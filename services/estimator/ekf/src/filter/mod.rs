@@ -174,7 +174,6 @@ pub struct Ekf {
     pub(crate) hold_downdates: bool,
     /// The compressed filter (see [`compressed`]), on between two global updates when enabled.
     pub(crate) compressed: compressed::Compressed,
-    compress: bool,
     scan_update: ScanUpdate,
     pub(crate) association: AssociationConfig,
     /// Tentative landmarks (nn / jcbb with provisional landmarks on).
@@ -219,7 +218,6 @@ impl Ekf {
             pending: pending::PendingDowndates::default(),
             hold_downdates: false,
             compressed: compressed::Compressed::default(),
-            compress: false,
             scan_update: ScanUpdate::default(),
             association: AssociationConfig::default(),
             provisional: Provisional::default(),
@@ -276,7 +274,7 @@ impl Ekf {
 
     /// Whether slam scans run the compressed filter (see [`Ekf::set_compressed`]).
     pub fn compressed(&self) -> bool {
-        self.compress
+        self.compressed.enabled
     }
 
     /// Runs slam and prior-slam scans (known association one observation at a time, or nn)
@@ -286,7 +284,7 @@ impl Ekf {
         if !on {
             self.settle();
         }
-        self.compress = on;
+        self.compressed.enabled = on;
     }
 
     /// When a compressed interval ends (at the next scan): once its basis exceeds `basis`
@@ -304,7 +302,10 @@ impl Ekf {
     /// Starts (or, past its caps, renews) a compressed interval, if enabled, at a scan. Not with
     /// iterated updates, each of which settles P.
     pub(crate) fn begin_compressed_scan(&mut self) {
-        if !self.compress || self.mode == Mode::Localization || self.config.update_iterations > 1 {
+        if !self.compressed.enabled
+            || self.mode == Mode::Localization
+            || self.config.update_iterations > 1
+        {
             return;
         }
         if self.compressed.is_full() {
@@ -338,16 +339,7 @@ impl Ekf {
         let first = crate::state::POSE_DIM;
         let blocks = self.state.landmark_count();
         if self.compressed.is_on() {
-            let mut largest = 0.0_f64;
-            for k in 0..blocks {
-                let i = first + 2 * k;
-                let trace = self.compressed.diagonal(i) + self.compressed.diagonal(i + 1);
-                if trace.is_nan() {
-                    return f64::INFINITY;
-                }
-                largest = largest.max(trace);
-            }
-            return largest;
+            return pending::largest_block_trace(first, blocks, |i| self.compressed.diagonal(i));
         }
         self.pending
             .largest_block_trace(&self.state.cov, first, blocks)

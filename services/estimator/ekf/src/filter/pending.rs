@@ -13,6 +13,29 @@ use nalgebra::Matrix2;
 /// Rows ahead [`PendingDowndates::columns`] prefetches when it reads a row of the triangle.
 const FETCH_AHEAD: usize = 8;
 
+/// The largest trace of the 2×2 blocks at `first`, `first + 2`, … (`blocks` of them) of the
+/// diagonal `diagonal`, at least 0; infinite if any trace is NaN. Four running maxima instead of
+/// one (a maximum is exact, so the order does not matter).
+pub(crate) fn largest_block_trace(
+    first: usize,
+    blocks: usize,
+    diagonal: impl Fn(usize) -> f64,
+) -> f64 {
+    let mut largest = [0.0_f64; 4];
+    let mut nan = false;
+    for k in 0..blocks {
+        let i = first + 2 * k;
+        let trace = diagonal(i) + diagonal(i + 1);
+        nan |= trace.is_nan();
+        largest[k % 4] = largest[k % 4].max(trace);
+    }
+    if nan {
+        f64::INFINITY
+    } else {
+        largest.into_iter().fold(0.0, f64::max)
+    }
+}
+
 /// Rank-2 downdates not yet applied to the stored P, oldest first.
 #[derive(Debug, Default)]
 pub(crate) struct PendingDowndates {
@@ -141,30 +164,15 @@ impl PendingDowndates {
         Matrix2::new(d0, s, s, d1)
     }
 
-    /// The largest trace of the 2×2 blocks at `first`, `first + 2`, … (`blocks` of them) as the
-    /// held-back downdates leave them, at least 0; infinite if any trace is NaN. Four running
-    /// maxima instead of one (a maximum is exact, so the order does not matter).
+    /// [`largest_block_trace`] of P as the held-back downdates leave it.
     pub fn largest_block_trace(&self, p: &SymmetricCov, first: usize, blocks: usize) -> f64 {
-        let diagonal = |i: usize| {
+        largest_block_trace(first, blocks, |i| {
             if self.m == 0 {
                 p.get(i, i)
             } else {
                 self.diagonal[i]
             }
-        };
-        let mut largest = [0.0_f64; 4];
-        let mut nan = false;
-        for k in 0..blocks {
-            let i = first + 2 * k;
-            let trace = diagonal(i) + diagonal(i + 1);
-            nan |= trace.is_nan();
-            largest[k % 4] = largest[k % 4].max(trace);
-        }
-        if nan {
-            f64::INFINITY
-        } else {
-            largest.into_iter().fold(0.0, f64::max)
-        }
+        })
     }
 
     /// Columns `cols` of P (all `dim` rows each) as the held-back downdates leave them, into

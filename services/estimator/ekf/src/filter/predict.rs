@@ -23,13 +23,13 @@ impl Ekf {
             step.jac_pose
         };
 
-        let cov = &mut self.state.cov;
         if self.compressed.is_on() {
             self.compressed.predict(&f, &q);
             self.store_compressed_pose_block();
             self.finish_prediction(&pose, &step.pose, dt_s);
             return;
         }
+        let cov = &mut self.state.cov;
         let p_rr = cov.block::<3, 3>(0, 0);
         let new_rr = f * p_rr * f.transpose() + q;
         for r in 0..POSE_DIM {

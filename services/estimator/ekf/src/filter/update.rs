@@ -206,12 +206,11 @@ impl Ekf {
         }
         self.reacquire_votes_this_scan.clear();
         self.reacquire_held_this_scan.clear();
-        match config.method {
-            AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self.settle(),
-            AssociationMethod::Jcbb => self.settle(),
-            AssociationMethod::Known | AssociationMethod::NearestNeighbor => {
-                self.begin_compressed_scan()
-            }
+        // Batch updates and jcbb read P directly (they settle it); the others can run compressed.
+        let batch =
+            config.method == AssociationMethod::Known && self.scan_update == ScanUpdate::Batch;
+        if !batch && config.method != AssociationMethod::Jcbb {
+            self.begin_compressed_scan();
         }
         let fates: Vec<Fate> = match config.method {
             AssociationMethod::Known if self.scan_update == ScanUpdate::Batch => self

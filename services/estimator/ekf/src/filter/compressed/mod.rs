@@ -42,6 +42,9 @@ pub(crate) const DEFAULT_ACTIVE_CAP: usize = 128;
 /// The compressed representation of P between two global updates (see the module docs).
 #[derive(Debug)]
 pub(crate) struct Compressed {
+    /// Whether slam scans start intervals ([`crate::filter::Ekf::set_compressed`]).
+    pub enabled: bool,
+    /// Whether an interval is going on.
     on: bool,
     /// State dimension at the last global update: B ⊆ `0..n0`, landmarks added since are in A.
     n0: usize,
@@ -76,6 +79,7 @@ pub(crate) struct Compressed {
 impl Default for Compressed {
     fn default() -> Self {
         Self {
+            enabled: false,
             on: false,
             n0: 0,
             active: Vec::new(),
