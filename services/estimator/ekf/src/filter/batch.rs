@@ -22,6 +22,7 @@
 //! single blocked pass; compute-bound at m = 10 but far from m memory passes.
 
 use super::downdate;
+use super::update::cauchy_r_scale;
 use super::{Ekf, Mode, Observation, UNKNOWN_ID, UpdateOutcome, innovation};
 use crate::angle::wrap_angle;
 use crate::state::POSE_DIM;
@@ -208,7 +209,8 @@ impl Ekf {
                 outcomes[row.obs] = UpdateOutcome::Rejected { nis };
                 continue;
             }
-            rows[kept] = Row { nis, ..row };
+            let r = row.r * cauchy_r_scale(nis, self.config.cauchy_half_weight_nis);
+            rows[kept] = Row { nis, r, ..row };
             if kept != k {
                 w.copy_within(2 * k * n..(2 * k + 2) * n, 2 * kept * n);
             }

@@ -12,7 +12,7 @@
 //! re-observed after a long excursion with a heading error of tens of degrees.
 
 use super::Ekf;
-use super::update::innovation;
+use super::update::{cauchy_r_scale, innovation};
 use crate::angle::wrap_angle;
 use nalgebra::{Matrix2, Matrix2x3, SMatrix, SVector, Vector2, Vector3};
 
@@ -30,7 +30,8 @@ pub(crate) struct Linearisation {
     pub jac_landmark: Matrix2<f64>,
     /// The innovation to apply at the current mean.
     pub nu: Vector2<f64>,
-    /// The measurement covariance (with a fixed map landmark's error mapped in).
+    /// The measurement covariance (with a fixed map landmark's error mapped in, and scaled by
+    /// the Cauchy loss's weight).
     pub r: Matrix2<f64>,
     /// NIS of the first (prior) linearisation, which the gate tests.
     pub prior_nis: f64,
@@ -76,6 +77,7 @@ impl Ekf {
         }
         let mut xi = x0;
         let mut prior_nis = f64::NAN;
+        let mut r_scale = 1.0;
         for iteration in 0..iterations.max(1) {
             let pose = Vector3::new(xi[0], xi[1], xi[2]);
             let landmark = Vector2::new(xi[3], xi[4]);
@@ -94,16 +96,20 @@ impl Ekf {
             let mut dx = x0 - xi;
             dx[2] = wrap_angle(dx[2]);
             let nu = innovation(z, &pred.z) - h * dx;
-            let s = h * p0 * h.transpose() + r_eff;
-            let s_inv = s.try_inverse()?;
+            let mut s = h * p0 * h.transpose() + r_eff * r_scale;
+            let mut s_inv = s.try_inverse()?;
             if iteration == 0 {
                 prior_nis = nu.dot(&(s_inv * nu));
+                // The Cauchy loss weighs the observation at the prior NIS, for every iteration.
+                r_scale = cauchy_r_scale(prior_nis, self.config.cauchy_half_weight_nis);
+                s += r_eff * (r_scale - 1.0);
+                s_inv = s.try_inverse()?;
             }
             let linearisation = Linearisation {
                 jac_pose: pred.jac_pose,
                 jac_landmark: pred.jac_landmark,
                 nu,
-                r: r_eff,
+                r: r_eff * r_scale,
                 prior_nis,
             };
             if iteration + 1 >= iterations {

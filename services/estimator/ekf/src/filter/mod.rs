@@ -55,6 +55,11 @@ pub struct FilterConfig {
     /// iterated update always relinearises at its iterates).
     #[serde(default)]
     pub linearisation: Linearisation,
+    /// A Cauchy loss on observations: one of NIS d² (at the prior) is fused with weight
+    /// 1 / (1 + d²/c), R divided by it, where c is this value (the NIS at which the weight is
+    /// one half). 0: off, every observation inside the gate fused at full weight.
+    #[serde(default)]
+    pub cauchy_half_weight_nis: f64,
 }
 
 impl Default for FilterConfig {
@@ -67,6 +72,7 @@ impl Default for FilterConfig {
             update_iterations: 1,
             stamp_sigma_s: 0.0,
             linearisation: Linearisation::Current,
+            cauchy_half_weight_nis: 0.0,
         }
     }
 }

@@ -49,6 +49,39 @@ pub(crate) fn gate(
     Ok((s_inv, nis))
 }
 
+/// How much the Cauchy loss scales R for an observation of NIS `nis`: its weight is
+/// 1 / (1 + nis / `half_weight_nis`), so R / weight is fused (0: no loss, 1).
+///
+/// The weight is taken at the prior linearisation's NIS (one reweighting step of IRLS): gross
+/// outliers still fall outside the gate, and what lies between the typical and the gate — the
+/// bursts of a few degrees while a robot spins — pulls the estimate less than a Gaussian would.
+pub(crate) fn cauchy_r_scale(nis: f64, half_weight_nis: f64) -> f64 {
+    if half_weight_nis > 0.0 {
+        1.0 + nis / half_weight_nis
+    } else {
+        1.0
+    }
+}
+
+/// [`gate`], then, with a Cauchy loss (`cauchy`: its half-weight NIS), S⁻¹ with R scaled by
+/// [`cauchy_r_scale`] (`s` holds `r` once); the NIS reported is the unweighted one.
+pub(crate) fn robust_gate(
+    s: &Matrix2<f64>,
+    r: &Matrix2<f64>,
+    nu: &Vector2<f64>,
+    gate_nis: Option<f64>,
+    cauchy: Option<f64>,
+) -> Result<(Matrix2<f64>, f64), UpdateOutcome> {
+    let (s_inv, nis) = gate(s, nu, gate_nis)?;
+    match cauchy {
+        Some(c) if c > 0.0 => {
+            let weighted = s + r * (cauchy_r_scale(nis, c) - 1.0);
+            Ok((gate(&weighted, nu, None)?.0, nis))
+        }
+        _ => Ok((s_inv, nis)),
+    }
+}
+
 /// The innovation with its bearing wrapped to (−π, π].
 pub(crate) fn innovation(measured: &Vector2<f64>, predicted: &Vector2<f64>) -> Vector2<f64> {
     Vector2::new(
@@ -434,7 +467,8 @@ impl Ekf {
                 s[(a, b)] += acc;
             }
         }
-        let (s_inv, nis) = match gate(&s, &nu, gated.then_some(self.gate_nis)) {
+        let robust = gated.then_some(self.config.cauchy_half_weight_nis);
+        let (s_inv, nis) = match robust_gate(&s, &r, &nu, gated.then_some(self.gate_nis), robust) {
             Ok(gated) => gated,
             Err(outcome) => return outcome,
         };

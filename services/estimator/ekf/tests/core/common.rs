@@ -39,6 +39,7 @@ pub fn config() -> FilterConfig {
         update_iterations: 1,
         linearisation: kalmap_ekf::Linearisation::Current,
         stamp_sigma_s: 0.0,
+        cauchy_half_weight_nis: 0.0,
     }
 }
 

@@ -1,11 +1,12 @@
 //! The compressed EKF against the dense one: the same estimate (to rounding) at every step,
 //! across global updates, landmark activations, new landmarks and removals.
 
-use super::common::{Normals, circle_inputs, new_ekf, ring_landmarks};
+use super::common::{Normals, circle_inputs, new_ekf, noise, ring_landmarks};
 use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
 use kalmap_ekf::filter::{Observation, UNKNOWN_ID};
+use kalmap_ekf::motion::VelocityModel;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{Estimator, Fate, Input};
+use kalmap_ekf::{Ekf, Estimator, Fate, FilterConfig, Input};
 
 /// Largest |a − b| over the largest |b|, so 1e-9 means agreement to nine digits of the scale.
 fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
@@ -45,6 +46,25 @@ fn pair(compressed: bool) -> Estimator {
 fn small_caps() -> Estimator {
     let mut e = pair(true);
     e.ekf_mut().set_compressed_caps(13, 24);
+    e
+}
+
+/// [`pair`] with a Cauchy loss on the observations.
+fn with_cauchy_loss(compressed: bool) -> Estimator {
+    let mut e = pair(compressed);
+    let config = FilterConfig {
+        cauchy_half_weight_nis: 1.0,
+        ..*e.ekf().config()
+    };
+    let mut ekf = Ekf::new(
+        config,
+        Box::new(VelocityModel::new(noise())),
+        nalgebra::Vector3::zeros(),
+        e.ekf().state().pose_cov(),
+    );
+    ekf.set_compressed(compressed);
+    ekf.set_compressed_caps(13, 24);
+    e = Estimator::new(ekf);
     e
 }
 
@@ -104,6 +124,22 @@ fn compressed_slam_equals_the_dense_filter_across_global_updates() {
         c.global_updates()
     );
     assert_eq!(dense.ekf().global_updates(), 0);
+}
+
+#[test]
+fn compressed_slam_with_the_cauchy_loss_equals_the_dense_filter() {
+    let landmarks = ring_landmarks(40);
+    let inputs = circle_inputs(800, &landmarks, 6, 11);
+    let (mut dense, mut compressed) = (with_cauchy_loss(false), with_cauchy_loss(true));
+    assert_runs_agree(&mut dense, &mut compressed, &inputs);
+    assert!(compressed.ekf().global_updates() >= 3);
+    // The loss is on: the same run without it ends elsewhere.
+    let mut plain = pair(false);
+    for input in &inputs {
+        plain.process(input).expect("in order");
+    }
+    let moved = (plain.ekf().state().pose() - dense.ekf().state().pose()).norm();
+    assert!(moved > 1e-6, "the loss changed nothing: {moved:e}");
 }
 
 /// Hides the ids and adds a false detection to every other scan.

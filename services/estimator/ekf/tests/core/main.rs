@@ -11,5 +11,6 @@ mod jacobians;
 mod long_run;
 mod modes;
 mod reacquire;
+mod robust_loss;
 mod snapshot;
 mod tally;

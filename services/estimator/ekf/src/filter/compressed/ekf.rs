@@ -35,11 +35,12 @@ impl crate::filter::Ekf {
             landmark,
         };
         let s = self.compressed.innovation_cov(&h, &r);
-        let (s_inv, nis) =
-            match crate::filter::update::gate(&s, &nu, gated.then_some(self.gate_nis)) {
-                Ok(gated) => gated,
-                Err(outcome) => return outcome,
-            };
+        let robust = gated.then_some(self.config.cauchy_half_weight_nis);
+        let gate_nis = gated.then_some(self.gate_nis);
+        let (s_inv, nis) = match crate::filter::update::robust_gate(&s, &r, &nu, gate_nis, robust) {
+            Ok(gated) => gated,
+            Err(outcome) => return outcome,
+        };
         let mean = self.state.mean.as_mut_slice();
         self.compressed.update(&h, &s_inv, &[nu[0], nu[1]], mean);
         mean[2] = crate::angle::wrap_angle(mean[2]);
