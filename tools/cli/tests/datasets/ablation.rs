@@ -27,6 +27,39 @@ fn ablation_table() {
     let base = MrclamConfig::default();
     println!("config (loc slam lm slam-nees) per robot 1..5");
     row("defaults", &base);
+    // The three parts of the default update, each taken out, and each alone on the plain EKF
+    // (single updates at the current estimate, Gaussian loss).
+    let with = |iterations: u32, linearisation: Linearisation, cauchy: f64| {
+        let mut f = base.filter;
+        f.update_iterations = iterations;
+        f.linearisation = linearisation;
+        f.cauchy_half_weight_nis = cauchy;
+        MrclamConfig { filter: f, ..base }
+    };
+    let (fej, current) = (Linearisation::FirstEstimates, Linearisation::Current);
+    row("without iterated updates", &with(1, fej, 1.0));
+    row("without fej", &with(5, current, 1.0));
+    row("without cauchy loss", &with(5, fej, 0.0));
+    row("plain ekf", &with(1, current, 0.0));
+    row("plain + iterated updates", &with(5, current, 0.0));
+    row("plain + fej", &with(1, fej, 0.0));
+    row("plain + cauchy loss", &with(1, current, 1.0));
+    row(
+        "plain + oc-ekf",
+        &with(1, Linearisation::ObservabilityConstrained, 0.0),
+    );
+    for cauchy in [0.5, 2.0, 4.0] {
+        row(
+            &format!("cauchy half-weight nis {cauchy}"),
+            &with(5, fej, cauchy),
+        );
+    }
+    for iterations in [2, 3, 10] {
+        row(
+            &format!("iterations {iterations}"),
+            &with(iterations, fej, 1.0),
+        );
+    }
     row(
         "no calibration",
         &MrclamConfig {
@@ -66,26 +99,14 @@ fn ablation_table() {
             &MrclamConfig { filter: f, ..base },
         );
     }
-    // Iterated updates and the time-stamp jitter term of R (off in the defaults: see README).
-    for (iterations, stamp_sigma_s) in
-        [(2, 0.0), (5, 0.0), (10, 0.0), (1, 0.05), (1, 0.1), (5, 0.1)]
-    {
+    // The time-stamp jitter term of R (off in the defaults: see README).
+    for stamp_sigma_s in [0.05, 0.1] {
         let mut f = base.filter;
-        f.update_iterations = iterations;
         f.stamp_sigma_s = stamp_sigma_s;
         row(
-            &format!("iekf {iterations} stamp σ {stamp_sigma_s} s"),
+            &format!("stamp σ {stamp_sigma_s} s"),
             &MrclamConfig { filter: f, ..base },
         );
-    }
-    // First-estimates Jacobians in slam (localization is unchanged by them).
-    for (name, linearisation) in [
-        ("fej", Linearisation::FirstEstimates),
-        ("oc-ekf", Linearisation::ObservabilityConstrained),
-    ] {
-        let mut f = base.filter;
-        f.linearisation = linearisation;
-        row(name, &MrclamConfig { filter: f, ..base });
     }
     // The cameras' radial range distortion divided out (off in the defaults: see README),
     // with the range σ it leaves room for, and with the OC-EKF.
@@ -98,8 +119,9 @@ fn ablation_table() {
         row(&format!("range distortion σr {r}"), &c);
     }
     let mut c = corrected;
+    c.filter.update_iterations = 1;
     c.filter.linearisation = Linearisation::ObservabilityConstrained;
-    row("range distortion + oc-ekf", &c);
+    row("range distortion + oc-ekf, single updates", &c);
     if std::env::var_os("ABLATION_ALL").is_none() {
         return;
     }

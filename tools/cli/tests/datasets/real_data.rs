@@ -42,8 +42,8 @@ fn mrclam_reader_counts_match_the_published_files() {
 
 #[test]
 fn dataset6_localization_and_prior_slam_stay_accurate() {
-    // Measured with the defaults: localization 0.163 0.167 0.119 0.205 0.117 m,
-    // prior-slam (6, 9, 12, 15) 0.172 0.174 0.115 0.225 0.122 m.
+    // Measured with the defaults: localization 0.171 0.169 0.117 0.203 0.125 m,
+    // prior-slam (6, 9, 12, 15) 0.178 0.179 0.115 0.229 0.127 m.
     let config = MrclamConfig::default();
     for robot in 1..=5 {
         let loc = run_mrclam(6, robot, Mode::Localization, &config, None);
@@ -64,7 +64,7 @@ fn dataset6_localization_and_prior_slam_stay_accurate() {
 
 #[test]
 fn dataset9_slam_map_is_good_after_rigid_alignment() {
-    // Measured: aligned landmark RMSE 0.113 0.037 0.094 0.116 0.100 m (target ≤ 0.2 m).
+    // Measured: aligned landmark RMSE 0.110 0.043 0.093 0.110 0.106 m (target ≤ 0.2 m).
     let config = MrclamConfig::default();
     for robot in 1..=5 {
         let r = run_mrclam(9, robot, Mode::Slam, &config, None);
@@ -74,6 +74,52 @@ fn dataset9_slam_map_is_good_after_rigid_alignment() {
             r.core.position_rmse_m.is_nan(),
             "no robot ground truth in Dataset9"
         );
+    }
+}
+
+/// The defaults with single updates at the current estimate and no robust loss: the plain EKF.
+fn plain_ekf() -> MrclamConfig {
+    let mut config = MrclamConfig::default();
+    config.filter.update_iterations = 1;
+    config.filter.linearisation = kalmap_ekf::Linearisation::Current;
+    config.filter.cauchy_half_weight_nis = 0.0;
+    config
+}
+
+/// The slam targets, 1.5× the online smoother's: position RMSE and final landmark RMSE,
+/// robots 1–5.
+const SLAM_POSITION_TARGET_M: [f64; 5] = [0.458, 0.587, 0.321, 0.648, 0.635];
+const SLAM_LANDMARK_TARGET_M: [f64; 5] = [0.288, 0.272, 0.263, 0.543, 0.788];
+
+#[test]
+fn dataset6_slam_meets_the_smoother_targets_but_robot_2s_map() {
+    // Measured with the defaults: position 0.432 0.351 0.162 0.524 0.439 m, landmarks 0.148
+    // 0.446 0.192 0.480 0.750 m (the plain EKF: landmarks 0.188 0.839 0.227 0.655 1.045 m).
+    // Robot 2 misses its landmark target (≤ 0.272 m): its map has the right shape but is
+    // rotated by the 6° of heading error it has at its first sightings (its recording starts
+    // while it is already turning, README), which nothing observes afterwards.
+    let config = MrclamConfig::default();
+    for robot in 1..=5u32 {
+        let r = run_mrclam(6, robot, Mode::Slam, &config, None);
+        let i = robot as usize - 1;
+        let landmarks = r.core.landmark_rmse_m.expect("slam maps landmarks");
+        let aligned = r.aligned_landmark_rmse_m.expect("slam maps landmarks");
+        eprintln!(
+            "robot {robot}: position {:.3} landmarks {landmarks:.3} aligned {aligned:.3}",
+            r.core.position_rmse_m
+        );
+        assert!(
+            r.core.position_rmse_m <= SLAM_POSITION_TARGET_M[i],
+            "robot {robot}"
+        );
+        if robot == 2 {
+            assert!(aligned < 0.1, "robot 2's map shape: {aligned}");
+        } else {
+            assert!(
+                landmarks <= SLAM_LANDMARK_TARGET_M[i],
+                "robot {robot}: {landmarks}"
+            );
+        }
     }
 }
 
@@ -183,8 +229,9 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
 fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
     // Measured: slam pose NEES (3 dof) 5.1 26.5 3.3 13.3 38.5 plain, 5.3 9.1 2.5 9.5 5.8 with
     // FEJ, 5.1 5.2 2.5 9.3 6.2 with the OC-EKF: the plain EKF's over-confidence on robots 2, 4
-    // and 5 is mostly gone.
-    let plain = MrclamConfig::default();
+    // and 5 is mostly gone. Single updates: iterated ones take their observation Jacobians at
+    // the iterates, which leaves only FEJ's propagation.
+    let plain = plain_ekf();
     for linearisation in [
         kalmap_ekf::Linearisation::FirstEstimates,
         kalmap_ekf::Linearisation::ObservabilityConstrained,

@@ -6,7 +6,9 @@ use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
 use crate::mrclam::{Calibration, MrclamRun, read_robot};
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
-use kalmap_ekf::{AssociationConfig, AssociationMethod, FilterConfig, LandmarkMap, Mode};
+use kalmap_ekf::{
+    AssociationConfig, AssociationMethod, FilterConfig, LandmarkMap, Linearisation, Mode,
+};
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
@@ -32,6 +34,15 @@ impl Default for MrclamConfig {
                 range_sigma_m: 0.5,
                 bearing_sigma_rad: 0.0124,
                 gate_probability: 0.999,
+                // What keeps the slam maps' global rotation (README, MRCLAM section and the
+                // ablation): iterated updates for the large corrections after a blind
+                // stretch (they relinearise the observations at their iterates), first-estimate
+                // Jacobians in the propagation so the unobservable heading gains no spurious
+                // information from it, and a Cauchy loss so the bursts of bearing errors while
+                // a robot spins pull less.
+                update_iterations: 5,
+                linearisation: Linearisation::FirstEstimates,
+                cauchy_half_weight_nis: 1.0,
                 ..FilterConfig::default()
             },
             noise: VelocityNoise {
