@@ -56,25 +56,25 @@ impl Ekf {
         r: &Matrix2<f64>,
         iterations: u32,
     ) -> Option<Linearisation> {
-        let cov = &self.state.cov;
         let mut x0 = Vector5::zeros();
         x0.fixed_rows_mut::<3>(0).copy_from(&self.state.pose());
-        let mut p0 = Matrix5::zeros();
-        p0.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&cov.block::<3, 3>(0, 0));
-        match target {
+        // The robot's and the landmark's rows of P now, through a compressed interval or
+        // held-back downdates (neither needs settling for this).
+        let rows: [usize; 5] = match target {
             Target::State(k) => {
                 x0.fixed_rows_mut::<2>(3)
                     .copy_from(&self.state.mean.fixed_rows::<2>(k));
-                p0.fixed_view_mut::<2, 2>(3, 3)
-                    .copy_from(&cov.block::<2, 2>(k, k));
-                p0.fixed_view_mut::<3, 2>(0, 3)
-                    .copy_from(&cov.block::<3, 2>(0, k));
-                p0.fixed_view_mut::<2, 3>(3, 0)
-                    .copy_from(&cov.block::<2, 3>(k, 0));
+                [0, 1, 2, k, k + 1]
             }
-            Target::Fixed(position, _) => x0.fixed_rows_mut::<2>(3).copy_from(&position),
-        }
+            Target::Fixed(position, _) => {
+                x0.fixed_rows_mut::<2>(3).copy_from(&position);
+                [0, 1, 2, usize::MAX, usize::MAX]
+            }
+        };
+        let p0 = Matrix5::from_fn(|r, c| match (rows[r], rows[c]) {
+            (usize::MAX, _) | (_, usize::MAX) => 0.0,
+            (i, j) => self.cov_entry(i, j),
+        });
         let mut xi = x0;
         let mut prior_nis = f64::NAN;
         let mut r_scale = 1.0;

@@ -305,13 +305,9 @@ impl Ekf {
         self.compressed.global_updates
     }
 
-    /// Starts (or, past its caps, renews) a compressed interval, if enabled, at a scan. Not with
-    /// iterated updates, each of which settles P.
+    /// Starts (or, past its caps, renews) a compressed interval, if enabled, at a scan.
     pub(crate) fn begin_compressed_scan(&mut self) {
-        if !self.compressed.enabled
-            || self.mode == Mode::Localization
-            || self.config.update_iterations > 1
-        {
+        if !self.compressed.enabled || self.mode == Mode::Localization {
             return;
         }
         if self.compressed.is_full() {

@@ -207,7 +207,10 @@ impl Ekf {
         r: &Matrix2<f64>,
         iterations: u32,
     ) -> UpdateOutcome {
-        self.settle();
+        if let (Target::State(k), true) = (target, self.compressed.is_on()) {
+            // Into A first, so the iterations read the rows the update will use.
+            self.compressed.active_slot(&self.state.cov, k);
+        }
         let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
             return UpdateOutcome::Degenerate;
         };

@@ -49,13 +49,9 @@ fn small_caps() -> Estimator {
     e
 }
 
-/// [`pair`] with a Cauchy loss on the observations.
-fn with_cauchy_loss(compressed: bool) -> Estimator {
-    let mut e = pair(compressed);
-    let config = FilterConfig {
-        cauchy_half_weight_nis: 1.0,
-        ..*e.ekf().config()
-    };
+/// [`pair`] with `config` (compressed: with small caps).
+fn pair_with(compressed: bool, config: FilterConfig) -> Estimator {
+    let e = pair(compressed);
     let mut ekf = Ekf::new(
         config,
         Box::new(VelocityModel::new(noise())),
@@ -64,8 +60,16 @@ fn with_cauchy_loss(compressed: bool) -> Estimator {
     );
     ekf.set_compressed(compressed);
     ekf.set_compressed_caps(13, 24);
-    e = Estimator::new(ekf);
-    e
+    Estimator::new(ekf)
+}
+
+/// [`pair`] with a Cauchy loss on the observations.
+fn with_cauchy_loss(compressed: bool) -> Estimator {
+    let config = FilterConfig {
+        cauchy_half_weight_nis: 1.0,
+        ..*pair(compressed).ekf().config()
+    };
+    pair_with(compressed, config)
 }
 
 /// The two filters agree on the pose at every step, on every landmark's marginal and on all of
@@ -140,6 +144,30 @@ fn compressed_slam_with_the_cauchy_loss_equals_the_dense_filter() {
     }
     let moved = (plain.ekf().state().pose() - dense.ekf().state().pose()).norm();
     assert!(moved > 1e-6, "the loss changed nothing: {moved:e}");
+}
+
+#[test]
+fn compressed_slam_with_iterated_updates_equals_the_dense_filter() {
+    // The iterations read P's rows through the interval; nothing settles it.
+    let config = FilterConfig {
+        update_iterations: 5,
+        ..*pair(false).ekf().config()
+    };
+    let landmarks = ring_landmarks(40);
+    let inputs = circle_inputs(800, &landmarks, 6, 13);
+    let (mut dense, mut compressed) = (pair_with(false, config), pair_with(true, config));
+    assert_runs_agree(&mut dense, &mut compressed, &inputs);
+    // Only the caps end an interval (single updates: 38 here); settling at each iterated
+    // update would take one per update.
+    let global_updates = compressed.ekf().global_updates();
+    let scans = inputs
+        .iter()
+        .filter(|i| matches!(i, Input::Scan { .. }))
+        .count() as u64;
+    assert!(
+        (3..scans / 2).contains(&global_updates),
+        "{global_updates} global updates in {scans} scans"
+    );
 }
 
 /// Hides the ids and adds a false detection to every other scan.
