@@ -26,6 +26,11 @@ pub struct DatasetReport {
     /// filter's global updates (0 for dense).
     pub covariance: String,
     pub global_updates: u64,
+    /// How the update was made (`--linearisation`; the iterated update's Gauss–Newton steps;
+    /// the Cauchy loss's half-weight NIS, 0 for none): the figures depend on them.
+    pub linearisation: String,
+    pub update_iterations: u32,
+    pub cauchy_half_weight_nis: f64,
 }
 
 /// Root mean square; `None` for no values.
@@ -133,5 +138,8 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         }
         .to_string(),
         global_updates: ekf.global_updates(),
+        linearisation: ekf.config().linearisation.to_string(),
+        update_iterations: ekf.config().update_iterations,
+        cauchy_half_weight_nis: ekf.config().cauchy_half_weight_nis,
     }
 }

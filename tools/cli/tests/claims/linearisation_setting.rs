@@ -57,3 +57,29 @@ fn a_scenario_file_chooses_the_linearisation_and_the_flag_overrides_it() {
         "--linearisation current overrides the file"
     );
 }
+
+#[test]
+fn mrclam_reports_its_default_update_and_the_flag_overrides_the_linearisation() {
+    let dataset = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/mrclam/Dataset6");
+    let run = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_kalmap"))
+            .args(["eval", "--dataset", &format!("mrclam:{dataset}")])
+            .args(["--robot", "3", "--mode", "slam", "--json"])
+            .args(extra)
+            .output()
+            .expect("run kalmap eval");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("one JSON object")
+    };
+    let default = run(&[]);
+    assert_eq!(default["linearisation"], "first-estimates");
+    assert_eq!(default["update_iterations"], 5);
+    assert_eq!(default["cauchy_half_weight_nis"], 1.0);
+    let current = run(&["--linearisation", "current"]);
+    assert_eq!(current["linearisation"], "current");
+    assert_ne!(figures(&default), figures(&current));
+}

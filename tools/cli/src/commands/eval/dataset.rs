@@ -132,8 +132,13 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
         c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
     );
     println!(
-        "  covariance {} ({} global updates)",
-        r.covariance, r.global_updates
+        "  covariance {} ({} global updates)  linearisation {}  update iterations {}  \
+         cauchy half-weight NIS {}",
+        r.covariance,
+        r.global_updates,
+        r.linearisation,
+        r.update_iterations,
+        r.cauchy_half_weight_nis
     );
     Ok(())
 }
