@@ -1,28 +1,11 @@
 //! `kalmap eval --covariance`: MRCLAM runs the dense filter by default, the flag switches to the
 //! compressed one, and the two give the same figures to rounding, on real data and simulated.
 
+use super::eval_json::{dataset6, eval_slam};
 use std::process::Command;
 
 fn eval(extra: &[&str]) -> serde_json::Value {
-    let dataset = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/mrclam/Dataset6");
-    eval_on(
-        &format!("mrclam:{dataset}"),
-        &[&["--robot", "3"], extra].concat(),
-    )
-}
-
-fn eval_on(dataset: &str, extra: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_kalmap"))
-        .args(["eval", "--dataset", dataset, "--mode", "slam", "--json"])
-        .args(extra)
-        .output()
-        .expect("run kalmap eval");
-    assert!(
-        out.status.success(),
-        "kalmap eval failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("eval prints one JSON object")
+    eval_slam(&dataset6(), &[&["--robot", "3"], extra].concat())
 }
 
 const FIGURES: [&str; 5] = [
@@ -59,8 +42,8 @@ fn the_covariance_flag_picks_the_filter_and_both_give_the_same_figures() {
     assert_eq!(dense["global_updates"], 0);
 
     // A simulated world takes it too (a scenario's `covariance`, which the flag overrides).
-    let dense = eval_on("sim:open-path", &["--covariance", "dense"]);
-    let compressed = eval_on("sim:open-path", &["--covariance", "compressed"]);
+    let dense = eval_slam("sim:open-path", &["--covariance", "dense"]);
+    let compressed = eval_slam("sim:open-path", &["--covariance", "compressed"]);
     for key in FIGURES {
         let (d, c) = (figure(&dense, key), figure(&compressed, key));
         assert!(

@@ -1,25 +1,15 @@
 //! A scenario's `linearisation` reaches the filter unless `--linearisation` overrides it: the
 //! flag's default once silently replaced the TOML's choice with `current`.
 
+use super::eval_json::{dataset6, eval_slam};
 use std::path::Path;
-use std::process::Command;
 
 fn eval(scenario: &Path, flag: Option<&str>) -> serde_json::Value {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_kalmap"));
-    cmd.arg("eval")
-        .arg("--dataset")
-        .arg(format!("sim:{}", scenario.display()))
-        .args(["--mode", "slam", "--json"]);
-    if let Some(linearisation) = flag {
-        cmd.args(["--linearisation", linearisation]);
+    let dataset = format!("sim:{}", scenario.display());
+    match flag {
+        Some(linearisation) => eval_slam(&dataset, &["--linearisation", linearisation]),
+        None => eval_slam(&dataset, &[]),
     }
-    let out = cmd.output().expect("run kalmap eval");
-    assert!(
-        out.status.success(),
-        "kalmap eval failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("eval prints one JSON object")
 }
 
 /// The figures that depend on the filter's arithmetic (not `wall_s`).
@@ -60,21 +50,7 @@ fn a_scenario_file_chooses_the_linearisation_and_the_flag_overrides_it() {
 
 #[test]
 fn mrclam_reports_its_default_update_and_the_flag_overrides_the_linearisation() {
-    let dataset = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/mrclam/Dataset6");
-    let run = |extra: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_kalmap"))
-            .args(["eval", "--dataset", &format!("mrclam:{dataset}")])
-            .args(["--robot", "3", "--mode", "slam", "--json"])
-            .args(extra)
-            .output()
-            .expect("run kalmap eval");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("one JSON object")
-    };
+    let run = |extra: &[&str]| eval_slam(&dataset6(), &[&["--robot", "3"], extra].concat());
     let default = run(&[]);
     assert_eq!(default["linearisation"], "first-estimates");
     assert_eq!(default["update_iterations"], 5);

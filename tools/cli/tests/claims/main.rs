@@ -4,6 +4,7 @@
 mod association;
 mod consistency;
 mod covariance_setting;
+mod eval_json;
 mod health;
 mod linearisation_setting;
 mod loop_closure;

@@ -4,8 +4,8 @@
 use kalmap_ekf::filter::{FilterConfig, Observation};
 use kalmap_ekf::motion::{MotionModel, VelocityModel, VelocityNoise};
 use kalmap_ekf::observation::{RangeBearing, RangeBearingModel};
-use kalmap_ekf::{Ekf, Input};
-use nalgebra::{Matrix3, Vector2, Vector3};
+use kalmap_ekf::{Ekf, Input, LandmarkMap, MapLandmark, Mode};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
 /// Deterministic standard normals (Box–Muller over a 64-bit LCG).
 pub struct Normals(u64);
@@ -129,4 +129,52 @@ pub fn circle_inputs(
         truth = model.step(&truth, &control, 0.1).pose;
     }
     inputs
+}
+
+/// A filter at the origin with pose covariance `pose_cov` and one landmark, id 7 at `landmark`
+/// with covariance `landmark_cov` × I: in its map in localization, as a prior in its state
+/// otherwise (prior-slam).
+pub fn one_landmark_filter(
+    config: FilterConfig,
+    pose_cov: Matrix3<f64>,
+    landmark: [f64; 2],
+    landmark_cov: f64,
+    mode: Mode,
+) -> Ekf {
+    let mut ekf = Ekf::new(
+        config,
+        Box::new(VelocityModel::new(noise())),
+        Vector3::zeros(),
+        pose_cov,
+    );
+    let mut map = LandmarkMap::new();
+    map.insert(MapLandmark {
+        id: 7,
+        position_m: Vector2::from(landmark),
+        cov_m2: Matrix2::identity() * landmark_cov,
+    })
+    .expect("valid landmark");
+    match mode {
+        Mode::Localization => ekf.switch_mode(Mode::Localization, Some(&map), None),
+        _ => ekf.switch_mode(Mode::PriorSlam, None, Some(&map)),
+    }
+    .expect("switches");
+    ekf
+}
+
+/// What [`config`]'s sensor sees of landmark 7 at `landmark` from `pose`, with
+/// `bearing_error_rad` added.
+pub fn sighting_of_7(landmark: [f64; 2], pose: [f64; 3], bearing_error_rad: f64) -> Observation {
+    let z = config()
+        .sensor
+        .predict(&Vector3::from(pose), &Vector2::from(landmark))
+        .expect("in range")
+        .z;
+    Observation {
+        landmark_id: 7,
+        z: RangeBearing {
+            range_m: z[0],
+            bearing_rad: z[1] + bearing_error_rad,
+        },
+    }
 }

@@ -2,12 +2,11 @@
 //! maximum a posteriori of the prior and the observation, which the plain EKF misses when the
 //! prior is far off on a curved measurement function.
 
-use crate::common::{config, noise};
+use crate::common::{config, one_landmark_filter, sighting_of_7};
 use kalmap_ekf::filter::{FilterConfig, Observation};
-use kalmap_ekf::motion::VelocityModel;
-use kalmap_ekf::observation::{RangeBearing, RangeBearingModel};
-use kalmap_ekf::{Ekf, LandmarkMap, MapLandmark, Mode};
-use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use kalmap_ekf::observation::RangeBearingModel;
+use kalmap_ekf::{Ekf, Mode};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 const LANDMARK: [f64; 2] = [4.0, 3.0];
 const TRUE_POSE: [f64; 3] = [0.3, -0.2, 0.6];
@@ -20,45 +19,11 @@ fn filter(iterations: u32, mode: Mode) -> Ekf {
     };
     // The prior believes θ = 0 with σ 0.5 rad; the truth is 0.6 rad.
     let cov = Matrix3::from_diagonal(&Vector3::new(0.04, 0.04, 0.25));
-    let mut ekf = Ekf::new(
-        config,
-        Box::new(VelocityModel::new(noise())),
-        Vector3::zeros(),
-        cov,
-    );
-    let mut map = LandmarkMap::new();
-    map.insert(MapLandmark {
-        id: 7,
-        position_m: Vector2::from(LANDMARK),
-        cov_m2: Matrix2::identity() * 1e-10,
-    })
-    .expect("valid landmark");
-    match mode {
-        Mode::Localization => {
-            ekf.switch_mode(Mode::Localization, Some(&map), None)
-                .expect("switches");
-        }
-        _ => {
-            ekf.switch_mode(Mode::PriorSlam, None, Some(&map))
-                .expect("switches");
-        }
-    }
-    ekf
+    one_landmark_filter(config, cov, LANDMARK, 1e-10, mode)
 }
 
 fn observation() -> Observation {
-    let model = RangeBearingModel::new([0.2, 0.05]);
-    let z = model
-        .predict(&Vector3::from(TRUE_POSE), &Vector2::from(LANDMARK))
-        .expect("in range")
-        .z;
-    Observation {
-        landmark_id: 7,
-        z: RangeBearing {
-            range_m: z[0],
-            bearing_rad: z[1],
-        },
-    }
+    sighting_of_7(LANDMARK, TRUE_POSE, 0.0)
 }
 
 /// ‖P₀⁻¹(x − x₀) − Hᵀ R⁻¹ (z − h(x))‖ for the pose x after the update: zero at the MAP.

@@ -2,54 +2,24 @@
 //! with R scaled by (1 + d²/c), in the plain and the iterated update, in localization and slam;
 //! the gate and the reported NIS stay the unweighted ones.
 
-use super::common::{config, noise};
+use super::common::{config, one_landmark_filter, sighting_of_7};
 use kalmap_ekf::filter::{Observation, UpdateOutcome};
-use kalmap_ekf::motion::VelocityModel;
-use kalmap_ekf::observation::{RangeBearing, RangeBearingModel};
-use kalmap_ekf::{Ekf, FilterConfig, LandmarkMap, MapLandmark, Mode};
-use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use kalmap_ekf::{Ekf, FilterConfig, Mode};
+use nalgebra::Matrix3;
 
 const LANDMARK: [f64; 2] = [4.0, 3.0];
 const LANDMARK_VAR_M2: f64 = 1e-4;
+const POSE_VAR: f64 = 1e-4;
 
 /// A filter at the origin with σ 0.01 (m, m, rad), with landmark 7 (σ 0.01 m) in its map
 /// (localization) or its state (prior-slam).
 fn filter(config: FilterConfig, mode: Mode) -> Ekf {
-    let cov = Matrix3::from_diagonal_element(1e-4);
-    let mut ekf = Ekf::new(
-        config,
-        Box::new(VelocityModel::new(noise())),
-        Vector3::zeros(),
-        cov,
-    );
-    let mut map = LandmarkMap::new();
-    map.insert(MapLandmark {
-        id: 7,
-        position_m: Vector2::from(LANDMARK),
-        cov_m2: Matrix2::identity() * LANDMARK_VAR_M2,
-    })
-    .expect("valid landmark");
-    let (fixed, prior) = match mode {
-        Mode::Localization => (Some(&map), None),
-        _ => (None, Some(&map)),
-    };
-    ekf.switch_mode(mode, fixed, prior).expect("switches");
-    ekf
+    let cov = Matrix3::from_diagonal_element(POSE_VAR);
+    one_landmark_filter(config, cov, LANDMARK, LANDMARK_VAR_M2, mode)
 }
 
-/// What the sensor sees of landmark 7 from `pose`, with `bearing_error_rad` added.
 fn observation(pose: [f64; 3], bearing_error_rad: f64) -> Observation {
-    let z = RangeBearingModel::new([0.2, 0.05])
-        .predict(&Vector3::from(pose), &Vector2::from(LANDMARK))
-        .expect("in range")
-        .z;
-    Observation {
-        landmark_id: 7,
-        z: RangeBearing {
-            range_m: z[0],
-            bearing_rad: z[1] + bearing_error_rad,
-        },
-    }
+    sighting_of_7(LANDMARK, pose, bearing_error_rad)
 }
 
 fn used_nis(outcome: UpdateOutcome) -> f64 {
@@ -97,19 +67,13 @@ fn the_cauchy_loss_fuses_with_r_scaled_by_one_plus_the_nis_over_its_scale() {
                     bearing_sigma_rad: base.bearing_sigma_rad * scale,
                     ..base
                 };
-                let mut reference = filter(scaled, mode);
-                if mode == Mode::Localization {
-                    let mut map = LandmarkMap::new();
-                    map.insert(MapLandmark {
-                        id: 7,
-                        position_m: Vector2::from(LANDMARK),
-                        cov_m2: Matrix2::identity() * LANDMARK_VAR_M2 * scale * scale,
-                    })
-                    .expect("valid landmark");
-                    reference
-                        .switch_mode(Mode::Localization, Some(&map), None)
-                        .expect("switches");
-                }
+                let landmark_var = match mode {
+                    Mode::Localization => LANDMARK_VAR_M2 * scale * scale,
+                    _ => LANDMARK_VAR_M2,
+                };
+                let pose_cov = Matrix3::from_diagonal_element(POSE_VAR);
+                let mut reference =
+                    one_landmark_filter(scaled, pose_cov, LANDMARK, landmark_var, mode);
                 reference.update(&z);
                 let d = largest_difference(&robust, &reference);
                 assert!(d < 1e-12, "{mode} {iterations} c {c}: {d:e}");
