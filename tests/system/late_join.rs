@@ -119,13 +119,29 @@ fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_places_itself_
         slam.log()
     );
 
+    // Without ground truth, the offline run (which meets the localization targets from its
+    // global initialisation) is the check.
+    let offline = offline_localization(&spec, &domain);
     let mut localization = estimator(&domain, &spec, "localization");
     let joined = Instant::now();
     // (stamp_ns, flags, x_m, y_m) of each localization estimate.
     let mut located: Vec<(u64, u32, f64, f64)> = Vec::new();
-    // 30 s of sim time after its start (the window it places the robot from is up to 60 s).
+    // Once it has had 10 s (sim time) to settle, 100 of its estimates at the offline run's
+    // stamps (the window it places the robot from is up to 60 s; counting estimates, not
+    // time, keeps a loaded machine, where the test's tap can miss a few, from thinning the
+    // comparison).
+    let settled_gaps = |located: &[(u64, u32, f64, f64)]| -> Vec<f64> {
+        let Some(&(first_stamp, ..)) = located.first() else {
+            return Vec::new();
+        };
+        located
+            .iter()
+            .filter(|e| e.0 >= first_stamp + 10_000_000_000)
+            .filter_map(|&(stamp, _, x, y)| offline.get(&stamp).map(|o| (x - o.0).hypot(y - o.1)))
+            .collect()
+    };
     wait_until(
-        "the late localization estimator to place the robot and track it for 30 s",
+        "the late localization estimator to place the robot and track it",
         Duration::from_secs(90),
         || {
             estimates.drain(|e| {
@@ -133,26 +149,15 @@ fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_places_itself_
                     located.push((e.stamp_ns, e.flags, e.x_m, e.y_m));
                 }
             });
-            located
-                .first()
-                .zip(located.last())
-                .is_some_and(|(a, b)| b.0 >= a.0 + 30_000_000_000)
+            settled_gaps(&located).len() >= 100
         },
     );
-    let (first_stamp, first_flags, first_x, first_y) = located[0];
+    let (_, first_flags, first_x, first_y) = located[0];
     assert!(
         first_flags & estimate_flags::JOINED_LATE != 0,
         "flags {first_flags:#x}"
     );
-    let offline = offline_localization(&spec, &domain);
-    // Once both have had 10 s to settle, the same place (without ground truth, the offline
-    // run, which meets the localization targets from its global initialisation, is the check).
-    let settled = first_stamp + 10_000_000_000;
-    let gaps: Vec<f64> = located
-        .iter()
-        .filter(|e| e.0 >= settled)
-        .filter_map(|&(stamp, _, x, y)| offline.get(&stamp).map(|o| (x - o.0).hypot(y - o.1)))
-        .collect();
+    let gaps = settled_gaps(&located);
     let worst = gaps.iter().copied().fold(0.0, f64::max);
     eprintln!(
         "localization joined late: first estimate {:.1} s after it started, at ({:.3}, {:.3}); \
@@ -162,7 +167,6 @@ fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_places_itself_
         first_y,
         gaps.len()
     );
-    assert!(gaps.len() > 100, "{} stamps compared", gaps.len());
     assert!(worst < 0.3, "worst {worst} m from the offline localization");
     localization.signal(libc::SIGINT);
     let exit = localization.wait(Duration::from_secs(20));
