@@ -175,7 +175,10 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
         .map(|d| kalmap_datasets::mrclam::parse_range_distortion(d).expect("a distortion"));
     let loaded = DatasetRef::parse(&spec, robot)
         .expect("an mrclam spec")
-        .load_with_range_distortion(distortion)
+        .load_with(kalmap_datasets::setup::MrclamReading {
+            range_distortion: distortion,
+            ..Default::default()
+        })
         .expect("Dataset6 reads");
     let (start_ns, eval, offline) = offline_slam_runs(&loaded);
     let robot_arg = robot.to_string();

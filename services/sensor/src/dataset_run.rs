@@ -5,8 +5,8 @@
 use super::Args;
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
-use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::ScanSchedule;
+use kalmap_datasets::setup::{DatasetRef, MrclamReading};
 use kalmap_ekf::UNKNOWN_ID;
 use kalmap_protocol::{RangeBearing, UNKNOWN_LANDMARK, services};
 use std::time::Duration;
@@ -27,9 +27,9 @@ fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBea
     }
 }
 
-pub fn run(args: &Args, source: &DatasetRef, range_distortion: Option<[f64; 2]>) -> Result<()> {
+pub fn run(args: &Args, source: &DatasetRef, reading: MrclamReading) -> Result<()> {
     let loaded = source
-        .load_with_range_distortion(range_distortion)
+        .load_with(reading)
         .with_context(|| format!("reading {}", args.dataset))?;
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());

@@ -48,6 +48,11 @@ struct Args {
     /// bearing b reports (1 + D0 + D2·b²) × the true range).
     #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
     range_distortion: Option<String>,
+    /// MRCLAM: publish the sightings exactly as the files have them, as `kalmap eval
+    /// --as-published` reads them (by default the known errata, Dataset1's swapped subjects
+    /// 11 and 17, are corrected).
+    #[arg(long)]
+    as_published: bool,
 }
 
 fn main() -> ExitCode {
@@ -84,8 +89,18 @@ fn run(args: Args) -> Result<()> {
             args.dataset
         );
     }
+    if args.as_published && !mrclam {
+        anyhow::bail!(
+            "--as-published reads MRCLAM's files; {} is not one",
+            args.dataset
+        );
+    }
     if let Some(source) = source {
-        return dataset_run::run(&args, &source, range_distortion);
+        let reading = kalmap_datasets::setup::MrclamReading {
+            range_distortion,
+            as_published: args.as_published,
+        };
+        return dataset_run::run(&args, &source, reading);
     }
     let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     scenario.sensor.hide_ids |= args.hide_ids;

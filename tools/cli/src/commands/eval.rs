@@ -68,6 +68,12 @@ pub struct EvalArgs {
     /// fitted on Dataset6 at the Vicon poses) or `D0,D2`. See the README's MRCLAM section.
     #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
     pub range_distortion: Option<String>,
+    /// MRCLAM: read the files exactly as published. By default the reader corrects the known
+    /// errata of a copy it recognises by content (Dataset1 in `data/`: landmark subjects 11
+    /// and 17 swapped between Barcodes.dat and Landmark_Groundtruth.dat) and the report lists
+    /// them under `errata_fixed`.
+    #[arg(long)]
+    pub as_published: bool,
     /// How slam updates P. `dense` updates all of it at every scan; `compressed` runs
     /// the compressed EKF (Guivant & Nebot), which keeps only the pose and the landmarks seen
     /// lately current and brings the rest up to date in one product every few hundred updates:
@@ -94,6 +100,9 @@ pub fn execute(args: EvalArgs) -> Result<()> {
     }
     if args.range_distortion.is_some() {
         bail!("--range-distortion corrects MRCLAM's cameras; a simulation has none");
+    }
+    if args.as_published {
+        bail!("--as-published reads MRCLAM's files; a simulation has none");
     }
     let mut scenario = Scenario::from_spec(&args.dataset)?;
     if let Some(c) = args.clutter {

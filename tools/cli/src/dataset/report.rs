@@ -31,6 +31,8 @@ pub struct DatasetReport {
     pub linearisation: String,
     pub update_iterations: u32,
     pub cauchy_half_weight_nis: f64,
+    /// Known errata of the files the reader corrected (`--as-published`: none).
+    pub errata_fixed: Vec<String>,
 }
 
 /// Root mean square; `None` for no values.
@@ -141,5 +143,6 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         linearisation: ekf.config().linearisation.to_string(),
         update_iterations: ekf.config().update_iterations,
         cauchy_half_weight_nis: ekf.config().cauchy_half_weight_nis,
+        errata_fixed: spec.errata_fixed.iter().map(|e| e.to_string()).collect(),
     }
 }

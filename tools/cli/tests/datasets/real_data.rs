@@ -5,7 +5,7 @@ use crate::common::{mrclam_dir, run_mrclam};
 use kalmap_cli::dataset;
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_datasets::mrclam::{Calibration, read_robot};
-use kalmap_ekf::{Fate, Input, LandmarkMap, MapLandmark, Mode};
+use kalmap_ekf::{Fate, Input, Mode};
 use nalgebra::{Matrix3, Vector3};
 
 #[test]
@@ -63,17 +63,53 @@ fn dataset6_localization_and_prior_slam_stay_accurate() {
 }
 
 #[test]
-fn dataset9_slam_map_is_good_after_rigid_alignment() {
-    // Measured: aligned landmark RMSE 0.110 0.043 0.093 0.110 0.106 m (target ≤ 0.2 m).
+fn dataset1_and_dataset9_slam_maps_are_good_after_rigid_alignment() {
+    // Measured: aligned landmark RMSE Dataset9 0.110 0.043 0.093 0.110 0.106 m, Dataset1
+    // (its erratum corrected by the reader) 0.064 0.023 0.088 0.046 0.085 m (target ≤ 0.2 m).
     let config = MrclamConfig::default();
-    for robot in 1..=5 {
-        let r = run_mrclam(9, robot, Mode::Slam, &config, None);
-        let aligned = r.aligned_landmark_rmse_m.expect("slam maps landmarks");
-        assert!(aligned < 0.2, "robot {robot}: {aligned}");
-        assert!(
-            r.core.position_rmse_m.is_nan(),
-            "no robot ground truth in Dataset9"
+    for n in [1, 9] {
+        for robot in 1..=5 {
+            let r = run_mrclam(n, robot, Mode::Slam, &config, None);
+            let aligned = r.aligned_landmark_rmse_m.expect("slam maps landmarks");
+            assert!(aligned < 0.2, "Dataset{n} robot {robot}: {aligned}");
+            assert!(
+                r.core.position_rmse_m.is_nan(),
+                "no robot ground truth in Dataset{n}"
+            );
+        }
+    }
+}
+
+#[test]
+fn dataset1s_erratum_is_corrected_and_reported_and_as_published_reads_it_raw() {
+    // As published, subjects 11 and 17 sit in each other's place: the aligned map is off by
+    // 2.2 m on every robot (measured 2.199–2.239).
+    let fixed = MrclamConfig::default();
+    let mut raw = fixed;
+    raw.calibration.fix_known_errata = false;
+    for robot in [1, 4] {
+        let corrected = run_mrclam(1, robot, Mode::Slam, &fixed, None);
+        let published = run_mrclam(1, robot, Mode::Slam, &raw, None);
+        assert_eq!(
+            corrected.errata_fixed.len(),
+            1,
+            "{:?}",
+            corrected.errata_fixed
         );
+        assert!(corrected.errata_fixed[0].contains("11 and 17"));
+        assert!(published.errata_fixed.is_empty());
+        let aligned = |r: &dataset::DatasetReport| r.aligned_landmark_rmse_m.expect("a map");
+        assert!(aligned(&corrected) < 0.2, "robot {robot}");
+        assert!(
+            aligned(&published) > 1.5,
+            "robot {robot}: {}",
+            aligned(&published)
+        );
+    }
+    // Nothing is changed in the other copies.
+    for n in [6, 9] {
+        let data = mrclam::load(&mrclam_dir(n), 1, &fixed).expect("reads");
+        assert!(data.run.errata_fixed.is_empty(), "Dataset{n}");
     }
 }
 
@@ -159,28 +195,12 @@ fn localization_from_global_initialisation_meets_the_targets_on_every_dataset6_r
     }
 }
 
-/// Dataset1's map with the erratum of data/README.md undone (subjects 11 and 17 swapped).
-fn dataset1_corrected_map(map: &LandmarkMap) -> LandmarkMap {
-    let mut fixed = LandmarkMap::new();
-    for l in map.iter() {
-        let id = match l.id {
-            11 => 17,
-            17 => 11,
-            other => other,
-        };
-        fixed
-            .insert(MapLandmark { id, ..*l })
-            .expect("ids stay unique");
-    }
-    fixed
-}
-
 #[test]
 fn localization_without_ground_truth_starts_from_the_first_sightings() {
     // Datasets 1 and 9: the start is found from the map; the first minute from there keeps
     // almost every sighting inside the gate (a wrong start would reject most of them; the fix
     // itself is fitted to the first 20 sightings, a few seconds' worth).
-    // Dataset1 runs on its corrected map: with the published one, 11 and 17 sit in each
+    // Dataset1's erratum is corrected by the reader: as published, 11 and 17 sit in each
     // other's place and robot 1 rejects 70 % of its sightings whatever the start. Whole-run
     // figures are printed: a filter that is right at the start can still get lost later (it
     // does not re-localize): Dataset9 robot 4 loses track after fast turns ~100 s in and finds
@@ -190,8 +210,7 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
     for n in [1, 9] {
         for robot in 1..=5 {
             let data = mrclam::load(&mrclam_dir(n), robot, &config).expect("reads");
-            let map = (n == 1).then(|| dataset1_corrected_map(&data.run.landmarks));
-            let setup = mrclam::setup(&data, &config, Mode::Localization, map, None);
+            let setup = mrclam::setup(&data, &config, Mode::Localization, None, None);
             let start_ns = setup.start_stamp_ns;
             let (mut used, mut rejected) = (0u32, 0u32);
             let run = dataset::run_with(&data.spec, setup, |index, fates, _| {
@@ -317,5 +336,35 @@ fn localization_from_a_global_fix_anywhere_in_the_run_converges_within_a_minute(
     assert!(
         converged as f64 >= 0.95 * tried as f64,
         "{converged} of {tried}"
+    );
+}
+
+#[test]
+fn as_published_is_an_mrclam_flag_of_eval_and_reaches_the_json() {
+    let eval = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
+            .arg("eval")
+            .args(args)
+            .output()
+            .expect("run kalmap eval")
+    };
+    let dataset1 = format!("mrclam:{}", mrclam_dir(1).display());
+    for (flags, fixed) in [(&[][..], 1), (&["--as-published"][..], 0)] {
+        let out = eval(&[&["--dataset", &dataset1, "--robot", "2", "--json"], flags].concat());
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        let errata = report["errata_fixed"].as_array().expect("errata_fixed");
+        assert_eq!(errata.len(), fixed, "{flags:?}: {errata:?}");
+    }
+    let out = eval(&["--dataset", "sim:loop", "--as-published"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--as-published reads MRCLAM's files"),
+        "{stderr}"
     );
 }

@@ -45,6 +45,24 @@ impl Barcodes {
         self.subject_of.get(&barcode).copied()
     }
 
+    /// Every (subject, barcode) pair, in no particular order.
+    pub fn pairs(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.subject_of
+            .iter()
+            .map(|(&barcode, &subject)| (subject, barcode))
+    }
+
+    /// Gives subject `a`'s barcode to `b` and `b`'s to `a` (an erratum's correction).
+    pub fn swap_subjects(&mut self, a: u32, b: u32) {
+        for subject in self.subject_of.values_mut() {
+            if *subject == a {
+                *subject = b;
+            } else if *subject == b {
+                *subject = a;
+            }
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.subject_of.len()
     }

@@ -7,10 +7,12 @@
 //! `Barcodes.dat`. Landmark ids in every output are subject ids.
 
 mod barcodes;
+mod errata;
 mod files;
 mod run;
 
 pub use barcodes::Barcodes;
+pub use errata::{Erratum, KNOWN_ERRATA, fingerprint};
 pub use files::{
     MeasurementRow, OdometryLog, parse_ground_truth, parse_measurements, parse_odometry,
     read_ground_truth, read_measurements, read_odometry,

@@ -30,6 +30,9 @@ pub struct Calibration {
     /// The camera's radial distortion in range, `[d0, d2]`: a sighting at bearing b reports
     /// `(1 + d0 + d2·b²)` × the true range, so the reader divides by that.
     pub range_distortion: [f64; 2],
+    /// Correct the [`super::KNOWN_ERRATA`] of a copy the reader recognises (off: the files as
+    /// published).
+    pub fix_known_errata: bool,
 }
 
 /// The MRCLAM cameras' radial range distortion, fitted on Dataset6 at the Vicon poses (all five
@@ -79,6 +82,7 @@ impl Default for Calibration {
             w_scale: 1.0,
             measurement_delay_s: 0.0,
             range_distortion: [0.0, 0.0],
+            fix_known_errata: false,
         }
     }
 }
@@ -119,6 +123,8 @@ pub struct MrclamRun {
     pub landmarks: LandmarkMap,
     pub robot_sightings: Vec<RobotSighting>,
     pub stats: ReadStats,
+    /// The known errata corrected while reading (see [`Calibration::fix_known_errata`]).
+    pub errata_fixed: Vec<&'static str>,
 }
 
 /// Reads robot `robot` (1..5) of the dataset in `dir`.
@@ -133,7 +139,7 @@ pub fn read_robot(
             reason: format!("robot {robot} is not one of 1..5"),
         });
     }
-    let barcodes = Barcodes::load(&locate(dir, "Barcodes.dat")?)?;
+    let mut barcodes = Barcodes::load(&locate(dir, "Barcodes.dat")?)?;
     let landmark_path = locate(dir, "Landmark_Groundtruth.dat")?;
     let landmarks = LandmarkMap::parse(&read_text(&landmark_path)?, &landmark_path)?;
     if let Some(bad) = landmarks.iter().find(|l| !LANDMARKS.contains(&l.id)) {
@@ -142,6 +148,11 @@ pub fn read_robot(
             reason: format!("landmark id {} is not a landmark subject (6..20)", bad.id),
         });
     }
+    let errata_fixed = if calibration.fix_known_errata {
+        super::errata::fix_known_errata(&mut barcodes, &landmarks)
+    } else {
+        Vec::new()
+    };
     let odometry = read_odometry(&locate(dir, &format!("Robot{robot}_Odometry.dat"))?)?;
     let measurements = read_measurements(&locate(dir, &format!("Robot{robot}_Measurement.dat"))?)?;
     let ground_truth = match locate(dir, &format!("Robot{robot}_Groundtruth.dat")) {
@@ -149,7 +160,7 @@ pub fn read_robot(
         Err(DatasetError::Missing { .. }) => None,
         Err(e) => return Err(e),
     };
-    Ok(assemble(
+    let mut run = assemble(
         robot,
         &odometry,
         &measurements,
@@ -157,7 +168,9 @@ pub fn read_robot(
         landmarks,
         ground_truth,
         calibration,
-    ))
+    );
+    run.errata_fixed = errata_fixed.iter().map(|e| e.description).collect();
+    Ok(run)
 }
 
 /// Turns parsed files into the run (pure; the unit tests drive it with inline snippets).
@@ -274,6 +287,7 @@ pub(crate) fn assemble(
         landmarks,
         robot_sightings,
         stats,
+        errata_fixed: Vec::new(),
     }
 }
 
@@ -399,7 +413,7 @@ mod tests {
             v_scale: 0.5,
             w_scale: 2.0,
             measurement_delay_s: 0.005,
-            range_distortion: [0.0, 0.0],
+            ..Calibration::default()
         };
         let run = assemble(1, &odo, &meas, &barcodes, map, None, &cal);
         let controls: Vec<(u64, Vector2<f64>)> = run

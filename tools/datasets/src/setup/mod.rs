@@ -14,7 +14,7 @@ use kalmap_ekf::motion::MotionModel;
 use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-pub use source::{DatasetRef, Loaded, SourceError};
+pub use source::{DatasetRef, Loaded, MrclamReading, SourceError};
 
 /// A dataset turned into estimator inputs plus what it is scored against.
 #[derive(Debug, Clone, Default)]
@@ -28,6 +28,8 @@ pub struct DatasetSpec {
     pub gps: Vec<(u64, Vector2<f64>)>,
     /// True landmark positions (MRCLAM `Landmark_Groundtruth.dat`).
     pub landmark_truth: Option<LandmarkMap>,
+    /// Known errata of the files corrected while reading them (MRCLAM Dataset1's).
+    pub errata_fixed: Vec<&'static str>,
 }
 
 /// How the filter starts.

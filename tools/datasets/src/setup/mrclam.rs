@@ -62,6 +62,8 @@ impl Default for MrclamConfig {
                 // Off: FITTED_RANGE_DISTORTION improves localization and the aligned maps
                 // but moves the slam maps' global rotation (README, MRCLAM section).
                 range_distortion: [0.0, 0.0],
+                // Dataset1's swapped subjects (data/README.md); `--as-published` reads it raw.
+                fix_known_errata: true,
             },
             initial_pose_sigma: [0.01, 0.01, 0.01],
             global_init_sigma: [0.3, 0.3, 0.1],
@@ -85,6 +87,7 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
         truth: run.ground_truth.clone(),
         gps: Vec::new(),
         landmark_truth: Some(run.landmarks.clone()),
+        errata_fixed: run.errata_fixed.clone(),
     };
     Ok(MrclamData { run, spec })
 }

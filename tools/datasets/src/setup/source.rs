@@ -42,20 +42,20 @@ impl DatasetRef {
 
     /// Reads the dataset with the documented defaults (the ones `kalmap eval` uses).
     pub fn load(&self) -> Result<Loaded, DatasetError> {
-        self.load_with_range_distortion(None)
+        self.load_with(MrclamReading::default())
     }
 
-    /// [`DatasetRef::load`], with MRCLAM's ranges corrected for `range_distortion` (see
-    /// [`crate::mrclam::Calibration::range_distortion`]) when given; Victoria Park ignores it.
-    pub fn load_with_range_distortion(
-        &self,
-        range_distortion: Option<[f64; 2]>,
-    ) -> Result<Loaded, DatasetError> {
+    /// [`DatasetRef::load`], with MRCLAM's files read as `reading` says; Victoria Park ignores
+    /// it.
+    pub fn load_with(&self, reading: MrclamReading) -> Result<Loaded, DatasetError> {
         Ok(match self {
             Self::Mrclam { dir, robot } => {
                 let mut config = MrclamConfig::default();
-                if let Some(d) = range_distortion {
+                if let Some(d) = reading.range_distortion {
                     config.calibration.range_distortion = d;
+                }
+                if reading.as_published {
+                    config.calibration.fix_known_errata = false;
                 }
                 let data = mrclam::load(dir, *robot, &config)?;
                 Loaded::Mrclam { data, config }
@@ -67,6 +67,18 @@ impl DatasetRef {
             }
         })
     }
+}
+
+/// What a caller changes in how MRCLAM's files are read (`--range-distortion`,
+/// `--as-published`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MrclamReading {
+    /// The cameras' range distortion to divide out instead of the default's (see
+    /// [`crate::mrclam::Calibration::range_distortion`]).
+    pub range_distortion: Option<[f64; 2]>,
+    /// The files exactly as published: no known erratum corrected (see
+    /// [`crate::mrclam::KNOWN_ERRATA`]).
+    pub as_published: bool,
 }
 
 /// A read dataset with its configuration.

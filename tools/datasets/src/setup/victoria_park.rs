@@ -81,6 +81,7 @@ pub fn load(dir: &Path, config: &VictoriaConfig) -> Result<VictoriaData, Dataset
             truth: None,
             gps: run.gps,
             landmark_truth: None,
+            errata_fixed: Vec::new(),
         },
     })
 }

@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
 use kalmap_datasets::mrclam::parse_range_distortion;
-use kalmap_datasets::setup::DatasetRef;
+use kalmap_datasets::setup::{DatasetRef, MrclamReading};
 use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
 
@@ -33,14 +33,19 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
     if range_distortion.is_some() && matches!(source, DatasetRef::VictoriaPark { .. }) {
         bail!("--range-distortion corrects MRCLAM's cameras; victoria-park has none");
     }
-    let mut loaded = source
-        .load_with_range_distortion(range_distortion)
-        .with_context(|| match &source {
-            DatasetRef::Mrclam { dir, robot } => {
-                format!("reading robot {robot} of {}", dir.display())
-            }
-            DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
-        })?;
+    if args.as_published && matches!(source, DatasetRef::VictoriaPark { .. }) {
+        bail!("--as-published reads MRCLAM's files; victoria-park is always read as published");
+    }
+    let reading = MrclamReading {
+        range_distortion,
+        as_published: args.as_published,
+    };
+    let mut loaded = source.load_with(reading).with_context(|| match &source {
+        DatasetRef::Mrclam { dir, robot } => {
+            format!("reading robot {robot} of {}", dir.display())
+        }
+        DatasetRef::VictoriaPark { dir } => format!("reading {}", dir.display()),
+    })?;
     if let Some(linearisation) = args.linearisation {
         loaded.set_linearisation(linearisation);
     }
@@ -131,6 +136,9 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
         "  NEES mean {:.3}  NIS mean {:.3}  used {} rejected {}  steps {}  {:.3} s",
         c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
     );
+    for erratum in &r.errata_fixed {
+        println!("  erratum corrected  {erratum} (--as-published: read as published)");
+    }
     println!(
         "  covariance {} ({} global updates)  linearisation {}  update iterations {}  \
          cauchy half-weight NIS {}",

@@ -25,8 +25,10 @@ struct RecordingReport {
 }
 
 pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
-    if args.range_distortion.is_some() {
-        bail!("--range-distortion: a recording's inputs are re-estimated as recorded");
+    if args.range_distortion.is_some() || args.as_published {
+        bail!(
+            "--range-distortion, --as-published: a recording's inputs are re-estimated as recorded"
+        );
     }
     let started = Instant::now();
     let run = mcap::read(file).with_context(|| format!("reading {}", file.display()))?;
