@@ -2,7 +2,7 @@
 //! maths says so (one linearisation point), different only at second order where sequential
 //! updates relinearise.
 
-use super::common::{Normals, circle_inputs, config, new_ekf, ring_landmarks};
+use super::common::{Normals, circle_inputs, config, new_ekf, new_ekf_with, ring_landmarks};
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
@@ -11,8 +11,13 @@ use nalgebra::{DMatrix, DVector, Vector2};
 
 /// A SLAM filter after 300 steps around the ring (40 landmarks, dense correlations).
 fn warm_filter() -> Ekf {
+    warm_filter_with(new_ekf())
+}
+
+/// [`warm_filter`] from `ekf`.
+fn warm_filter_with(ekf: Ekf) -> Ekf {
     let landmarks = ring_landmarks(40);
-    let mut estimator = Estimator::new(new_ekf());
+    let mut estimator = Estimator::new(ekf);
     for input in &circle_inputs(300, &landmarks, 6, 5) {
         estimator.process(input).expect("in order");
     }
@@ -44,19 +49,22 @@ fn scan(ekf: &Ekf, count: usize, scale: f64) -> Vec<Observation> {
 }
 
 /// Sequential textbook (Joseph-form) updates with every H and predicted measurement held at
-/// the prior mean: the linear model `z = h(x₀) + H (x − x₀)`.
+/// the prior mean: the linear model `z = h(x₀) + H (x − x₀)`; observation k's R scaled by
+/// `r_scales[k]`.
 fn dense_sequential_at_prior(
     ekf: &Ekf,
     observations: &[Observation],
+    r_scales: &[f64],
 ) -> (DVector<f64>, DMatrix<f64>) {
     let state = ekf.state();
     let (x0, mut p) = (state.mean().clone(), state.cov().to_dense());
     let mut x = x0.clone();
     let n = x.len();
     let r = config().measurement_cov();
-    let r = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
+    let r1 = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
     let pose0 = state.pose();
-    for o in observations {
+    for (o, scale) in observations.iter().zip(r_scales) {
+        let r = &r1 * *scale;
         let k = state.landmark_index(o.landmark_id).expect("mapped");
         let pred = ekf
             .config()
@@ -94,19 +102,53 @@ fn batch_equals_sequential_updates_at_one_linearisation_point() {
     let mut again = observations[0];
     again.z.range_m += 0.05;
     observations.push(again);
-    let (x_ref, p_ref) = dense_sequential_at_prior(&ekf, &observations);
+    let ones = vec![1.0; observations.len()];
+    let (x_ref, p_ref) = dense_sequential_at_prior(&ekf, &observations, &ones);
     let outcomes = ekf.update_batch(&observations);
     assert!(
         outcomes
             .iter()
             .all(|o| matches!(o, UpdateOutcome::Used { .. }))
     );
+    assert_close(&ekf, &x_ref, &p_ref);
+}
+
+fn assert_close(ekf: &Ekf, x_ref: &DVector<f64>, p_ref: &DMatrix<f64>) {
     let state = ekf.state();
-    let x_err = (state.mean() - &x_ref).norm() / x_ref.norm();
-    let p_err = (state.cov().to_dense() - &p_ref).norm() / p_ref.norm();
+    let x_err = (state.mean() - x_ref).norm() / x_ref.norm();
+    let p_err = (state.cov().to_dense() - p_ref).norm() / p_ref.norm();
     assert!(x_err < 1e-9, "mean differs: {x_err:e}");
     assert!(p_err < 1e-9, "covariance differs: {p_err:e}");
     assert!(state.min_eigenvalue() > 0.0);
+}
+
+#[test]
+fn a_batch_under_the_cauchy_loss_weighs_each_row_by_its_own_nis() {
+    // Each row's R scaled by 1 + NIS/c, its NIS on its own block of S at the prior.
+    let c = 1.0;
+    let cauchy = || {
+        warm_filter_with(new_ekf_with(kalmap_ekf::FilterConfig {
+            cauchy_half_weight_nis: c,
+            ..config()
+        }))
+    };
+    let (mut ekf, prior) = (cauchy(), cauchy());
+    let observations = scan(&ekf, 8, 2.0);
+    assert!(observations.len() >= 5, "enough landmarks in view");
+    let scales: Vec<f64> = ekf
+        .update_batch(&observations)
+        .iter()
+        .map(|o| match o {
+            UpdateOutcome::Used { nis } => 1.0 + nis / c,
+            other => panic!("not fused: {other:?}"),
+        })
+        .collect();
+    assert!(
+        scales.iter().any(|&s| s > 2.0),
+        "visible weights: {scales:?}"
+    );
+    let (x_ref, p_ref) = dense_sequential_at_prior(&prior, &observations, &scales);
+    assert_close(&ekf, &x_ref, &p_ref);
 }
 
 #[test]

@@ -56,8 +56,13 @@ pub fn noise() -> VelocityNoise {
 }
 
 pub fn new_ekf() -> Ekf {
+    new_ekf_with(config())
+}
+
+/// [`new_ekf`] with another filter configuration.
+pub fn new_ekf_with(config: FilterConfig) -> Ekf {
     Ekf::new(
-        config(),
+        config,
         Box::new(VelocityModel::new(noise())),
         Vector3::zeros(),
         Matrix3::from_diagonal_element(1e-4),

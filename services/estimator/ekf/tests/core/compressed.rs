@@ -1,12 +1,11 @@
 //! The compressed EKF against the dense one: the same estimate (to rounding) at every step,
 //! across global updates, landmark activations, new landmarks and removals.
 
-use super::common::{Normals, circle_inputs, new_ekf, noise, ring_landmarks};
+use super::common::{Normals, circle_inputs, new_ekf, new_ekf_with, ring_landmarks};
 use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
 use kalmap_ekf::filter::{Observation, UNKNOWN_ID};
-use kalmap_ekf::motion::VelocityModel;
 use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{Ekf, Estimator, Fate, FilterConfig, Input};
+use kalmap_ekf::{Estimator, Fate, FilterConfig, Input};
 
 /// Largest |a − b| over the largest |b|, so 1e-9 means agreement to nine digits of the scale.
 fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
@@ -51,13 +50,7 @@ fn small_caps() -> Estimator {
 
 /// [`pair`] with `config` (compressed: with small caps).
 fn pair_with(compressed: bool, config: FilterConfig) -> Estimator {
-    let e = pair(compressed);
-    let mut ekf = Ekf::new(
-        config,
-        Box::new(VelocityModel::new(noise())),
-        nalgebra::Vector3::zeros(),
-        e.ekf().state().pose_cov(),
-    );
+    let mut ekf = new_ekf_with(config);
     ekf.set_compressed(compressed);
     ekf.set_compressed_caps(13, 24);
     Estimator::new(ekf)
