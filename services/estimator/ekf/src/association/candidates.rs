@@ -57,7 +57,7 @@ impl Ekf {
                 let mut s = hr * p_rr * hr.transpose() + r;
                 match index {
                     Some(i) => {
-                        let p_rl = nalgebra::Matrix3x2::from_fn(|r, c| entry(r, i + c));
+                        let p_rl = self.cov_pose_landmark_block(i);
                         let p_ll = self.cov_diagonal_block(i);
                         let cross = hr * p_rl * hl.transpose();
                         s += cross + cross.transpose() + hl * p_ll * hl.transpose();

@@ -327,6 +327,15 @@ impl Ekf {
         self.pending.entry(&self.state.cov, r, c)
     }
 
+    /// `P[0..3][i..i + 2]`, the robot's rows against landmark index `i`, through any
+    /// held-back downdates.
+    pub(crate) fn cov_pose_landmark_block(&self, i: usize) -> nalgebra::Matrix3x2<f64> {
+        if self.compressed.is_on() {
+            return self.compressed.pose_landmark_block(&self.state.cov, i);
+        }
+        nalgebra::Matrix3x2::from_fn(|r, c| self.pending.entry(&self.state.cov, r, i + c))
+    }
+
     /// `P[i.., i..]` (2×2), through any held-back downdates.
     pub(crate) fn cov_diagonal_block(&self, i: usize) -> Matrix2<f64> {
         if self.compressed.is_on() {

@@ -218,6 +218,26 @@ impl Compressed {
         }
     }
 
+    /// `P[0..3][i..i + 2]` now, the robot's rows against landmark index `i`: for a landmark
+    /// in B one pass over the basis (six calls of [`Self::entry`] would make six), the same
+    /// sums in the same order.
+    pub fn pose_landmark_block(&self, cov: &SymmetricCov, i: usize) -> nalgebra::Matrix3x2<f64> {
+        if self.slot_of(i).is_some() {
+            return nalgebra::Matrix3x2::from_fn(|r, c| self.entry(cov, r, i + c));
+        }
+        let n0 = self.n0;
+        let mut block = nalgebra::Matrix3x2::zeros();
+        for c in 0..self.basis {
+            let (u0, u1) = (self.u[c * n0 + i], self.u[c * n0 + i + 1]);
+            for s in 0..POSE_DIM {
+                let phi = self.phi[(s, c)];
+                block[(s, 0)] += phi * u0;
+                block[(s, 1)] += phi * u1;
+            }
+        }
+        block
+    }
+
     /// The 2×2 block `P[i.., i..]` of a landmark now.
     pub fn diagonal_block(&self, cov: &SymmetricCov, i: usize) -> Matrix2<f64> {
         Matrix2::from_fn(|r, c| self.entry(cov, i + r, i + c))
