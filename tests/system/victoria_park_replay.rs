@@ -1,5 +1,5 @@
 //! Victoria Park through the launched group: the whole dataset (61 945 controls, id-less tree
-//! detections, slam with nn association, 517 landmarks at the end) replayed by `kalmap-robot`
+//! detections, slam with nn association, 512 landmarks at the end) replayed by `kalmap-robot`
 //! and `kalmap-sensor` at `--rate max` into the estimator and the logger, with the flags of
 //! `tools/launch/configs/victoria-park.toml`. Every recorded estimate equals the offline
 //! pipeline's (`kalmap eval --dataset victoria-park:…`, the same setup and inputs) bit for bit,

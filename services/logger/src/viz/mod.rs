@@ -13,7 +13,7 @@
 //! often: at most every [`VizConfig::scene_ns_per_landmark`] per landmark and
 //! [`VizConfig::path_ns_per_pose`] per pose. That bounds the landmarks and poses written per
 //! sim second, so the file grows linearly with the run rather than with the map's size or
-//! quadratically with the path's length (Victoria Park's 517 landmarks: a scene every 5 s).
+//! quadratically with the path's length (Victoria Park's 512 landmarks: a scene every 5 s).
 
 pub mod foxglove;
 pub mod scene;

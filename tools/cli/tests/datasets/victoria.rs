@@ -1,6 +1,7 @@
 //! Victoria Park tuning runs on the first minutes (ignored: prints GPS RMSE per configuration).
 
 use kalmap_cli::dataset::{self, victoria_park};
+use kalmap_ekf::Linearisation;
 use std::path::PathBuf;
 
 fn dir() -> PathBuf {
@@ -84,6 +85,10 @@ fn compressed_filter_equals_the_dense_one_on_victoria_park() {
         .zip(&b.records)
         .map(|(x, y)| (x.pose.fixed_rows::<2>(0) - y.pose.fixed_rows::<2>(0)).norm())
         .fold(0.0, f64::max);
+    eprintln!(
+        "first 400 s: {} global updates, poses within {worst_pose_m:.1e} m",
+        eb.global_updates()
+    );
     assert!(worst_pose_m < 1e-6, "pose {worst_pose_m:e} m");
     let (ma, mb) = (ea.current_map(), eb.current_map());
     assert!(ma.len() > 100);
@@ -105,4 +110,26 @@ fn compressed_filter_equals_the_dense_one_on_victoria_park() {
     );
     let relative = (&pa - &pb).abs().max() / pa.abs().max();
     assert!(relative < 1e-6, "P {relative:e}");
+}
+
+/// The whole run: the defaults (first-estimate Jacobians) against the plain EKF's Jacobians.
+#[test]
+fn first_estimate_jacobians_halve_the_gps_error_on_victoria_park() {
+    // Measured: gps_rmse_m 8.03 m (512 landmarks) with the defaults, 15.93 m (517) with the
+    // plain EKF, whose spurious heading information turns the map as it grows.
+    let gps_rmse = |config: &victoria_park::VictoriaConfig| {
+        let data = victoria_park::load(&dir(), config).expect("reads");
+        let run = dataset::run(&data.spec, victoria_park::setup(&data, config)).expect("runs");
+        dataset::report::score(&data.spec, &run)
+            .gps_rmse_m
+            .expect("GPS to score against")
+    };
+    let defaults = victoria_park::VictoriaConfig::default();
+    assert_eq!(defaults.filter.linearisation, Linearisation::FirstEstimates);
+    let mut plain = defaults;
+    plain.filter.linearisation = Linearisation::Current;
+    let (fej, plain) = (gps_rmse(&defaults), gps_rmse(&plain));
+    eprintln!("gps_rmse_m: first estimates {fej:.2}, plain {plain:.2}");
+    assert!(fej < 10.0, "{fej}");
+    assert!(plain > 1.5 * fej, "plain {plain} against {fej}");
 }

@@ -10,7 +10,7 @@ use crate::DatasetError;
 use crate::victoria_park::{RangeLimits, read};
 use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
 use kalmap_ekf::motion::{AckermannModel, AckermannNoise};
-use kalmap_ekf::{FilterConfig, Mode};
+use kalmap_ekf::{FilterConfig, Linearisation, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use std::path::Path;
 
@@ -40,6 +40,9 @@ impl Default for VictoriaConfig {
                 range_sigma_m: 0.5,
                 bearing_sigma_rad: 0.02,
                 gate_probability: 0.999,
+                // First-estimate Jacobians: the plain EKF's spurious heading information rotates
+                // the map as it grows (gps_rmse_m 15.9 m against 8.0; README).
+                linearisation: Linearisation::FirstEstimates,
                 ..FilterConfig::default()
             },
             noise: AckermannNoise {
