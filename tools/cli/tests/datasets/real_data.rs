@@ -203,8 +203,9 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
     // Dataset1's erratum is corrected by the reader: as published, 11 and 17 sit in each
     // other's place and robot 1 rejects 70 % of its sightings whatever the start. Whole-run
     // figures are printed: a filter that is right at the start can still get lost later (it
-    // does not re-localize): Dataset9 robot 4 loses track after fast turns ~100 s in and finds
-    // it again ~700 s later (872 of 3633 sightings rejected).
+    // does not re-localize). With the plain EKF, Dataset9 robot 4 lost track after fast turns
+    // ~100 s in and found it again ~700 s later (872 of 3633 sightings rejected); with the
+    // iterated updates and the Cauchy loss it keeps it (40 of 3633).
     const CHECKED_S: u64 = 60;
     let config = MrclamConfig::default();
     for n in [1, 9] {
