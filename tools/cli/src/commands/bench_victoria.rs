@@ -76,12 +76,7 @@ pub fn victoria_park(args: VictoriaBenchArgs) -> Result<()> {
     let [Some(d), Some(c)] = last else {
         unreachable!("at least one run of each")
     };
-    let max_pose_difference_m = d
-        .records
-        .iter()
-        .zip(&c.records)
-        .map(|(a, b)| (a.pose.fixed_rows::<2>(0) - b.pose.fixed_rows::<2>(0)).norm())
-        .fold(0.0, f64::max);
+    let max_pose_difference_m = d.largest_position_difference_m(&c);
     let (dm, cm) = (
         d.estimator.ekf().current_map(),
         c.estimator.ekf().current_map(),

@@ -47,6 +47,16 @@ impl DatasetRun {
         }
         out
     }
+
+    /// The largest distance between this run's positions and `other`'s, record by record (two
+    /// runs of one dataset: the same records).
+    pub fn largest_position_difference_m(&self, other: &DatasetRun) -> f64 {
+        self.records
+            .iter()
+            .zip(&other.records)
+            .map(|(a, b)| (a.pose.fixed_rows::<2>(0) - b.pose.fixed_rows::<2>(0)).norm())
+            .fold(0.0, f64::max)
+    }
 }
 
 /// Runs every input through the estimator, recording the estimate at the record stamps.

@@ -109,7 +109,7 @@ fn dataset1s_erratum_is_corrected_and_reported_and_as_published_reads_it_raw() {
     // Nothing is changed in the other copies.
     for n in [6, 9] {
         let data = mrclam::load(&mrclam_dir(n), 1, &fixed).expect("reads");
-        assert!(data.run.errata_fixed.is_empty(), "Dataset{n}");
+        assert!(data.spec.errata_fixed.is_empty(), "Dataset{n}");
     }
 }
 

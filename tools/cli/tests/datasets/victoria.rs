@@ -79,12 +79,7 @@ fn compressed_filter_equals_the_dense_one_on_victoria_park() {
         "tentative landmarks removed in intervals"
     );
     assert_eq!(a.records.len(), b.records.len());
-    let worst_pose_m = a
-        .records
-        .iter()
-        .zip(&b.records)
-        .map(|(x, y)| (x.pose.fixed_rows::<2>(0) - y.pose.fixed_rows::<2>(0)).norm())
-        .fold(0.0, f64::max);
+    let worst_pose_m = a.largest_position_difference_m(&b);
     eprintln!(
         "first 400 s: {} global updates, poses within {worst_pose_m:.1e} m",
         eb.global_updates()

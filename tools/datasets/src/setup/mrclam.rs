@@ -87,7 +87,7 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
         truth: run.ground_truth.clone(),
         gps: Vec::new(),
         landmark_truth: Some(run.landmarks.clone()),
-        errata_fixed: run.errata_fixed.clone(),
+        errata_fixed: std::mem::take(&mut run.errata_fixed),
     };
     Ok(MrclamData { run, spec })
 }

@@ -60,20 +60,24 @@ impl Ekf {
         x0.fixed_rows_mut::<3>(0).copy_from(&self.state.pose());
         // The robot's and the landmark's rows of P now, through a compressed interval or
         // held-back downdates (neither needs settling for this).
-        let rows: [usize; 5] = match target {
+        // A fixed map landmark has no rows (its error is in R).
+        let (rows, in_state) = match target {
             Target::State(k) => {
                 x0.fixed_rows_mut::<2>(3)
                     .copy_from(&self.state.mean.fixed_rows::<2>(k));
-                [0, 1, 2, k, k + 1]
+                ([0, 1, 2, k, k + 1], 5)
             }
             Target::Fixed(position, _) => {
                 x0.fixed_rows_mut::<2>(3).copy_from(&position);
-                [0, 1, 2, usize::MAX, usize::MAX]
+                ([0, 1, 2, 0, 0], 3)
             }
         };
-        let p0 = Matrix5::from_fn(|r, c| match (rows[r], rows[c]) {
-            (usize::MAX, _) | (_, usize::MAX) => 0.0,
-            (i, j) => self.cov_entry(i, j),
+        let p0 = Matrix5::from_fn(|r, c| {
+            if r < in_state && c < in_state {
+                self.cov_entry(rows[r], rows[c])
+            } else {
+                0.0
+            }
         });
         let mut xi = x0;
         let mut prior_nis = f64::NAN;
