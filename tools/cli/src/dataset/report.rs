@@ -7,6 +7,7 @@ use kalmap_datasets::interp::PoseTrack;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::{LandmarkMap, Mode};
 use nalgebra::Vector3;
+use std::collections::BTreeMap;
 
 /// The JSON report of a dataset run: every key of the simulator's [`EvalReport`] (position and
 /// heading figures are `null` without robot ground truth) plus the dataset keys.
@@ -33,6 +34,9 @@ pub struct DatasetReport {
     pub cauchy_half_weight_nis: f64,
     /// Known errata of the files the reader corrected (`--as-published`: none).
     pub errata_fixed: Vec<String>,
+    /// What the reader read, dropped and repaired (MRCLAM: rows, sightings, barcodes it does
+    /// not know; Victoria Park: detections); empty for a recording.
+    pub reader: BTreeMap<String, usize>,
 }
 
 /// Root mean square; `None` for no values.
@@ -144,5 +148,10 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         update_iterations: ekf.config().update_iterations,
         cauchy_half_weight_nis: ekf.config().cauchy_half_weight_nis,
         errata_fixed: spec.errata_fixed.iter().map(|e| e.to_string()).collect(),
+        reader: spec
+            .read_counts
+            .iter()
+            .map(|&(name, n)| (name.to_string(), n))
+            .collect(),
     }
 }

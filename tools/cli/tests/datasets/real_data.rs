@@ -341,6 +341,39 @@ fn localization_from_a_global_fix_anywhere_in_the_run_converges_within_a_minute(
 }
 
 #[test]
+fn eval_reports_what_the_reader_read_and_dropped() {
+    // The `reader` key holds the reader's counts: a user sees the barcodes it did not know.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
+        .args([
+            "eval",
+            "--mode",
+            "localization",
+            "--robot",
+            "1",
+            "--json",
+            "--dataset",
+        ])
+        .arg(format!("mrclam:{}", mrclam_dir(6).display()))
+        .output()
+        .expect("run kalmap eval");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let stats = read_robot(&mrclam_dir(6), 1, &MrclamConfig::default().calibration)
+        .expect("reads")
+        .stats;
+    let reader = report["reader"].as_object().expect("reader");
+    assert_eq!(reader.len(), stats.counts().len());
+    for (name, n) in stats.counts() {
+        assert_eq!(reader[name].as_u64(), Some(n as u64), "{name}");
+    }
+    assert!(stats.unknown_barcodes > 0, "{stats:?}");
+}
+
+#[test]
 fn as_published_is_an_mrclam_flag_of_eval_and_reaches_the_json() {
     let eval = |args: &[&str]| {
         std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))

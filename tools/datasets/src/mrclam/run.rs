@@ -109,6 +109,26 @@ pub struct ReadStats {
     pub ground_truth_rows: usize,
 }
 
+impl ReadStats {
+    /// By name, for reports (`kalmap eval`'s `reader`).
+    pub fn counts(&self) -> Vec<(&'static str, usize)> {
+        vec![
+            ("odometry_rows", self.odometry_rows),
+            ("odometry_distinct_stamps", self.odometry_distinct_stamps),
+            ("odometry_repeated_stamps", self.odometry_repeated_stamps),
+            (
+                "odometry_out_of_order_dropped",
+                self.odometry_out_of_order_dropped,
+            ),
+            ("measurement_rows", self.measurement_rows),
+            ("landmark_sightings", self.landmark_sightings),
+            ("robot_sightings", self.robot_sightings),
+            ("unknown_barcodes_dropped", self.unknown_barcodes),
+            ("ground_truth_rows", self.ground_truth_rows),
+        ]
+    }
+}
+
 /// One robot's run.
 #[derive(Debug, Clone)]
 pub struct MrclamRun {

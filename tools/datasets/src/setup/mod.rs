@@ -30,6 +30,9 @@ pub struct DatasetSpec {
     pub landmark_truth: Option<LandmarkMap>,
     /// Known errata of the files corrected while reading them (MRCLAM Dataset1's).
     pub errata_fixed: Vec<&'static str>,
+    /// What the reader read, dropped and repaired, by name (MRCLAM's barcodes it does not
+    /// know, repeated stamps; Victoria Park's detections out of range).
+    pub read_counts: Vec<(&'static str, usize)>,
 }
 
 /// How the filter starts.

@@ -88,6 +88,7 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
         gps: Vec::new(),
         landmark_truth: Some(run.landmarks.clone()),
         errata_fixed: std::mem::take(&mut run.errata_fixed),
+        read_counts: run.stats.counts(),
     };
     Ok(MrclamData { run, spec })
 }

@@ -85,6 +85,13 @@ pub fn load(dir: &Path, config: &VictoriaConfig) -> Result<VictoriaData, Dataset
             gps: run.gps,
             landmark_truth: None,
             errata_fixed: Vec::new(),
+            read_counts: vec![
+                ("detections", run.detections),
+                (
+                    "detections_out_of_range_dropped",
+                    run.detections_out_of_range,
+                ),
+            ],
         },
     })
 }

@@ -136,6 +136,10 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
         "  NEES mean {:.3}  NIS mean {:.3}  used {} rejected {}  steps {}  {:.3} s",
         c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
     );
+    if !r.reader.is_empty() {
+        let counts: Vec<String> = r.reader.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        println!("  read               {}", counts.join(", "));
+    }
     for erratum in &r.errata_fixed {
         println!("  erratum corrected  {erratum} (--as-published: read as published)");
     }
