@@ -196,6 +196,32 @@ fn localization_from_global_initialisation_meets_the_targets_on_every_dataset6_r
 }
 
 #[test]
+fn ground_truth_that_starts_late_starts_the_run_there() {
+    // Dataset6 robot 1 with its first 30 s of ground truth cut: the run starts at the first
+    // ground truth left, from the pose there, instead of at the origin of the world frame.
+    // Measured: slam position RMSE 0.275 m (0.432 m from the log's start).
+    let config = MrclamConfig::default();
+    let mut data = mrclam::load(&mrclam_dir(6), 1, &config).expect("reads");
+    let first_input_ns = data.spec.inputs[0].stamp_ns();
+    let cut_ns = first_input_ns + 30_000_000_000;
+    let truth = data.spec.truth.take().expect("Dataset6 has ground truth");
+    let late = kalmap_datasets::interp::PoseTrack::new(
+        truth.samples().filter(|&(t, _)| t >= cut_ns).collect(),
+    );
+    let late_start_ns = late.span_ns().expect("samples").0;
+    data.spec.truth = Some(late.clone());
+    let setup = mrclam::setup(&data, &config, Mode::Slam, None, None);
+    assert_eq!(setup.start_stamp_ns, late_start_ns);
+    assert_eq!(Some(setup.initial_pose), late.at(late_start_ns));
+    let run = dataset::run(&data.spec, setup).expect("runs");
+    assert!(run.records[0].stamp_ns >= late_start_ns);
+    let report = dataset::report::score(&data.spec, &run);
+    let rmse = report.core.position_rmse_m;
+    println!("late ground truth: slam position RMSE {rmse:.3} m");
+    assert!(rmse < 0.6, "{rmse}");
+}
+
+#[test]
 fn localization_without_ground_truth_starts_from_the_first_sightings() {
     // Datasets 1 and 9: the start is found from the map; the first minute from there keeps
     // almost every sighting inside the gate (a wrong start would reject most of them; the fix

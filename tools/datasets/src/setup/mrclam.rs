@@ -93,8 +93,8 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
     Ok(MrclamData { run, spec })
 }
 
-/// The setup of a run in `mode`: the initial pose from ground truth at the first input (the
-/// world origin without ground truth); localization uses the dataset's landmark map unless
+/// The setup of a run in `mode`: the initial pose from ground truth at the first input (at
+/// the first ground truth if that starts later; the world origin without ground truth); localization uses the dataset's landmark map unless
 /// `map` is given; prior-slam uses `prior` (default: the dataset's landmark truth).
 pub fn setup(
     data: &MrclamData,
@@ -104,10 +104,18 @@ pub fn setup(
     prior: Option<LandmarkMap>,
 ) -> RunSetup {
     let mut start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
-    let truth_start = data.spec.truth.as_ref().and_then(|t| t.at(start_stamp_ns));
+    // Ground truth that starts after the log does: the run starts where it starts (the inputs
+    // before are skipped, as for a late joiner), not at the origin of its frame.
+    let truth_start = data.spec.truth.as_ref().and_then(|t| {
+        let at = start_stamp_ns.max(t.span_ns()?.0);
+        t.at(at).map(|pose| (at, pose))
+    });
     let mut s = config.initial_pose_sigma;
     let initial_pose = match truth_start {
-        Some(pose) => pose,
+        Some((at, pose)) => {
+            start_stamp_ns = at;
+            pose
+        }
         // No ground truth: slam starts at the origin (the frame is the start pose);
         // localization finds its pose from the first sightings of the known map, and starts
         // at the first of them.
