@@ -37,18 +37,18 @@ pub(super) fn same_pose(e: &mcap::RecordedPose, r: &dataset::PoseRecord) -> bool
         && e.pose_cov.map(f64::to_bits).as_slice() == cov.as_slice()
 }
 
-/// The dataset's slam run offline: its start stamp, `kalmap eval`'s run (the estimate at every
-/// record stamp), and the same run with the estimate taken wherever the group publishes one.
+/// The dataset's slam run offline: `kalmap eval`'s run (the estimate at every record stamp),
+/// and the same run with the estimate taken wherever the group publishes one.
 pub(super) fn offline_slam_runs(
     loaded: &kalmap_datasets::setup::Loaded,
-) -> (u64, dataset::DatasetRun, dataset::DatasetRun) {
+) -> (dataset::DatasetRun, dataset::DatasetRun) {
     let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
     let start_ns = setup().start_stamp_ns;
     let eval = dataset::run(loaded.spec(), setup()).expect("eval");
     let mut at_estimates = loaded.spec().clone();
     at_estimates.record_stamps_ns = estimate_stamps(loaded.spec(), start_ns);
     let offline = dataset::run(&at_estimates, setup()).expect("offline");
-    (start_ns, eval, offline)
+    (eval, offline)
 }
 
 /// A replayed recording against the offline runs: every control and scan recorded with
@@ -57,13 +57,14 @@ pub(super) fn offline_slam_runs(
 pub(super) fn assert_recording_equals_offline(
     run: &mcap::RecordedRun,
     spec: &dataset::DatasetSpec,
-    start_ns: u64,
     offline: &dataset::DatasetRun,
     eval: &dataset::DatasetRun,
 ) {
+    // The robot sends every control; the estimator uses those from the run's start on.
+    let first_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());
     assert_eq!(
         run.odometry.len(),
-        controls(spec, start_ns).len(),
+        controls(spec, first_ns).len(),
         "every control"
     );
     assert!(
@@ -180,7 +181,7 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
             ..Default::default()
         })
         .expect("Dataset6 reads");
-    let (start_ns, eval, offline) = offline_slam_runs(&loaded);
+    let (eval, offline) = offline_slam_runs(&loaded);
     let robot_arg = robot.to_string();
     let meta = format!("robot={robot}");
     let mut sensor = vec!["--dataset", &spec, "--robot", &robot_arg];
@@ -216,7 +217,7 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
     let (recording, _) = replay_through_group(&domain, &flags, offline.records.len() as u64);
 
     let run = mcap::read(&recording).expect("the recording reads");
-    assert_recording_equals_offline(&run, loaded.spec(), start_ns, &offline, &eval);
+    assert_recording_equals_offline(&run, loaded.spec(), &offline, &eval);
     assert_reestimates_bit_for_bit(&run);
     eprintln!(
         "{} estimates, {} eval records, all bit for bit",

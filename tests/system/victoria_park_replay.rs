@@ -105,7 +105,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         .expect("a victoria-park spec")
         .load()
         .expect("Victoria Park reads");
-    let (start_ns, eval, offline) = offline_slam_runs(&loaded);
+    let (eval, offline) = offline_slam_runs(&loaded);
 
     // As in the launch config: nn (the dataset's association), the full state rarely (8.6 MB
     // at the end), a stall timeout of seconds so a starved sensor is waited for.
@@ -141,7 +141,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
 
     let mut maps = RecordedMaps::default();
     let run = mcap::read_visiting(&recording, |m| maps.see(m)).expect("the recording reads");
-    assert_recording_equals_offline(&run, loaded.spec(), start_ns, &offline, &eval);
+    assert_recording_equals_offline(&run, loaded.spec(), &offline, &eval);
 
     // The map: restored in every estimate, and the last one is eval's final map.
     assert_eq!(maps.partial, 0, "estimates without all of their landmarks");

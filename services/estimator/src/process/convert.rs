@@ -139,11 +139,14 @@ pub fn validate_scan(
     })
 }
 
-fn reorder_reason(reason: DropReason) -> Rejection {
+/// The rejection an input the reorder buffer dropped counts as (`None`: before the run's
+/// start, which is not an error).
+fn reorder_reason(reason: DropReason) -> Option<Rejection> {
     match reason {
-        DropReason::TooLate => Rejection::StampTooOld,
-        DropReason::DuplicateSeq => Rejection::DuplicateSeq,
-        DropReason::StampJump => Rejection::StampJump,
+        DropReason::TooLate => Some(Rejection::StampTooOld),
+        DropReason::DuplicateSeq => Some(Rejection::DuplicateSeq),
+        DropReason::StampJump => Some(Rejection::StampJump),
+        DropReason::BeforeStart => None,
     }
 }
 
@@ -161,9 +164,11 @@ pub fn queue_odometry(core: &mut Core, odometry: &Odometry, now: Instant) -> boo
     match core.reorder.push(Stream::Odometry, seq, input, now) {
         Ok(()) => true,
         Err(reason) => {
-            let detail = format!("stamp {} ns", odometry.stamp_ns);
-            core.rejections
-                .refuse_message(reorder_reason(reason), "odometry", seq, &detail);
+            if let Some(rejection) = reorder_reason(reason) {
+                let detail = format!("stamp {} ns", odometry.stamp_ns);
+                core.rejections
+                    .refuse_message(rejection, "odometry", seq, &detail);
+            }
             false
         }
     }
@@ -197,9 +202,11 @@ pub fn queue_scan(core: &mut Core, scan: &Scan, now: Instant) -> bool {
             true
         }
         Err(reason) => {
-            let detail = format!("stamp {} ns", scan.stamp_ns);
-            core.rejections
-                .refuse_message(reorder_reason(reason), "scan", scan.seq, &detail);
+            if let Some(rejection) = reorder_reason(reason) {
+                let detail = format!("stamp {} ns", scan.stamp_ns);
+                core.rejections
+                    .refuse_message(rejection, "scan", scan.seq, &detail);
+            }
             false
         }
     }

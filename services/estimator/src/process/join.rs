@@ -28,6 +28,12 @@ pub fn initialise(
         return Ok(());
     };
     if first <= core.source.fresh_until_ns() {
+        // A dataset run starts where its setup says (when the first command takes effect, or
+        // at a global fix): what came before is not part of it, as in `kalmap eval`.
+        if let Some(start_ns) = core.estimator.last_stamp_ns() {
+            let dropped = core.reorder.start_at(start_ns);
+            tracing::info!(start_ns, dropped, "the run starts at its setup's start");
+        }
         core.initialised = true;
         return Ok(());
     }

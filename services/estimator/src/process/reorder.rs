@@ -31,6 +31,8 @@ pub enum DropReason {
     DuplicateSeq,
     /// Too far after the newest stamp accepted so far, not (yet) confirmed.
     StampJump,
+    /// Before the run's start ([`ReorderBuffer::start_at`]): not part of the run, not an error.
+    BeforeStart,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -51,8 +53,11 @@ pub struct ReorderBuffer {
     /// The stamp of the last input refused as a jump: an input within `max_jump` after it
     /// confirms the new time.
     jump_candidate: Option<u64>,
+    /// Inputs stamped before this are not part of the run.
+    run_start_ns: Option<u64>,
     pub dropped_too_late: u64,
     pub dropped_duplicate: u64,
+    pub dropped_before_start: u64,
 }
 
 impl ReorderBuffer {
@@ -60,6 +65,7 @@ impl ReorderBuffer {
         Self {
             max_jump_ns: u64::try_from(max_jump.as_nanos()).unwrap_or(u64::MAX),
             jump_candidate: None,
+            run_start_ns: None,
             pending: BTreeMap::new(),
             marks: [StreamMark::default(); 2],
             released_ns: None,
@@ -67,6 +73,7 @@ impl ReorderBuffer {
             stall_timeout,
             dropped_too_late: 0,
             dropped_duplicate: 0,
+            dropped_before_start: 0,
         }
     }
 
@@ -110,8 +117,24 @@ impl ReorderBuffer {
             mark.stamp_ns = Some(stamp);
             mark.advanced_at = Some(now);
         }
+        if self.run_start_ns.is_some_and(|start| stamp < start) {
+            self.dropped_before_start += 1;
+            return Err(DropReason::BeforeStart);
+        }
         self.pending.insert((stamp, stream, seq), input);
         Ok(())
+    }
+
+    /// The run starts at `stamp_ns` (a dataset run's setup, as in `kalmap eval`): inputs
+    /// before it, queued or still to come, are dropped and counted without being refused.
+    /// Returns how many queued ones were dropped.
+    pub fn start_at(&mut self, stamp_ns: u64) -> usize {
+        self.run_start_ns = Some(stamp_ns);
+        let keep = self.pending.split_off(&(stamp_ns, Stream::Odometry, 0));
+        let dropped = self.pending.len();
+        self.pending = keep;
+        self.dropped_before_start += dropped as u64;
+        dropped
     }
 
     /// A stream holds the others back unless it has stalled: it reported and has not advanced
@@ -226,6 +249,35 @@ mod tests {
         b.push(Stream::Scan, 1, scan(20), now).expect("queued");
         assert_eq!(b.pop_ready(now), Some((1, control(20))));
         assert_eq!(b.pop_ready(now), Some((1, scan(20))));
+    }
+
+    #[test]
+    fn inputs_before_the_run_start_are_dropped_queued_or_late_and_not_refused() {
+        let now = Instant::now();
+        let mut b = ReorderBuffer::new(Duration::from_secs(1), Duration::from_secs(60));
+        b.push(Stream::Odometry, 0, control(10), now)
+            .expect("queued");
+        assert_eq!(b.start_at(25), 1);
+        assert_eq!(
+            b.push(Stream::Odometry, 1, control(20), now),
+            Err(DropReason::BeforeStart)
+        );
+        b.push(Stream::Odometry, 2, control(25), now)
+            .expect("at the start");
+        assert_eq!(
+            b.push(Stream::Scan, 0, scan(22), now),
+            Err(DropReason::BeforeStart)
+        );
+        b.push(Stream::Scan, 1, scan(30), now).expect("queued");
+        assert_eq!(b.pop_ready(now), Some((2, control(25))));
+        assert_eq!(
+            (
+                b.dropped_before_start,
+                b.dropped_too_late,
+                b.dropped_duplicate
+            ),
+            (3, 0, 0)
+        );
     }
 
     #[test]

@@ -11,6 +11,7 @@ use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::PortFactory;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{controls, estimate_stamps};
+use kalmap_ekf::Mode;
 use kalmap_protocol::services;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -117,8 +118,10 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
         .load()
         .with_context(|| format!("reading {spec}"))?;
     let data = loaded.spec();
-    let start_ns = data.inputs.first().map_or(0, |i| i.stamp_ns());
-    let controls = controls(data, start_ns);
+    // The robot sends every control; the estimator publishes from the run's start on.
+    let first_ns = data.inputs.first().map_or(0, |i| i.stamp_ns());
+    let start_ns = loaded.setup(Mode::Slam, None, None)?.start_stamp_ns;
+    let controls = controls(data, first_ns);
     let last_control_ns = controls.last().map_or(start_ns, |c| c.stamp_ns);
     let estimate_stamps = estimate_stamps(data, start_ns);
     let expected_estimates = estimate_stamps.len() as u64;
@@ -132,7 +135,7 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
     let expected_truth = data
         .record_stamps_ns
         .iter()
-        .filter(|s| **s >= start_ns && data.truth.as_ref().is_some_and(|t| t.at(**s).is_some()))
+        .filter(|s| **s >= first_ns && data.truth.as_ref().is_some_and(|t| t.at(**s).is_some()))
         .count() as u64;
 
     let domain = format!("benchrp{}", std::process::id());

@@ -234,8 +234,14 @@ pub fn reestimate(
         source.set_covariance(form);
     }
     let mut estimator = source.initial(mode, association)?;
+    // What the robot sent before the run's start (a dataset run starts when the first command
+    // takes effect) the estimator dropped unseen, clock scans included.
+    let start_ns = estimator.last_stamp_ns().unwrap_or(0);
     let mut out = Vec::with_capacity(run.estimates.len());
-    for input in inputs(run, association) {
+    for input in inputs(run, association)
+        .into_iter()
+        .filter(|i| i.stamp_ns() >= start_ns)
+    {
         let clock_only =
             matches!(&input, Input::Scan { observations, .. } if observations.is_empty());
         if !clock_only && estimator.process(&input).is_err() {

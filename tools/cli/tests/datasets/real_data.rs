@@ -128,12 +128,10 @@ const SLAM_POSITION_TARGET_M: [f64; 5] = [0.458, 0.587, 0.321, 0.648, 0.635];
 const SLAM_LANDMARK_TARGET_M: [f64; 5] = [0.288, 0.272, 0.263, 0.543, 0.788];
 
 #[test]
-fn dataset6_slam_meets_the_smoother_targets_but_robot_2s_map() {
-    // Measured with the defaults: position 0.432 0.351 0.162 0.524 0.439 m, landmarks 0.148
-    // 0.446 0.192 0.480 0.750 m (the plain EKF: landmarks 0.188 0.839 0.227 0.655 1.045 m).
-    // Robot 2 misses its landmark target (≤ 0.272 m): its map has the right shape but is
-    // rotated by the 6° of heading error it has at its first sightings (its recording starts
-    // while it is already turning, README), which nothing observes afterwards.
+fn dataset6_slam_meets_the_smoother_targets() {
+    // Measured with the defaults: position 0.417 0.269 0.161 0.525 0.447 m, landmarks 0.142
+    // 0.224 0.191 0.480 0.770 m (the plain EKF: landmarks 0.178 0.608 0.226 0.656 1.062 m).
+    // Robot 5's margin is thin (0.770 against 0.788).
     let config = MrclamConfig::default();
     for robot in 1..=5u32 {
         let r = run_mrclam(6, robot, Mode::Slam, &config, None);
@@ -148,15 +146,43 @@ fn dataset6_slam_meets_the_smoother_targets_but_robot_2s_map() {
             r.core.position_rmse_m <= SLAM_POSITION_TARGET_M[i],
             "robot {robot}"
         );
-        if robot == 2 {
-            assert!(aligned < 0.1, "robot 2's map shape: {aligned}");
-        } else {
-            assert!(
-                landmarks <= SLAM_LANDMARK_TARGET_M[i],
-                "robot {robot}: {landmarks}"
-            );
-        }
+        assert!(
+            landmarks <= SLAM_LANDMARK_TARGET_M[i],
+            "robot {robot}: {landmarks}"
+        );
     }
+}
+
+#[test]
+fn the_run_starts_when_the_first_command_takes_effect() {
+    // Dataset6 robot 2 is already turning at its first record (ground truth −0.29 rad/s),
+    // answering commands from before the log. Started at the first record instead, the filter
+    // holds it still for the 0.2 s response delay and its map ends rotated by that heading
+    // error: measured 0.446 m landmark RMSE against 0.224 m (same shape: aligned 0.051 m).
+    let config = MrclamConfig::default();
+    let data = mrclam::load(&mrclam_dir(6), 2, &config).expect("reads");
+    let first_ns = data.spec.inputs[0].stamp_ns();
+    let setup = mrclam::setup(&data, &config, Mode::Slam, None, None);
+    assert_eq!(setup.start_stamp_ns, first_ns + 200_000_000);
+    let truth = data.spec.truth.as_ref().expect("Dataset6 has ground truth");
+    assert_eq!(Some(setup.initial_pose), truth.at(setup.start_stamp_ns));
+    let landmarks = |setup| {
+        let run = dataset::run(&data.spec, setup).expect("runs");
+        let r = dataset::report::score(&data.spec, &run);
+        r.core.landmark_rmse_m.expect("slam maps landmarks")
+    };
+    let from_effect = landmarks(setup);
+    let mut early = mrclam::setup(&data, &config, Mode::Slam, None, None);
+    early.start_stamp_ns = first_ns;
+    early.initial_pose = truth.at(first_ns).expect("truth at the first record");
+    let from_first_record = landmarks(early);
+    eprintln!(
+        "robot 2 landmarks: {from_effect:.3} m, started at the first record {from_first_record:.3} m"
+    );
+    assert!(
+        from_first_record > 1.5 * from_effect,
+        "{from_first_record} vs {from_effect}"
+    );
 }
 
 /// The localization targets (1.1× the online smoother's RMSE), robots 1–5.
@@ -273,8 +299,8 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
 
 #[test]
 fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
-    // Measured: slam pose NEES (3 dof) 5.1 26.5 3.3 13.3 38.5 plain, 5.3 9.1 2.5 9.5 5.8 with
-    // FEJ, 5.1 5.2 2.5 9.3 6.2 with the OC-EKF: the plain EKF's over-confidence on robots 2, 4
+    // Measured: slam pose NEES (3 dof) 5.1 15.8 3.3 13.3 39.4 plain, 5.3 8.9 2.5 9.5 5.6 with
+    // FEJ, 5.1 4.7 2.5 9.3 5.9 with the OC-EKF: the plain EKF's over-confidence on robots 2, 4
     // and 5 is mostly gone. Single updates: iterated ones take their observation Jacobians at
     // the iterates, which leaves only FEJ's propagation.
     let plain = plain_ekf();

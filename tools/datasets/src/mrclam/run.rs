@@ -61,6 +61,11 @@ pub fn parse_range_distortion(text: &str) -> Result<[f64; 2], BadRangeDistortion
 }
 
 impl Calibration {
+    /// [`Calibration::control_delay_s`] in whole nanoseconds (0 for a negative delay).
+    pub fn control_delay_ns(&self) -> u64 {
+        (self.control_delay_s * 1e9).round().max(0.0) as u64
+    }
+
     /// The range a sighting reported as `range_m` at `bearing_rad` stands for. A factor far
     /// from 1 (a bearing outside any camera's view) leaves the range as reported.
     pub fn corrected_range(&self, range_m: f64, bearing_rad: f64) -> f64 {
@@ -226,7 +231,7 @@ pub(crate) fn assemble(
     // Controls: command i takes effect at t_i + delay; at every odometry stamp a control carries
     // the command in force then, so the state is available at each odometry stamp.
     let mut controls: Vec<(u64, Vector2<f64>)> = Vec::with_capacity(2 * commands.len());
-    let delay_ns = (cal.control_delay_s * 1e9).round().max(0.0) as u64;
+    let delay_ns = cal.control_delay_ns();
     let mut k = 0; // commands[..k] have taken effect
     for &(stamp, _) in &commands {
         while k < commands.len() && commands[k].0 + delay_ns <= stamp {

@@ -93,8 +93,9 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
     Ok(MrclamData { run, spec })
 }
 
-/// The setup of a run in `mode`: the initial pose from ground truth at the first input (at
-/// the first ground truth if that starts later; the world origin without ground truth); localization uses the dataset's landmark map unless
+/// The setup of a run in `mode`: it starts when the first command takes effect (the control
+/// delay after the first input), from ground truth there (at the first ground truth if that
+/// starts later; the world origin without ground truth); localization uses the dataset's landmark map unless
 /// `map` is given; prior-slam uses `prior` (default: the dataset's landmark truth).
 pub fn setup(
     data: &MrclamData,
@@ -103,9 +104,13 @@ pub fn setup(
     map: Option<LandmarkMap>,
     prior: Option<LandmarkMap>,
 ) -> RunSetup {
-    let mut start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
-    // Ground truth that starts after the log does: the run starts where it starts (the inputs
-    // before are skipped, as for a late joiner), not at the origin of its frame.
+    // The run starts when the first command takes effect: before that the robot answers
+    // commands sent before the log began, which the data does not hold (Dataset6's robot 2 is
+    // already turning at its first record), so the motion model has no input to predict with.
+    let mut start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns())
+        + config.calibration.control_delay_ns();
+    // Ground truth that starts after that: the run starts where it starts (the inputs before
+    // are skipped, as for a late joiner), not at the origin of its frame.
     let truth_start = data.spec.truth.as_ref().and_then(|t| {
         let at = start_stamp_ns.max(t.span_ns()?.0);
         t.at(at).map(|pose| (at, pose))
