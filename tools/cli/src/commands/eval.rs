@@ -32,7 +32,9 @@ pub struct EvalArgs {
     /// Map file for localization (same format). Default: the scenario's surveyed map.
     #[arg(long)]
     pub map: Option<PathBuf>,
-    /// Write the estimated trajectory in TUM format (`t x y z qx qy qz qw`).
+    /// Write the estimated trajectory in TUM format (`t x y z qx qy qz qw`). On a dataset: one
+    /// pose per distinct odometry stamp from the run's start on (MRCLAM: 0.2 s after the
+    /// first record, when the first command takes effect; see the README's Real data).
     #[arg(long)]
     pub trajectory_out: Option<PathBuf>,
     /// Write the final map in the map file format.
