@@ -120,6 +120,12 @@ impl Estimator {
         self.last_stamp_ns = Some(stamp_ns);
     }
 
+    /// Sets the control in force without processing an input: a run that starts after its
+    /// first control predicts from the start with the one in force then.
+    pub fn set_control(&mut self, control: Vector2<f64>) {
+        self.control = control;
+    }
+
     /// Predicts from the last stamp to `stamp_ns` with the control in force.
     fn advance_to(&mut self, stamp_ns: u64) -> Result<(), OutOfOrder> {
         if let Some(last_ns) = self.last_stamp_ns {

@@ -322,6 +322,11 @@ impl Ports {
             let Some((seq, input)) = core.reorder.pop_ready(Instant::now()) else {
                 break;
             };
+            if let Some(kalmap_ekf::Input::Control { control, .. }) =
+                core.reorder.take_control_before_start()
+            {
+                core.estimator.set_control(control);
+            }
             let is_scan = matches!(input, kalmap_ekf::Input::Scan { .. });
             let stamp_ns = input.stamp_ns();
             // An empty scan carries no measurement: it moves the sensor's clock on and gets

@@ -55,6 +55,8 @@ pub struct ReorderBuffer {
     jump_candidate: Option<u64>,
     /// Inputs stamped before this are not part of the run.
     run_start_ns: Option<u64>,
+    /// The newest control dropped before the run's start: the one in force at the start.
+    control_before_start: Option<(u64, Input)>,
     pub dropped_too_late: u64,
     pub dropped_duplicate: u64,
     pub dropped_before_start: u64,
@@ -66,6 +68,7 @@ impl ReorderBuffer {
             max_jump_ns: u64::try_from(max_jump.as_nanos()).unwrap_or(u64::MAX),
             jump_candidate: None,
             run_start_ns: None,
+            control_before_start: None,
             pending: BTreeMap::new(),
             marks: [StreamMark::default(); 2],
             released_ns: None,
@@ -119,6 +122,7 @@ impl ReorderBuffer {
         }
         if self.run_start_ns.is_some_and(|start| stamp < start) {
             self.dropped_before_start += 1;
+            self.keep_if_newest_control(input);
             return Err(DropReason::BeforeStart);
         }
         self.pending.insert((stamp, stream, seq), input);
@@ -131,10 +135,34 @@ impl ReorderBuffer {
     pub fn start_at(&mut self, stamp_ns: u64) -> usize {
         self.run_start_ns = Some(stamp_ns);
         let keep = self.pending.split_off(&(stamp_ns, Stream::Odometry, 0));
-        let dropped = self.pending.len();
-        self.pending = keep;
+        let before = std::mem::replace(&mut self.pending, keep);
+        let dropped = before.len();
         self.dropped_before_start += dropped as u64;
+        for input in before.into_values() {
+            self.keep_if_newest_control(input);
+        }
         dropped
+    }
+
+    /// Keeps `input`, dropped before the start, as the control in force there if it is the
+    /// newest control so far and nothing has been released yet.
+    fn keep_if_newest_control(&mut self, input: Input) {
+        if self.released_ns.is_none()
+            && matches!(input, Input::Control { .. })
+            && self
+                .control_before_start
+                .as_ref()
+                .is_none_or(|(t, _)| input.stamp_ns() >= *t)
+        {
+            self.control_before_start = Some((input.stamp_ns(), input));
+        }
+    }
+
+    /// The control in force at the run's start, once: the newest one dropped before it. By
+    /// the time an input at or after the start is released every earlier control has come
+    /// (each stream is in order; a control later than that, after a stall, is not kept).
+    pub fn take_control_before_start(&mut self) -> Option<Input> {
+        self.control_before_start.take().map(|(_, input)| input)
     }
 
     /// A stream holds the others back unless it has stalled: it reported and has not advanced
@@ -278,6 +306,9 @@ mod tests {
             ),
             (3, 0, 0)
         );
+        // The newest control before the start is the one in force at it, taken once.
+        assert_eq!(b.take_control_before_start(), Some(control(20)));
+        assert_eq!(b.take_control_before_start(), None);
     }
 
     #[test]

@@ -237,11 +237,12 @@ pub fn reestimate(
     // What the robot sent before the run's start (a dataset run starts when the first command
     // takes effect) the estimator dropped unseen, clock scans included.
     let start_ns = estimator.last_stamp_ns().unwrap_or(0);
+    let inputs = inputs(run, association);
+    if let Some(control) = super::control_in_force(&inputs, start_ns) {
+        estimator.set_control(control);
+    }
     let mut out = Vec::with_capacity(run.estimates.len());
-    for input in inputs(run, association)
-        .into_iter()
-        .filter(|i| i.stamp_ns() >= start_ns)
-    {
+    for input in inputs.into_iter().filter(|i| i.stamp_ns() >= start_ns) {
         let clock_only =
             matches!(&input, Input::Scan { observations, .. } if observations.is_empty());
         if !clock_only && estimator.process(&input).is_err() {

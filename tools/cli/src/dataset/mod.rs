@@ -13,7 +13,8 @@ pub mod report;
 
 // The setup lives in `kalmap-datasets`, shared with the process group.
 pub use kalmap_datasets::setup::{
-    DatasetSpec, RunError, RunSetup, global_init, initial_estimator, mrclam, victoria_park,
+    DatasetSpec, RunError, RunSetup, control_in_force, global_init, initial_estimator, mrclam,
+    victoria_park,
 };
 
 use kalmap_ekf::{Estimator, Fate, Input};
@@ -74,6 +75,9 @@ pub fn run_with(
     let started = Instant::now();
     let start_ns = setup.start_stamp_ns;
     let mut estimator = initial_estimator(setup)?;
+    if let Some(control) = control_in_force(&spec.inputs, start_ns) {
+        estimator.set_control(control);
+    }
     let mut records = Vec::with_capacity(spec.record_stamps_ns.len());
     let mut next_record = spec.record_stamps_ns.partition_point(|&s| s < start_ns);
     let inputs: Vec<(usize, &Input)> = spec

@@ -248,6 +248,28 @@ fn ground_truth_that_starts_late_starts_the_run_there() {
 }
 
 #[test]
+fn a_run_started_later_predicts_with_the_control_in_force_then() {
+    // Dataset6 robot 1 started from ground truth 0.7 s after its first record, while it turns
+    // at 0.36 rad/s; the next odometry record comes 77 ms later. Without the control in force
+    // at the start the filter holds still until then (1.6° behind at that record).
+    let config = MrclamConfig::default();
+    let data = mrclam::load(&mrclam_dir(6), 1, &config).expect("reads");
+    let truth = data.spec.truth.as_ref().expect("Dataset6 has ground truth");
+    let mut setup = mrclam::setup(&data, &config, Mode::Slam, None, None);
+    setup.start_stamp_ns = data.spec.inputs[0].stamp_ns() + 700_000_000;
+    setup.initial_pose = truth.at(setup.start_stamp_ns).expect("truth");
+    let start_heading = setup.initial_pose[2];
+    let run = dataset::run(&data.spec, setup).expect("runs");
+    let first = &run.records[0];
+    let true_heading = truth.at(first.stamp_ns).expect("truth")[2];
+    let error_deg = kalmap_ekf::angle::wrap_angle(first.pose[2] - true_heading).to_degrees();
+    let turned_deg = kalmap_ekf::angle::wrap_angle(first.pose[2] - start_heading).to_degrees();
+    eprintln!("turned {turned_deg:.2}°, heading error {error_deg:.2}° at the first record");
+    assert!(turned_deg < -1.0, "{turned_deg}");
+    assert!(error_deg.abs() < 0.5, "{error_deg}");
+}
+
+#[test]
 fn localization_without_ground_truth_starts_from_the_first_sightings() {
     // Datasets 1 and 9: the start is found from the map; the first minute from there keeps
     // almost every sighting inside the gate (a wrong start would reject most of them; the fix

@@ -66,6 +66,17 @@ pub enum RunError {
     OutOfOrder(#[from] kalmap_ekf::pipeline::OutOfOrder),
 }
 
+/// The control in force at `start_ns` among `inputs` (stamp order): the last one stamped
+/// before it. A run that starts later than its first control predicts from the start with it
+/// ([`Estimator::set_control`]), as the robot moved then.
+pub fn control_in_force(inputs: &[Input], start_ns: u64) -> Option<Vector2<f64>> {
+    let before = inputs.partition_point(|i| i.stamp_ns() < start_ns);
+    inputs[..before].iter().rev().find_map(|i| match i {
+        Input::Control { control, .. } => Some(*control),
+        Input::Scan { .. } => None,
+    })
+}
+
 /// The filter of `setup`, before any input.
 pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
     let mode = setup.mode;
