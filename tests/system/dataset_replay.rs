@@ -134,6 +134,13 @@ pub(super) fn replay_through_group(
         "robot: {}",
         robot.log()
     );
+    // The robot paces only ticks the estimator answers (not those before the run's start): it
+    // never has to give up waiting for one.
+    assert!(
+        !robot.log().contains("made no progress"),
+        "robot: {}",
+        robot.log()
+    );
     // The scans after the last control are released once the odometry stream has stalled.
     wait_until("the last estimates", Duration::from_secs(30), || {
         probe.poll().latest_seq + 1 >= expected

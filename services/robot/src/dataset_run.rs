@@ -16,6 +16,9 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());
     let controls = controls(spec, start_ns);
+    // The estimator skips what comes before the run's start and publishes no estimate for it:
+    // at --rate max those ticks are not paced (nothing would ever show them consumed).
+    let run_start_ns = loaded.run_start_ns();
     let model = if loaded.is_unicycle() {
         MotionModel::Unicycle
     } else {
@@ -39,7 +42,8 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
         // At --rate max only the record stamps are paced: the estimator publishes an estimate
         // at each (the sensor's clock scan), not at the controls in between.
         let is_record = spec.record_stamps_ns.binary_search(&c.stamp_ns).is_ok();
-        if (is_record || args.rate != Rate::Max)
+        let paced_at_max = is_record && c.stamp_ns >= run_start_ns;
+        if (paced_at_max || args.rate != Rate::Max)
             && !pacer.pace_with(&node, c.stamp_ns - start_ns, c.stamp_ns, &mut || {
                 outputs.notify_pending()
             })?

@@ -93,10 +93,31 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
     Ok(MrclamData { run, spec })
 }
 
-/// The setup of a run in `mode`: it starts when the first command takes effect (the control
-/// delay after the first input), from ground truth there (at the first ground truth if that
-/// starts later; the world origin without ground truth); localization uses the dataset's landmark map unless
-/// `map` is given; prior-slam uses `prior` (default: the dataset's landmark truth).
+/// Where a run starts unless it must find the robot first, and the ground-truth pose there:
+/// when the first command takes effect (the control delay after the first input), or at the
+/// first ground truth if that starts later (the inputs before are skipped, as for a late
+/// joiner, not run from the origin of the world frame).
+///
+/// Before the first command takes effect the robot answers commands sent before the log
+/// began, which the data does not hold (Dataset6's robot 2 is already turning at its first
+/// record), so the motion model has no input to predict with.
+pub fn run_start(data: &MrclamData, config: &MrclamConfig) -> (u64, Option<Vector3<f64>>) {
+    let first_command_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns())
+        + config.calibration.control_delay_ns();
+    let truth = data.spec.truth.as_ref().and_then(|t| {
+        let at = first_command_ns.max(t.span_ns()?.0);
+        t.at(at).map(|pose| (at, pose))
+    });
+    match truth {
+        Some((at, pose)) => (at, Some(pose)),
+        None => (first_command_ns, None),
+    }
+}
+
+/// The setup of a run in `mode`: it starts at [`run_start`], from ground truth there (the world
+/// origin without ground truth); localization without ground truth starts at its global fix
+/// instead. Localization uses the dataset's landmark map unless `map` is given; prior-slam uses
+/// `prior` (default: the dataset's landmark truth).
 pub fn setup(
     data: &MrclamData,
     config: &MrclamConfig,
@@ -104,23 +125,10 @@ pub fn setup(
     map: Option<LandmarkMap>,
     prior: Option<LandmarkMap>,
 ) -> RunSetup {
-    // The run starts when the first command takes effect: before that the robot answers
-    // commands sent before the log began, which the data does not hold (Dataset6's robot 2 is
-    // already turning at its first record), so the motion model has no input to predict with.
-    let mut start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns())
-        + config.calibration.control_delay_ns();
-    // Ground truth that starts after that: the run starts where it starts (the inputs before
-    // are skipped, as for a late joiner), not at the origin of its frame.
-    let truth_start = data.spec.truth.as_ref().and_then(|t| {
-        let at = start_stamp_ns.max(t.span_ns()?.0);
-        t.at(at).map(|pose| (at, pose))
-    });
+    let (mut start_stamp_ns, truth_start) = run_start(data, config);
     let mut s = config.initial_pose_sigma;
     let initial_pose = match truth_start {
-        Some((at, pose)) => {
-            start_stamp_ns = at;
-            pose
-        }
+        Some(pose) => pose,
         // No ground truth: slam starts at the origin (the frame is the start pose);
         // localization finds its pose from the first sightings of the known map, and starts
         // at the first of them.

@@ -163,6 +163,18 @@ impl Loaded {
         }
     }
 
+    /// Where a run starts unless it must find the robot first (localization on MRCLAM without
+    /// ground truth starts at its global fix): MRCLAM at [`mrclam::run_start`], Victoria Park
+    /// at its first input. What comes before, the estimator skips.
+    pub fn run_start_ns(&self) -> u64 {
+        match self {
+            Loaded::Mrclam { data, config } => mrclam::run_start(data, config).0,
+            Loaded::VictoriaPark { data, .. } => {
+                data.spec.inputs.first().map_or(0, |i| i.stamp_ns())
+            }
+        }
+    }
+
     /// The setup `kalmap eval` uses for `mode` (`map`, `prior`: overrides of the defaults).
     pub fn setup(
         &self,
