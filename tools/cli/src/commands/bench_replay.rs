@@ -11,7 +11,6 @@ use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::PortFactory;
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{controls, estimate_stamps};
-use kalmap_ekf::Mode;
 use kalmap_protocol::services;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -120,7 +119,7 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
     let data = loaded.spec();
     // The robot sends every control; the estimator publishes from the run's start on.
     let first_ns = data.inputs.first().map_or(0, |i| i.stamp_ns());
-    let start_ns = loaded.setup(Mode::Slam, None, None)?.start_stamp_ns;
+    let start_ns = loaded.run_start_ns();
     let controls = controls(data, first_ns);
     let last_control_ns = controls.last().map_or(start_ns, |c| c.stamp_ns);
     let estimate_stamps = estimate_stamps(data, start_ns);
