@@ -3,10 +3,12 @@
 //! `--rate max` into the estimator and the logger. Every recorded estimate equals the offline
 //! pipeline's (`kalmap eval --dataset mrclam:… --robot 1`, the same setup and inputs) bit for bit,
 //! no seq is missing, and re-estimating from the recording (`kalmap eval --dataset mcap:`) gives
-//! the recorded estimates bit for bit again.
+//! the recorded estimates bit for bit again. So does localization on Dataset9, which starts at
+//! its global fix.
 //!
-//! Run time: the whole dataset, not a slice of it; both tests of this file take about 23 s in
-//! the debug profile on 2 cores at load ~3 (most of it reading the 65 MB recording back).
+//! Run time: the whole dataset, not a slice of it; the Dataset6 tests of this file take about
+//! 23 s in the debug profile on 2 cores at load ~3 (most of it reading the 65 MB recording
+//! back).
 
 use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
 use kalmap_cli::dataset::{self, mcap};
@@ -37,12 +39,13 @@ pub(super) fn same_pose(e: &mcap::RecordedPose, r: &dataset::PoseRecord) -> bool
         && e.pose_cov.map(f64::to_bits).as_slice() == cov.as_slice()
 }
 
-/// The dataset's slam run offline: `kalmap eval`'s run (the estimate at every record stamp),
-/// and the same run with the estimate taken wherever the group publishes one.
-pub(super) fn offline_slam_runs(
+/// The dataset's run in `mode` offline: `kalmap eval`'s run (the estimate at every record
+/// stamp), and the same run with the estimate taken wherever the group publishes one.
+pub(super) fn offline_runs(
     loaded: &kalmap_datasets::setup::Loaded,
+    mode: Mode,
 ) -> (dataset::DatasetRun, dataset::DatasetRun) {
-    let setup = || loaded.setup(Mode::Slam, None, None).expect("slam setup");
+    let setup = || loaded.setup(mode, None, None).expect("setup");
     let start_ns = setup().start_stamp_ns;
     let eval = dataset::run(loaded.spec(), setup()).expect("eval");
     let mut at_estimates = loaded.spec().clone();
@@ -164,21 +167,35 @@ pub(super) fn assert_reestimates_bit_for_bit(run: &mcap::RecordedRun) {
 
 #[test]
 fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
-    replay_dataset6(1, None);
+    replay_mrclam(dataset6(), 1, Mode::Slam, None);
 }
 
 /// The sensor's `--range-distortion fitted` publishes the ranges `kalmap eval
 /// --range-distortion fitted` reads: the group equals that run bit for bit too.
 #[test]
 fn corrected_ranges_through_the_group_equal_eval_with_the_correction() {
-    replay_dataset6(3, Some("fitted"));
+    replay_mrclam(dataset6(), 3, Mode::Slam, Some("fitted"));
 }
 
-/// Replays Dataset6 robot `robot` through the group (the sensor correcting the ranges with
-/// `range_distortion`) and checks the recording against the offline runs.
-fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
+/// Localization on Dataset9 (no ground truth): the estimator of a group started together
+/// finds its start from the map like eval (global initialisation, 0.9 s into robot 1's run),
+/// skips what comes before it and equals eval bit for bit from there.
+#[test]
+fn dataset9_localization_through_the_group_starts_at_the_global_fix_like_eval() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/mrclam/Dataset9");
+    replay_mrclam(
+        format!("mrclam:{}", dir.display()),
+        1,
+        Mode::Localization,
+        None,
+    );
+}
+
+/// Replays robot `robot` of the MRCLAM dataset `spec` through the group in `mode` (the sensor
+/// correcting the ranges with `range_distortion`) and checks the recording against the offline
+/// runs.
+fn replay_mrclam(spec: String, robot: u32, mode: Mode, range_distortion: Option<&str>) {
     let _serial = super::support::exclusive();
-    let spec = dataset6();
     let distortion = range_distortion
         .map(|d| kalmap_datasets::mrclam::parse_range_distortion(d).expect("a distortion"));
     let loaded = DatasetRef::parse(&spec, robot)
@@ -187,8 +204,9 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
             range_distortion: distortion,
             ..Default::default()
         })
-        .expect("Dataset6 reads");
-    let (eval, offline) = offline_slam_runs(&loaded);
+        .expect("the dataset reads");
+    let (eval, offline) = offline_runs(&loaded, mode);
+    let mode_arg = mode.to_string();
     let robot_arg = robot.to_string();
     let meta = format!("robot={robot}");
     let mut sensor = vec!["--dataset", &spec, "--robot", &robot_arg];
@@ -205,6 +223,8 @@ fn replay_dataset6(robot: u32, range_distortion: Option<&str>) {
             &spec,
             "--robot",
             &robot_arg,
+            "--mode",
+            &mode_arg,
             "--stall-timeout-ms",
             "3000",
         ],

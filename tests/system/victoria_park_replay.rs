@@ -13,7 +13,7 @@
 //! re-estimating 3.5 s).
 
 use super::dataset_replay::{
-    GroupFlags, assert_recording_equals_offline, assert_reestimates_bit_for_bit, offline_slam_runs,
+    GroupFlags, assert_recording_equals_offline, assert_reestimates_bit_for_bit, offline_runs,
     replay_through_group,
 };
 use super::support::Domain;
@@ -105,7 +105,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         .expect("a victoria-park spec")
         .load()
         .expect("Victoria Park reads");
-    let (eval, offline) = offline_slam_runs(&loaded);
+    let (eval, offline) = offline_runs(&loaded, kalmap_ekf::Mode::Slam);
 
     // As in the launch config: nn (the dataset's association), the full state rarely (8.6 MB
     // at the end), a stall timeout of seconds so a starved sensor is waited for.
