@@ -448,6 +448,59 @@ fn eval_reports_what_the_reader_read_and_dropped() {
 }
 
 #[test]
+fn a_dataset_with_fewer_landmarks_reads_and_runs() {
+    // Dataset8 (not in data/) lists subjects 1–19 in Barcodes.dat and landmarks 6–19: Dataset6
+    // robot 1 with subject 20 taken out of both files maps 14 landmarks, and the sightings of
+    // 20's barcode count as unknown.
+    let dir = std::env::temp_dir().join(format!("kalmap-d6-no20-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for entry in std::fs::read_dir(mrclam_dir(6)).expect("Dataset6") {
+        let path = entry.expect("entry").path();
+        let name = path.file_name().expect("a file name").to_owned();
+        let text = std::fs::read(&path).expect("reads");
+        let text = if name == "Barcodes.dat" || name == "Landmark_Groundtruth.dat" {
+            let kept: Vec<&str> = std::str::from_utf8(&text)
+                .expect("text")
+                .lines()
+                .filter(|l| l.split_whitespace().next() != Some("20"))
+                .collect();
+            (kept.join("\n") + "\n").into_bytes()
+        } else {
+            text
+        };
+        std::fs::write(dir.join(name), text).expect("writes");
+    }
+    let config = MrclamConfig::default();
+    let all = read_robot(&mrclam_dir(6), 1, &config.calibration).expect("reads");
+    let data = mrclam::load(&dir, 1, &config).expect("reads without subject 20");
+    assert_eq!(data.run.landmarks.len(), 14);
+    let twenty = all.inputs.iter().filter_map(|i| match i {
+        Input::Scan { observations, .. } => {
+            Some(observations.iter().filter(|o| o.landmark_id == 20).count())
+        }
+        Input::Control { .. } => None,
+    });
+    let sightings_of_20: usize = twenty.sum();
+    assert!(sightings_of_20 > 0);
+    assert_eq!(
+        data.run.stats.unknown_barcodes,
+        all.stats.unknown_barcodes + sightings_of_20
+    );
+    let run = dataset::run(
+        &data.spec,
+        mrclam::setup(&data, &config, Mode::Slam, None, None),
+    )
+    .expect("runs");
+    let report = dataset::report::score(&data.spec, &run);
+    assert_eq!(report.core.landmarks_mapped, 14);
+    assert!(
+        report.core.landmark_rmse_m.is_some_and(|v| v < 0.3),
+        "{report:?}"
+    );
+    std::fs::remove_dir_all(&dir).expect("cleans up");
+}
+
+#[test]
 fn as_published_is_an_mrclam_flag_of_eval_and_reaches_the_json() {
     let eval = |args: &[&str]| {
         std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
