@@ -1,7 +1,7 @@
 //! Behaviour on the real data in `data/`: reader counts and accuracy bounds measured with
 //! margin (measured values in the comments; bounds are not the targets, they guard regressions).
 
-use crate::common::{mrclam_dir, run_mrclam};
+use crate::common::{eval_json, mrclam_dir, run_mrclam};
 use kalmap_cli::dataset;
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_datasets::mrclam::{Calibration, read_robot};
@@ -417,25 +417,15 @@ fn localization_from_a_global_fix_anywhere_in_the_run_converges_within_a_minute(
 #[test]
 fn eval_reports_what_the_reader_read_and_dropped() {
     // The `reader` key holds the reader's counts: a user sees the barcodes it did not know.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
-        .args([
-            "eval",
-            "--mode",
-            "localization",
-            "--robot",
-            "1",
-            "--json",
-            "--dataset",
-        ])
-        .arg(format!("mrclam:{}", mrclam_dir(6).display()))
-        .output()
-        .expect("run kalmap eval");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let dataset6 = format!("mrclam:{}", mrclam_dir(6).display());
+    let report = eval_json(&[
+        "--mode",
+        "localization",
+        "--robot",
+        "1",
+        "--dataset",
+        &dataset6,
+    ]);
     let stats = read_robot(&mrclam_dir(6), 1, &MrclamConfig::default().calibration)
         .expect("reads")
         .stats;
@@ -502,26 +492,16 @@ fn a_dataset_with_fewer_landmarks_reads_and_runs() {
 
 #[test]
 fn as_published_is_an_mrclam_flag_of_eval_and_reaches_the_json() {
-    let eval = |args: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
-            .arg("eval")
-            .args(args)
-            .output()
-            .expect("run kalmap eval")
-    };
     let dataset1 = format!("mrclam:{}", mrclam_dir(1).display());
     for (flags, fixed) in [(&[][..], 1), (&["--as-published"][..], 0)] {
-        let out = eval(&[&["--dataset", &dataset1, "--robot", "2", "--json"], flags].concat());
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        let report = eval_json(&[&["--dataset", &dataset1, "--robot", "2"], flags].concat());
         let errata = report["errata_fixed"].as_array().expect("errata_fixed");
         assert_eq!(errata.len(), fixed, "{flags:?}: {errata:?}");
     }
-    let out = eval(&["--dataset", "sim:loop", "--as-published"]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
+        .args(["eval", "--dataset", "sim:loop", "--as-published"])
+        .output()
+        .expect("run kalmap eval");
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
