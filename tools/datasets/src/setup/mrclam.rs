@@ -94,7 +94,7 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
 }
 
 /// Where a run starts unless it must find the robot first, and the ground-truth pose there:
-/// when the first command takes effect (the control delay after the first input), or at the
+/// when the first command takes effect (the control delay after the first odometry record), or at the
 /// first ground truth if that starts later (the inputs before are skipped, as for a late
 /// joiner, not run from the origin of the world frame).
 ///
@@ -102,8 +102,15 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
 /// began, which the data does not hold (Dataset6's robot 2 is already turning at its first
 /// record), so the motion model has no input to predict with.
 pub fn run_start(data: &MrclamData, config: &MrclamConfig) -> (u64, Option<Vector3<f64>>) {
-    let first_command_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns())
-        + config.calibration.control_delay_ns();
+    // The first odometry record (a sighting logged before it has no command to follow).
+    let first_record_ns = data
+        .spec
+        .inputs
+        .iter()
+        .find(|i| matches!(i, kalmap_ekf::Input::Control { .. }))
+        .or(data.spec.inputs.first())
+        .map_or(0, kalmap_ekf::Input::stamp_ns);
+    let first_command_ns = first_record_ns + config.calibration.control_delay_ns();
     let truth = data.spec.truth.as_ref().and_then(|t| {
         let at = first_command_ns.max(t.span_ns()?.0);
         t.at(at).map(|pose| (at, pose))
