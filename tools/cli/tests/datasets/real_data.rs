@@ -177,7 +177,7 @@ fn the_run_starts_when_the_first_command_takes_effect() {
     early.initial_pose = truth.at(first_ns).expect("truth at the first record");
     let from_first_record = landmarks(early);
     eprintln!(
-        "robot 2 landmarks: {from_effect:.3} m, started at the first record {from_first_record:.3} m"
+        "robot 2 landmarks: {from_effect:.3} m, from the first record {from_first_record:.3} m"
     );
     assert!(
         from_first_record > 1.5 * from_effect,

@@ -94,9 +94,9 @@ pub fn load(dir: &Path, robot: u32, config: &MrclamConfig) -> Result<MrclamData,
 }
 
 /// Where a run starts unless it must find the robot first, and the ground-truth pose there:
-/// when the first command takes effect (the control delay after the first odometry record), or at the
-/// first ground truth if that starts later (the inputs before are skipped, as for a late
-/// joiner, not run from the origin of the world frame).
+/// when the first command takes effect (the control delay after the first odometry record),
+/// or at the first ground truth if that starts later (the inputs before are skipped, as for a
+/// late joiner, not run from the origin of the world frame).
 ///
 /// Before the first command takes effect the robot answers commands sent before the log
 /// began, which the data does not hold (Dataset6's robot 2 is already turning at its first
