@@ -103,8 +103,8 @@ fn start_without_truth(core: &mut Core, first: u64, waited: Duration) -> anyhow:
 }
 
 /// Replaces the filter with a fresh one at `pose` at `stamp_ns` (σ `pose_sigma`, else the
-/// world's start σ), in the same mode and association as the one it replaces, and drops the
-/// queued inputs before it; returns how many were dropped.
+/// world's start σ) with the control in force then, in the same mode and association as the
+/// one it replaces, and drops the queued inputs before it; returns how many were dropped.
 fn start_fresh_at(
     core: &mut Core,
     stamp_ns: u64,
@@ -118,6 +118,10 @@ fn start_fresh_at(
     core.estimator = core
         .source
         .restart_at(stamp_ns, pose, pose_sigma, mode, association)?;
+    // The robot moves with the control in force at the start, not from rest.
+    if let Some(control) = core.reorder.newest_control_before(stamp_ns) {
+        core.estimator.set_control(control);
+    }
     let dropped = core.reorder.drop_before(stamp_ns);
     core.scoring.restart(stamp_ns);
     core.joined_late = true;

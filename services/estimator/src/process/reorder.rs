@@ -215,6 +215,17 @@ impl ReorderBuffer {
         dropped
     }
 
+    /// The newest queued control stamped before `stamp_ns`: the one in force there.
+    pub fn newest_control_before(&self, stamp_ns: u64) -> Option<nalgebra::Vector2<f64>> {
+        self.pending
+            .range(..(stamp_ns, Stream::Odometry, 0))
+            .rev()
+            .find_map(|(_, input)| match input {
+                Input::Control { control, .. } => Some(*control),
+                Input::Scan { .. } => None,
+            })
+    }
+
     /// The newest queued stamp.
     pub fn last_stamp(&self) -> Option<u64> {
         self.pending.keys().next_back().map(|k| k.0)
@@ -309,6 +320,26 @@ mod tests {
         // The newest control before the start is the one in force at it, taken once.
         assert_eq!(b.take_control_before_start(), Some(control(20)));
         assert_eq!(b.take_control_before_start(), None);
+    }
+
+    #[test]
+    fn the_newest_control_before_a_stamp_is_the_one_in_force_there() {
+        let now = Instant::now();
+        let mut b = ReorderBuffer::new(Duration::from_secs(1), Duration::from_secs(60));
+        let held = |stamp_ns, v| Input::Control {
+            stamp_ns,
+            control: Vector2::new(v, 0.0),
+        };
+        b.push(Stream::Odometry, 0, held(10, 1.0), now)
+            .expect("queued");
+        b.push(Stream::Odometry, 1, held(20, 2.0), now)
+            .expect("queued");
+        b.push(Stream::Scan, 0, scan(25), now).expect("queued");
+        b.push(Stream::Odometry, 2, held(30, 3.0), now)
+            .expect("queued");
+        assert_eq!(b.newest_control_before(10), None);
+        assert_eq!(b.newest_control_before(21), Some(Vector2::new(2.0, 0.0)));
+        assert_eq!(b.newest_control_before(30), Some(Vector2::new(2.0, 0.0)));
     }
 
     #[test]
