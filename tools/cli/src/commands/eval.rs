@@ -26,10 +26,11 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Prior file for prior-slam (`id x y var_xx var_xy var_yy`, or MRCLAM's
-    /// Landmark_Groundtruth.dat). Default: the scenario's priors.
+    /// Landmark_Groundtruth.dat). Default: the scenario's priors. Only with --mode prior-slam.
     #[arg(long)]
     pub prior: Option<PathBuf>,
-    /// Map file for localization (same format). Default: the scenario's surveyed map.
+    /// Map file for localization (same format). Default: the scenario's surveyed map. Only
+    /// with --mode localization.
     #[arg(long)]
     pub map: Option<PathBuf>,
     /// Write the estimated trajectory in TUM format (`t x y z qx qy qz qw`). On a dataset: one
@@ -47,7 +48,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 1)]
     pub robot: u32,
     /// prior-slam on a dataset: give priors only to these landmark ids (from `--prior`, default
-    /// the dataset's landmark ground truth).
+    /// the dataset's landmark ground truth). Only with --mode prior-slam.
     #[arg(long, value_delimiter = ',')]
     pub prior_subset: Option<Vec<u32>>,
     /// Datasets: write the map figure (estimated path with the robot's 95 % ellipses, final map
@@ -96,7 +97,37 @@ pub struct EvalArgs {
     pub hide_ids: bool,
 }
 
+/// Refuses `--map`, `--prior` and `--prior-subset` where nothing would read them, instead of
+/// ignoring them (a recording is re-estimated in its recorded mode with its world's maps).
+fn check_mode_files(args: &EvalArgs) -> Result<()> {
+    let recording = args.dataset.starts_with("mcap:");
+    let priors = args.prior.is_some() || args.prior_subset.is_some();
+    if priors && (recording || args.mode != Mode::PriorSlam) {
+        bail!(
+            "--prior and --prior-subset give prior-slam its priors: use them with --mode \
+             prior-slam{}",
+            if recording {
+                " on a dataset, not a recording"
+            } else {
+                ""
+            }
+        );
+    }
+    if args.map.is_some() && (recording || args.mode != Mode::Localization) {
+        bail!(
+            "--map is the known map of localization: use it with --mode localization{}",
+            if recording {
+                " on a dataset, not a recording"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
+}
+
 pub fn execute(args: EvalArgs) -> Result<()> {
+    check_mode_files(&args)?;
     if args.dataset.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
     }

@@ -491,6 +491,34 @@ fn a_dataset_with_fewer_landmarks_reads_and_runs() {
 }
 
 #[test]
+fn eval_refuses_map_and_prior_flags_that_its_mode_would_not_read() {
+    let dataset6 = format!("mrclam:{}", mrclam_dir(6).display());
+    for (args, says) in [
+        (
+            &["--mode", "slam", "--prior-subset", "6,9"][..],
+            "--prior and --prior-subset",
+        ),
+        (
+            &["--mode", "localization", "--prior-subset", "6,9"][..],
+            "--prior and --prior-subset",
+        ),
+        (
+            &["--mode", "prior-slam", "--map", "x.txt"][..],
+            "--map is the known map",
+        ),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
+            .args(["eval", "--dataset", &dataset6])
+            .args(args)
+            .output()
+            .expect("run kalmap eval");
+        assert!(!out.status.success(), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
 fn as_published_is_an_mrclam_flag_of_eval_and_reaches_the_json() {
     let dataset1 = format!("mrclam:{}", mrclam_dir(1).display());
     for (flags, fixed) in [(&[][..], 1), (&["--as-published"][..], 0)] {
