@@ -85,7 +85,14 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
     };
     write_outputs(args, &run)?;
     if let Some(out) = &args.figure_out {
-        let title = format!("{} ({}, {})", args.dataset, args.mode, args.association);
+        let robot = match source {
+            DatasetRef::Mrclam { robot, .. } => format!(" robot {robot}"),
+            DatasetRef::VictoriaPark { .. } => String::new(),
+        };
+        let title = format!(
+            "{}{robot} ({}, {})",
+            args.dataset, args.mode, args.association
+        );
         super::figure::draw(&spec, &run, out, &title)?;
     }
     print_report(args, &report)
