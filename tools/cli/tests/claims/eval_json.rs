@@ -2,12 +2,13 @@
 
 use std::process::Command;
 
-/// `kalmap eval --dataset <dataset> --mode slam --json <extra…>`'s report; panics with its
-/// stderr if it fails.
-pub fn eval_slam(dataset: &str, extra: &[&str]) -> serde_json::Value {
+/// `kalmap eval <args…> --json`'s report, run as a user runs it; panics with its stderr if it
+/// fails. (The dataset tests share this file.)
+pub fn eval_json(args: &[&str]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_kalmap"))
-        .args(["eval", "--dataset", dataset, "--mode", "slam", "--json"])
-        .args(extra)
+        .arg("eval")
+        .args(args)
+        .arg("--json")
         .output()
         .expect("run kalmap eval");
     assert!(
@@ -16,6 +17,11 @@ pub fn eval_slam(dataset: &str, extra: &[&str]) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).expect("eval prints one JSON object")
+}
+
+/// `kalmap eval --dataset <dataset> --mode slam <extra…> --json`'s report.
+pub fn eval_slam(dataset: &str, extra: &[&str]) -> serde_json::Value {
+    eval_json(&[&["--dataset", dataset, "--mode", "slam"], extra].concat())
 }
 
 /// `mrclam:` and the repository's Dataset6.

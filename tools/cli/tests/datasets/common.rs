@@ -11,23 +11,6 @@ pub fn mrclam_dir(n: u32) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../data/mrclam/Dataset{n}"))
 }
 
-/// `kalmap eval <args…> --json` run as a user runs it: its report; panics with its stderr if
-/// it fails.
-pub fn eval_json(args: &[&str]) -> serde_json::Value {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
-        .arg("eval")
-        .args(args)
-        .arg("--json")
-        .output()
-        .expect("run kalmap eval");
-    assert!(
-        out.status.success(),
-        "kalmap eval failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("eval prints one JSON object")
-}
-
 pub fn run_mrclam(
     n: u32,
     robot: u32,

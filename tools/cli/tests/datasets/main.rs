@@ -3,6 +3,10 @@
 
 mod ablation;
 mod common;
+// Shared with the claims tests, which use all of it.
+#[allow(dead_code)]
+#[path = "../claims/eval_json.rs"]
+mod eval_json;
 mod hidden_barcodes;
 mod range_distortion;
 mod real_data;

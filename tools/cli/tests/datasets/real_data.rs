@@ -1,7 +1,8 @@
 //! Behaviour on the real data in `data/`: reader counts and accuracy bounds measured with
 //! margin (measured values in the comments; bounds are not the targets, they guard regressions).
 
-use crate::common::{eval_json, mrclam_dir, run_mrclam};
+use crate::common::{mrclam_dir, run_mrclam};
+use crate::eval_json::eval_json;
 use kalmap_cli::dataset;
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_datasets::mrclam::{Calibration, read_robot};
