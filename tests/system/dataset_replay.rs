@@ -15,7 +15,7 @@ use kalmap_cli::dataset::{self, mcap};
 use kalmap_datasets::setup::DatasetRef;
 use kalmap_datasets::setup::replay::{controls, estimate_stamps};
 use kalmap_ekf::Mode;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 fn dataset6() -> String {
@@ -158,7 +158,12 @@ pub(super) fn replay_through_group(
 
 /// Re-estimating offline from a recording's inputs gives its estimates bit for bit.
 pub(super) fn assert_reestimates_bit_for_bit(run: &mcap::RecordedRun) {
-    let (again, _) = mcap::reestimate(run, None, None).expect("re-estimates");
+    assert_reestimates_with_config(run, None)
+}
+
+/// [`assert_reestimates_bit_for_bit`] for a group run with `--dataset-config dataset_config`.
+fn assert_reestimates_with_config(run: &mcap::RecordedRun, dataset_config: Option<&Path>) {
+    let (again, _) = mcap::reestimate(run, None, None, dataset_config).expect("re-estimates");
     assert_eq!(again.len(), run.estimates.len(), "one per recorded scan");
     for (a, e) in again.iter().zip(&run.estimates) {
         assert!(a.equals_bitwise(e), "re-estimate at {} ns", e.stamp_ns);
@@ -167,14 +172,41 @@ pub(super) fn assert_reestimates_bit_for_bit(run: &mcap::RecordedRun) {
 
 #[test]
 fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
-    replay_mrclam(dataset6(), 1, Mode::Slam, None);
+    replay_mrclam(dataset6(), 1, Mode::Slam, Replay::default());
 }
 
 /// The sensor's `--range-distortion fitted` publishes the ranges `kalmap eval
 /// --range-distortion fitted` reads: the group equals that run bit for bit too.
 #[test]
 fn corrected_ranges_through_the_group_equal_eval_with_the_correction() {
-    replay_mrclam(dataset6(), 3, Mode::Slam, Some("fitted"));
+    let replay = Replay {
+        range_distortion: Some("fitted"),
+        ..Replay::default()
+    };
+    replay_mrclam(dataset6(), 3, Mode::Slam, replay);
+}
+
+/// One `--dataset-config` file given to the robot (its control delay), the sensor (its
+/// measurement delay) and the estimator (noise, update): the group equals `kalmap eval
+/// --dataset-config` with it bit for bit, and re-estimating the recording with it does too. A
+/// process that ignored the file would be off from its first input.
+#[test]
+fn a_dataset_config_file_through_the_group_equals_eval_with_it() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let file = dir.path().join("dataset.toml");
+    std::fs::write(
+        &file,
+        "initial_pose_sigma = [0.05, 0.05, 0.02]\n\
+         [filter]\nrange_sigma_m = 0.3\nupdate_iterations = 3\n\
+         [noise]\nw_const = 0.001\n\
+         [calibration]\ncontrol_delay_s = 0.15\nmeasurement_delay_s = 0.03\n",
+    )
+    .expect("the file is written");
+    let replay = Replay {
+        dataset_config: Some(&file),
+        ..Replay::default()
+    };
+    replay_mrclam(dataset6(), 4, Mode::Slam, replay);
 }
 
 /// Localization on Dataset9 (no ground truth): the estimator of a group started together
@@ -187,65 +219,93 @@ fn dataset9_localization_through_the_group_starts_at_the_global_fix_like_eval() 
         format!("mrclam:{}", dir.display()),
         1,
         Mode::Localization,
-        None,
+        Replay::default(),
     );
 }
 
-/// Replays robot `robot` of the MRCLAM dataset `spec` through the group in `mode` (the sensor
-/// correcting the ranges with `range_distortion`) and checks the recording against the offline
-/// runs.
-fn replay_mrclam(spec: String, robot: u32, mode: Mode, range_distortion: Option<&str>) {
+/// How a replay differs from the defaults.
+#[derive(Default, Clone, Copy)]
+struct Replay<'a> {
+    /// The sensor's `--range-distortion`.
+    range_distortion: Option<&'a str>,
+    /// Every process's `--dataset-config`.
+    dataset_config: Option<&'a Path>,
+}
+
+/// Replays robot `robot` of the MRCLAM dataset `spec` through the group in `mode`, as `replay`
+/// says, and checks the recording against the offline runs.
+fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
     let _serial = super::support::exclusive();
-    let distortion = range_distortion
+    let distortion = replay
+        .range_distortion
         .map(|d| kalmap_datasets::mrclam::parse_range_distortion(d).expect("a distortion"));
     let loaded = DatasetRef::parse(&spec, robot)
         .expect("an mrclam spec")
-        .load_with(kalmap_datasets::setup::MrclamReading {
+        .load_with(&kalmap_datasets::setup::LoadOptions {
+            config_file: replay.dataset_config.map(Path::to_path_buf),
             range_distortion: distortion,
             ..Default::default()
         })
         .expect("the dataset reads");
+    if replay.dataset_config.is_some() {
+        let defaults = DatasetRef::parse(&spec, robot)
+            .expect("an mrclam spec")
+            .load();
+        let defaults = defaults.expect("the dataset reads").config_toml();
+        assert_ne!(
+            loaded.config_toml(),
+            defaults,
+            "the file changes the configuration"
+        );
+    }
     let (eval, offline) = offline_runs(&loaded, mode);
     let mode_arg = mode.to_string();
     let robot_arg = robot.to_string();
     let meta = format!("robot={robot}");
     let mut sensor = vec!["--dataset", &spec, "--robot", &robot_arg];
-    if let Some(d) = range_distortion {
+    if let Some(d) = replay.range_distortion {
         sensor.extend(["--range-distortion", d]);
+    }
+    // A long stall timeout: on a loaded machine a starved sensor must not make the estimator
+    // give up on it (that would drop its late scans); the tail waits this long once.
+    let mut estimator = vec![
+        "--dataset",
+        &spec,
+        "--robot",
+        &robot_arg,
+        "--mode",
+        &mode_arg,
+        "--stall-timeout-ms",
+        "3000",
+    ];
+    let mut robot_flags = vec![
+        "--dataset",
+        &spec,
+        "--robot",
+        &robot_arg,
+        "--rate",
+        "max",
+        "--linger-s",
+        "1",
+    ];
+    let config_arg = replay.dataset_config.map(|p| p.display().to_string());
+    if let Some(file) = &config_arg {
+        for flags in [&mut sensor, &mut estimator, &mut robot_flags] {
+            flags.extend(["--dataset-config", file.as_str()]);
+        }
     }
     let flags = GroupFlags {
         logger: &["--dataset", &spec, "--meta", &meta],
-        // A long stall timeout: on a loaded machine a starved sensor must not make the
-        // estimator give up on it (that would drop its late scans); the tail waits this long
-        // once.
-        estimator: &[
-            "--dataset",
-            &spec,
-            "--robot",
-            &robot_arg,
-            "--mode",
-            &mode_arg,
-            "--stall-timeout-ms",
-            "3000",
-        ],
+        estimator: &estimator,
         sensor: &sensor,
-        robot: &[
-            "--dataset",
-            &spec,
-            "--robot",
-            &robot_arg,
-            "--rate",
-            "max",
-            "--linger-s",
-            "1",
-        ],
+        robot: &robot_flags,
     };
     let domain = Domain::new("mrc");
     let (recording, _) = replay_through_group(&domain, &flags, offline.records.len() as u64);
 
     let run = mcap::read(&recording).expect("the recording reads");
     assert_recording_equals_offline(&run, loaded.spec(), &offline, &eval);
-    assert_reestimates_bit_for_bit(&run);
+    assert_reestimates_with_config(&run, replay.dataset_config);
     eprintln!(
         "{} estimates, {} eval records, all bit for bit",
         run.estimates.len(),

@@ -57,17 +57,17 @@ impl Default for FlushPolicy {
 
 #[derive(Debug, Error)]
 pub enum RecordError {
-    #[error("creating {path}: {source}")]
+    #[error("creating {path}: {reason}")]
     Create {
         path: PathBuf,
-        source: std::io::Error,
+        reason: std::io::Error,
     },
-    #[error("mcap: {0}")]
+    #[error(transparent)]
     Mcap(#[from] mcap::McapError),
-    #[error("serializing a {topic} message: {source}")]
+    #[error("serializing a {topic} message: {reason}")]
     Json {
         topic: &'static str,
-        source: serde_json::Error,
+        reason: serde_json::Error,
     },
     #[error("unknown topic {0}")]
     UnknownTopic(String),
@@ -99,9 +99,9 @@ impl Recorder {
         policy: FlushPolicy,
         run: BTreeMap<String, String>,
     ) -> Result<Self, RecordError> {
-        let create_err = |source| RecordError::Create {
+        let create_err = |reason| RecordError::Create {
             path: path.to_owned(),
-            source,
+            reason,
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(create_err)?;
@@ -167,9 +167,9 @@ impl Recorder {
             .get(topic.channel)
             .ok_or_else(|| RecordError::UnknownTopic(topic.channel.to_owned()))?;
         self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(|source| RecordError::Json {
+        serde_json::to_writer(&mut self.buf, msg).map_err(|reason| RecordError::Json {
             topic: topic.channel,
-            source,
+            reason,
         })?;
         self.writer.write_to_known_channel(
             &MessageHeader {

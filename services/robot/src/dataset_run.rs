@@ -10,8 +10,12 @@ use kalmap_protocol::{GroundTruth, MotionModel, Odometry};
 use kalmap_robot::pacing::{Pacer, Rate};
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
+    let options = kalmap_datasets::setup::LoadOptions {
+        config_file: args.dataset_config.clone(),
+        ..Default::default()
+    };
     let loaded = source
-        .load()
+        .load_with(&options)
         .with_context(|| format!("reading {}", args.dataset))?;
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());

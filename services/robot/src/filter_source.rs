@@ -6,30 +6,39 @@
 use crate::sim::{Scenario, ScenarioError, SetupError};
 use kalmap_datasets::DatasetError;
 pub use kalmap_datasets::setup::global_init::GlobalFix;
-use kalmap_datasets::setup::{DatasetRef, Loaded, RunError, SourceError, initial_estimator};
+use kalmap_datasets::setup::{
+    DatasetRef, LoadOptions, Loaded, RunError, SourceError, initial_estimator,
+};
 use kalmap_ekf::filter::ModeError;
 use kalmap_ekf::{
     AssociationConfig, AssociationMethod, CovarianceForm, Ekf, Estimator, LandmarkMap,
     Linearisation, Mode,
 };
 use nalgebra::{Matrix3, Vector3};
+use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FilterSourceError {
-    #[error("loading the world: {0}")]
+    // ScenarioError names the scenario and the file.
+    #[error(transparent)]
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Setup(#[from] SetupError),
-    #[error("reading {spec}: {source}")]
-    Read { spec: String, source: DatasetError },
+    #[error("reading {spec}: {reason}")]
+    Read { spec: String, reason: DatasetError },
     #[error(transparent)]
     Dataset(#[from] SourceError),
     #[error(transparent)]
     Run(#[from] RunError),
-    #[error("cannot switch to {mode}: {source}")]
-    Mode { mode: Mode, source: ModeError },
+    #[error("cannot switch to {mode}: {reason}")]
+    Mode { mode: Mode, reason: ModeError },
     #[error("this dataset has no landmark priors")]
     NoPriors,
+    #[error(
+        "--dataset-config configures a recorded dataset; a simulation is configured by its \
+         scenario (sim:<file.toml>)"
+    )]
+    ConfigOnSimulation,
 }
 
 type Result<T> = std::result::Result<T, FilterSourceError>;
@@ -42,22 +51,33 @@ pub enum FilterSource {
 
 impl FilterSource {
     /// The world named by `dataset`; `linearisation` overrides the world's own (a scenario's
-    /// `linearisation`, a dataset's default), as `kalmap eval --linearisation` does.
+    /// `linearisation`, a dataset's default), as `kalmap eval --linearisation` does, and a
+    /// dataset is configured by `dataset_config` (`--dataset-config`) where one is given.
     pub fn open(
         dataset: &str,
         robot: u32,
         seed: u64,
         linearisation: Option<Linearisation>,
+        dataset_config: Option<&Path>,
     ) -> Result<Self> {
         if let Some(source) = DatasetRef::parse(dataset, robot) {
-            let mut loaded = source.load().map_err(|e| FilterSourceError::Read {
-                spec: dataset.to_owned(),
-                source: e,
-            })?;
+            let options = LoadOptions {
+                config_file: dataset_config.map(Path::to_path_buf),
+                ..LoadOptions::default()
+            };
+            let mut loaded = source
+                .load_with(&options)
+                .map_err(|e| FilterSourceError::Read {
+                    spec: dataset.to_owned(),
+                    reason: e,
+                })?;
             if let Some(linearisation) = linearisation {
                 loaded.set_linearisation(linearisation);
             }
             return Ok(Self::Dataset(Box::new(loaded)));
+        }
+        if dataset_config.is_some() {
+            return Err(FilterSourceError::ConfigOnSimulation);
         }
         let mut scenario = Scenario::from_spec(dataset)?;
         if let Some(linearisation) = linearisation {
@@ -216,7 +236,7 @@ impl FilterSource {
                 ekf.switch_mode(Mode::PriorSlam, map, Some(prior))
             }
         };
-        result.map_err(|source| FilterSourceError::Mode { mode, source })?;
+        result.map_err(|reason| FilterSourceError::Mode { mode, reason })?;
         Ok(())
     }
 }

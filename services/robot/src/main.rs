@@ -28,6 +28,11 @@ struct Args {
     /// `mrclam:<DatasetN dir>` (with `--robot`) or `victoria-park:<dir>`.
     #[arg(long, default_value = "sim:loop")]
     dataset: String,
+    /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it (the
+    /// robot uses its calibration: control delay and scales). Give the sensor and the
+    /// estimator the same file.
+    #[arg(long, value_name = "FILE.toml")]
+    dataset_config: Option<std::path::PathBuf>,
     /// MRCLAM: which robot (1..5).
     #[arg(long, default_value_t = 1)]
     robot: u32,
@@ -76,6 +81,12 @@ fn main() -> ExitCode {
 fn run(args: Args) -> Result<()> {
     if let Some(source) = DatasetRef::parse(&args.dataset, args.robot) {
         return dataset_run::run(&args, &source);
+    }
+    if args.dataset_config.is_some() {
+        anyhow::bail!(
+            "--dataset-config configures a recorded dataset; {} is configured by its scenario",
+            args.dataset
+        );
     }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;

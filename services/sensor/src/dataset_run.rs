@@ -6,7 +6,7 @@ use super::Args;
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_datasets::setup::replay::ScanSchedule;
-use kalmap_datasets::setup::{DatasetRef, MrclamReading};
+use kalmap_datasets::setup::{DatasetRef, LoadOptions};
 use kalmap_ekf::UNKNOWN_ID;
 use kalmap_protocol::{RangeBearing, UNKNOWN_LANDMARK, services};
 use std::time::Duration;
@@ -27,9 +27,9 @@ fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBea
     }
 }
 
-pub fn run(args: &Args, source: &DatasetRef, reading: MrclamReading) -> Result<()> {
+pub fn run(args: &Args, source: &DatasetRef, options: &LoadOptions) -> Result<()> {
     let loaded = source
-        .load_with(reading)
+        .load_with(options)
         .with_context(|| format!("reading {}", args.dataset))?;
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());

@@ -53,6 +53,11 @@ struct Args {
     /// 11 and 17, are corrected).
     #[arg(long)]
     as_published: bool,
+    /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it
+    /// (the sensor uses its calibration: measurement delay, range distortion, errata; the
+    /// flags above override it). Give the robot and the estimator the same file.
+    #[arg(long, value_name = "FILE.toml")]
+    dataset_config: Option<std::path::PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -96,11 +101,18 @@ fn run(args: Args) -> Result<()> {
         );
     }
     if let Some(source) = source {
-        let reading = kalmap_datasets::setup::MrclamReading {
+        let options = kalmap_datasets::setup::LoadOptions {
+            config_file: args.dataset_config.clone(),
             range_distortion,
             as_published: args.as_published,
         };
-        return dataset_run::run(&args, &source, reading);
+        return dataset_run::run(&args, &source, &options);
+    }
+    if args.dataset_config.is_some() {
+        anyhow::bail!(
+            "--dataset-config configures a recorded dataset; {} is configured by its scenario",
+            args.dataset
+        );
     }
     let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     scenario.sensor.hide_ids |= args.hide_ids;

@@ -25,9 +25,9 @@ pub fn locate(dir: &Path, name: &str) -> Result<PathBuf, DatasetError> {
 /// The whole text of a file, decompressed when its name ends in `.gz`. A truncated or corrupt
 /// gzip stream is an error, never a shorter text.
 pub fn read_text(path: &Path) -> Result<String, DatasetError> {
-    let io = |source| DatasetError::Io {
+    let io = |reason| DatasetError::Io {
         path: path.to_path_buf(),
-        source,
+        reason,
     };
     let bytes = std::fs::read(path).map_err(io)?;
     let mut text = String::new();

@@ -30,7 +30,8 @@ pub struct VictoriaRun {
 }
 
 /// Range limits applied to detections (Leung's configuration used 5–70 m).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RangeLimits {
     pub min_m: f64,
     pub max_m: f64,

@@ -25,10 +25,10 @@ pub struct LandmarkMap {
 
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
-    #[error("cannot read map file {path}: {source}")]
+    #[error("cannot read map file {path}: {reason}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        reason: std::io::Error,
     },
     #[error("{path}:{line}: {reason}")]
     Malformed {
@@ -96,9 +96,9 @@ impl LandmarkMap {
 
     /// Reads a map or prior file.
     pub fn load(path: &Path) -> Result<Self, MapError> {
-        let text = std::fs::read_to_string(path).map_err(|source| MapError::Io {
+        let text = std::fs::read_to_string(path).map_err(|reason| MapError::Io {
             path: path.to_path_buf(),
-            source,
+            reason,
         })?;
         Self::parse(&text, path)
     }
@@ -186,9 +186,9 @@ impl LandmarkMap {
     }
 
     pub fn save(&self, path: &Path) -> Result<(), MapError> {
-        std::fs::write(path, self.to_text()).map_err(|source| MapError::Io {
+        std::fs::write(path, self.to_text()).map_err(|reason| MapError::Io {
             path: path.to_path_buf(),
-            source,
+            reason,
         })
     }
 }

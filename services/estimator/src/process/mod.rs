@@ -54,6 +54,12 @@ pub struct Args {
     /// scenario TOML's `linearisation`, else `current`).
     #[arg(long)]
     pub linearisation: Option<kalmap_ekf::Linearisation>,
+    /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it
+    /// (noise, update, σ of the first pose: the keys it names replace the documented
+    /// defaults; `kalmap eval --print-config` prints them). Give the robot and the sensor
+    /// the same file.
+    #[arg(long, value_name = "FILE.toml")]
+    pub dataset_config: Option<std::path::PathBuf>,
     /// How slam updates P: `dense`, or `compressed` (the compressed EKF: the same estimate to
     /// rounding, much cheaper on large maps), as `kalmap eval --covariance`. Default: the
     /// world's (compressed on Victoria Park, else dense).
@@ -121,7 +127,13 @@ fn instance_id() -> u64 {
 
 pub fn run(args: Args) -> Result<()> {
     args.limits.check()?;
-    let mut source = FilterSource::open(&args.dataset, args.robot, args.seed, args.linearisation)?;
+    let mut source = FilterSource::open(
+        &args.dataset,
+        args.robot,
+        args.seed,
+        args.linearisation,
+        args.dataset_config.as_deref(),
+    )?;
     if let Some(form) = args.covariance {
         source.set_covariance(form);
     }

@@ -17,15 +17,15 @@ pub enum ScenarioError {
     UnknownBuiltin(String),
     #[error("dataset spec {0:?} is not `sim:<scenario>` or `sim:<file.toml>`")]
     BadSpec(String),
-    #[error("cannot read scenario file {path}: {source}")]
+    #[error("cannot read scenario file {path}: {reason}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        reason: std::io::Error,
     },
-    #[error("scenario file {path}: {source}")]
+    #[error("scenario file {path}: {reason}")]
     Toml {
         path: PathBuf,
-        source: Box<toml::de::Error>,
+        reason: Box<toml::de::Error>,
     },
     #[error("scenario {name}: {reason}")]
     Invalid { name: String, reason: String },
@@ -207,13 +207,13 @@ impl Scenario {
     }
 
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let text = std::fs::read_to_string(path).map_err(|reason| ScenarioError::Io {
             path: path.into(),
-            source,
+            reason,
         })?;
         let mut scenario: Scenario = toml::from_str(&text).map_err(|e| ScenarioError::Toml {
             path: path.into(),
-            source: Box::new(e),
+            reason: Box::new(e),
         })?;
         // A relative map file is relative to the scenario file.
         if let Some(map) = &scenario.world.map_file

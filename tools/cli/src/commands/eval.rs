@@ -77,6 +77,17 @@ pub struct EvalArgs {
     /// them under `errata_fixed`.
     #[arg(long)]
     pub as_published: bool,
+    /// MRCLAM and Victoria Park: a TOML file overriding some of the dataset's documented
+    /// defaults (sensor and odometry noise, calibration, update, σ of the first pose;
+    /// `--print-config` prints every key, in the format this reads). A key it leaves out keeps
+    /// its default; an unknown key is an error. The flags above override it. With `mcap:`, the
+    /// file the group ran with. The group's processes take the same flag.
+    #[arg(long, value_name = "FILE.toml")]
+    pub dataset_config: Option<PathBuf>,
+    /// MRCLAM and Victoria Park: print the configuration this run would use (the defaults, the
+    /// --dataset-config file and the flags over them) as TOML, and exit without running.
+    #[arg(long)]
+    pub print_config: bool,
     /// How slam updates P. `dense` updates all of it at every scan; `compressed` runs
     /// the compressed EKF (Guivant & Nebot), which keeps only the pose and the landmarks seen
     /// lately current and brings the rest up to date in one product every few hundred updates:
@@ -136,6 +147,12 @@ pub fn execute(args: EvalArgs) -> Result<()> {
     }
     if args.as_published {
         bail!("--as-published reads MRCLAM's files; a simulation has none");
+    }
+    if args.dataset_config.is_some() || args.print_config {
+        bail!(
+            "--dataset-config and --print-config configure a recorded dataset; a simulation is \
+             configured by its scenario (sim:<file.toml>, see the README's simulated worlds)"
+        );
     }
     let mut scenario = Scenario::from_spec(&args.dataset)?;
     if let Some(c) = args.clutter {

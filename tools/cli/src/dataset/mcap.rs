@@ -19,10 +19,10 @@ use std::path::Path;
 pub enum McapError {
     #[error(transparent)]
     Read(#[from] kalmap_logger::ReadError),
-    #[error("decoding a {topic} message: {source}")]
+    #[error("decoding a {topic} message: {reason}")]
     Decode {
         topic: &'static str,
-        source: serde_json::Error,
+        reason: serde_json::Error,
     },
     #[error("the recording has no `kalmap.run` metadata naming its dataset")]
     NoDataset,
@@ -71,7 +71,7 @@ fn decode<T: serde::de::DeserializeOwned>(
     topic: &'static str,
 ) -> Result<T, McapError> {
     m.decode()
-        .map_err(|source| McapError::Decode { topic, source })
+        .map_err(|reason| McapError::Decode { topic, reason })
 }
 
 fn number(
@@ -225,11 +225,19 @@ pub fn reestimate(
     run: &RecordedRun,
     linearisation: Option<kalmap_ekf::Linearisation>,
     covariance: Option<kalmap_ekf::CovarianceForm>,
+    dataset_config: Option<&std::path::Path>,
 ) -> Result<(Vec<Reestimate>, Estimator), McapError> {
     let (mode, association) = recorded_setup(run)?;
-    // The recording does not say which linearisation or covariance form the group ran: the
-    // world's default unless the caller says (`kalmap eval --linearisation`, `--covariance`).
-    let mut source = FilterSource::open(&run.dataset, run.robot, run.seed, linearisation)?;
+    // The recording does not say which linearisation, covariance form or dataset configuration
+    // the group ran: the world's defaults unless the caller says (`kalmap eval
+    // --linearisation`, `--covariance`, `--dataset-config`).
+    let mut source = FilterSource::open(
+        &run.dataset,
+        run.robot,
+        run.seed,
+        linearisation,
+        dataset_config,
+    )?;
     if let Some(form) = covariance {
         source.set_covariance(form);
     }

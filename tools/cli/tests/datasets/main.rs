@@ -3,6 +3,7 @@
 
 mod ablation;
 mod common;
+mod config_file;
 // Shared with the claims tests, which use all of it.
 #[allow(dead_code)]
 #[path = "../claims/eval_json.rs"]

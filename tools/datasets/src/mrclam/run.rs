@@ -17,7 +17,8 @@ use std::path::Path;
 
 /// Corrections applied while turning the files into inputs. All zero / one by default (the
 /// raw data); `kalmap eval` documents the values it uses.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Calibration {
     /// The robot responds this long after a command: command `i` holds from `t_i + delay`.
     pub control_delay_s: f64,

@@ -3,6 +3,7 @@
 //! `kalmap-sensor`, `kalmap-estimator` with `--dataset mrclam:<DIR>` or
 //! `victoria-park:<DIR>`), so the processes start and feed the filter exactly as eval does.
 
+pub mod config_file;
 pub mod global_init;
 pub mod mrclam;
 pub mod replay;
@@ -14,7 +15,7 @@ use kalmap_ekf::motion::MotionModel;
 use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-pub use source::{DatasetRef, Loaded, MrclamReading, SourceError};
+pub use source::{DatasetRef, LoadOptions, Loaded, SourceError};
 
 /// A dataset turned into estimator inputs plus what it is scored against.
 #[derive(Debug, Clone, Default)]
@@ -57,10 +58,10 @@ pub struct RunSetup {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("cannot start in {mode}: {source}")]
+    #[error("cannot start in {mode}: {reason}")]
     Mode {
         mode: Mode,
-        source: kalmap_ekf::filter::ModeError,
+        reason: kalmap_ekf::filter::ModeError,
     },
     #[error(transparent)]
     OutOfOrder(#[from] kalmap_ekf::pipeline::OutOfOrder),
@@ -90,7 +91,7 @@ pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
         ekf.set_association(association);
     }
     ekf.set_compressed(setup.compressed);
-    let mode_error = |source| RunError::Mode { mode, source };
+    let mode_error = |reason| RunError::Mode { mode, reason };
     match mode {
         Mode::Slam => {}
         Mode::Localization => {

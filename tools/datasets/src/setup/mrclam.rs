@@ -12,8 +12,10 @@ use kalmap_ekf::{
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
-/// Everything configurable about an MRCLAM run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Everything configurable about an MRCLAM run (a `--dataset-config` file sets any of it; see
+/// [`super::config_file`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MrclamConfig {
     pub filter: FilterConfig,
     pub noise: VelocityNoise,

@@ -1,11 +1,13 @@
 //! A dataset named the way every kalmap process takes it (`--dataset mrclam:<DIR> --robot N`,
 //! `--dataset victoria-park:<DIR>`), read once and set up on demand.
 
+use super::config_file;
 use super::global_init::GlobalFix;
 use super::mrclam::{self, MrclamConfig, MrclamData};
 use super::victoria_park::{self, VictoriaConfig, VictoriaData};
 use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
+use crate::text::read_text;
 use kalmap_ekf::{AssociationConfig, AssociationMethod, Input, LandmarkMap, Linearisation, Mode};
 use std::path::PathBuf;
 
@@ -42,26 +44,25 @@ impl DatasetRef {
 
     /// Reads the dataset with the documented defaults (the ones `kalmap eval` uses).
     pub fn load(&self) -> Result<Loaded, DatasetError> {
-        self.load_with(MrclamReading::default())
+        self.load_with(&LoadOptions::default())
     }
 
-    /// [`DatasetRef::load`], with MRCLAM's files read as `reading` says; Victoria Park ignores
-    /// it.
-    pub fn load_with(&self, reading: MrclamReading) -> Result<Loaded, DatasetError> {
+    /// [`DatasetRef::load`], configured as `options` say.
+    pub fn load_with(&self, options: &LoadOptions) -> Result<Loaded, DatasetError> {
         Ok(match self {
             Self::Mrclam { dir, robot } => {
-                let mut config = MrclamConfig::default();
-                if let Some(d) = reading.range_distortion {
+                let mut config = options.configured(MrclamConfig::default())?;
+                if let Some(d) = options.range_distortion {
                     config.calibration.range_distortion = d;
                 }
-                if reading.as_published {
+                if options.as_published {
                     config.calibration.fix_known_errata = false;
                 }
                 let data = mrclam::load(dir, *robot, &config)?;
                 Loaded::Mrclam { data, config }
             }
             Self::VictoriaPark { dir } => {
-                let config = VictoriaConfig::default();
+                let config = options.configured(VictoriaConfig::default())?;
                 let data = victoria_park::load(dir, &config)?;
                 Loaded::VictoriaPark { data, config }
             }
@@ -69,16 +70,32 @@ impl DatasetRef {
     }
 }
 
-/// What a caller changes in how MRCLAM's files are read (`--range-distortion`,
-/// `--as-published`).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct MrclamReading {
-    /// The cameras' range distortion to divide out instead of the default's (see
+/// What a caller changes in how a dataset is read and run: a configuration file
+/// (`--dataset-config`, see [`config_file`]) and, over it, MRCLAM's `--range-distortion` and
+/// `--as-published`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoadOptions {
+    /// A TOML file overriding some of the dataset's defaults.
+    pub config_file: Option<PathBuf>,
+    /// The cameras' range distortion to divide out instead of the configuration's (see
     /// [`crate::mrclam::Calibration::range_distortion`]).
     pub range_distortion: Option<[f64; 2]>,
     /// The files exactly as published: no known erratum corrected (see
     /// [`crate::mrclam::KNOWN_ERRATA`]).
     pub as_published: bool,
+}
+
+impl LoadOptions {
+    /// `defaults` with the configuration file's keys in place.
+    fn configured<T>(&self, defaults: T) -> Result<T, DatasetError>
+    where
+        T: serde::Serialize + serde::de::DeserializeOwned,
+    {
+        match &self.config_file {
+            Some(path) => config_file::apply(&defaults, &read_text(path)?, path),
+            None => Ok(defaults),
+        }
+    }
 }
 
 /// A read dataset with its configuration.
@@ -119,6 +136,14 @@ impl Loaded {
         match self {
             Loaded::Mrclam { config, .. } => config.compressed = compressed,
             Loaded::VictoriaPark { config, .. } => config.compressed = compressed,
+        }
+    }
+
+    /// The configuration this run uses, as a TOML file `--dataset-config` reads back.
+    pub fn config_toml(&self) -> String {
+        match self {
+            Loaded::Mrclam { config, .. } => config_file::to_toml(config),
+            Loaded::VictoriaPark { config, .. } => config_file::to_toml(config),
         }
     }
 

@@ -14,7 +14,10 @@ use kalmap_ekf::{FilterConfig, Linearisation, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use std::path::Path;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Everything configurable about a Victoria Park run (a `--dataset-config` file sets any of it
+/// but `end_s`; see [`super::config_file`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VictoriaConfig {
     pub filter: FilterConfig,
     pub noise: AckermannNoise,
@@ -23,6 +26,7 @@ pub struct VictoriaConfig {
     pub initial_pose_sigma: [f64; 3],
     pub heading_baseline_m: f64,
     /// Use only the inputs up to this many seconds (tuning runs); `None`: the whole run.
+    #[serde(skip)]
     pub end_s: Option<f64>,
     /// Run the compressed EKF (the same estimate in exact arithmetic, several times faster on
     /// this map; see `kalmap_ekf::Ekf::set_compressed`).

@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
 use kalmap_datasets::mrclam::parse_range_distortion;
-use kalmap_datasets::setup::{DatasetRef, MrclamReading};
+use kalmap_datasets::setup::{DatasetRef, LoadOptions};
 use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
 
@@ -36,11 +36,12 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
     if args.as_published && matches!(source, DatasetRef::VictoriaPark { .. }) {
         bail!("--as-published reads MRCLAM's files; victoria-park is always read as published");
     }
-    let reading = MrclamReading {
+    let options = LoadOptions {
+        config_file: args.dataset_config.clone(),
         range_distortion,
         as_published: args.as_published,
     };
-    let mut loaded = source.load_with(reading).with_context(|| match &source {
+    let mut loaded = source.load_with(&options).with_context(|| match &source {
         DatasetRef::Mrclam { dir, robot } => {
             format!("reading robot {robot} of {}", dir.display())
         }
@@ -48,6 +49,18 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
     })?;
     if let Some(linearisation) = args.linearisation {
         loaded.set_linearisation(linearisation);
+    }
+    if let Some(form) = args.covariance {
+        loaded.set_compressed(form == kalmap_ekf::CovarianceForm::Compressed);
+    }
+    if args.print_config {
+        println!(
+            "# The configuration of {}: every key. A --dataset-config file needs only the keys \
+             it changes.",
+            args.dataset
+        );
+        print!("{}", loaded.config_toml());
+        return Ok(());
     }
     let association = loaded.association(method)?;
     let map = args.map.as_deref().map(load_map).transpose()?;
@@ -63,9 +76,6 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         prior = Some(subset);
     }
     let mut setup = loaded.setup(args.mode, map, prior)?;
-    if let Some(form) = args.covariance {
-        setup.compressed = form == kalmap_ekf::CovarianceForm::Compressed;
-    }
     let (report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
         setup.association = Some(association);

@@ -30,9 +30,17 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
             "--range-distortion, --as-published: a recording's inputs are re-estimated as recorded"
         );
     }
+    if args.print_config {
+        bail!("--print-config: give the recorded dataset (mrclam:<DIR>, victoria-park:<DIR>)");
+    }
     let started = Instant::now();
     let run = mcap::read(file).with_context(|| format!("reading {}", file.display()))?;
-    let (estimates, estimator) = mcap::reestimate(&run, args.linearisation, args.covariance)?;
+    let (estimates, estimator) = mcap::reestimate(
+        &run,
+        args.linearisation,
+        args.covariance,
+        args.dataset_config.as_deref(),
+    )?;
     let bit_exact = estimates
         .iter()
         .zip(&run.estimates)
