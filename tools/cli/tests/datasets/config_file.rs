@@ -150,6 +150,14 @@ fn a_bad_config_file_is_refused_naming_the_file_and_the_key() {
         &["--dataset", &dataset, "--dataset-config", &wrong],
         &["wrong.toml", "`calibration.v_scale`", "expected f64"],
     );
+    let zero = write("zero.toml", "[filter]\nrange_sigma_m = 0\n");
+    refused(
+        &["--dataset", &dataset, "--dataset-config", &zero],
+        &[
+            "zero.toml",
+            "`filter.range_sigma_m` = 0 must be a number > 0",
+        ],
+    );
     let missing = dir.path().join("missing.toml");
     let missing = missing.display().to_string();
     refused(

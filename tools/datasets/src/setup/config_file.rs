@@ -3,8 +3,10 @@
 //! eval`, `kalmap-robot`, `kalmap-sensor` and `kalmap-estimator`). A key the file names
 //! replaces that default; every key it leaves out keeps it, inside nested tables too (a file
 //! with only `[filter] range_sigma_m = 0.3` keeps the update iterations and the loss). A key
-//! the configuration does not have is an error, never ignored.
+//! the configuration does not have is an error, never ignored, and so is a value out of range
+//! ([`CheckedConfig`]).
 
+use super::config_check::CheckedConfig;
 use crate::DatasetError;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -18,7 +20,7 @@ pub fn to_toml<T: Serialize>(config: &T) -> String {
 }
 
 /// `defaults` with every key of the TOML document `text` (read from `path`) in its place.
-pub fn apply<T: Serialize + DeserializeOwned>(
+pub fn apply<T: Serialize + DeserializeOwned + CheckedConfig>(
     defaults: &T,
     text: &str,
     path: &Path,
@@ -48,6 +50,7 @@ pub fn apply<T: Serialize + DeserializeOwned>(
     if let Some(key) = first_unused_key(&overrides, &read_back, "") {
         return Err(invalid(format!("unknown key `{key}`")));
     }
+    config.check().map_err(invalid)?;
     Ok(config)
 }
 
@@ -180,6 +183,14 @@ mod tests {
         refused("[filter]\nlinearisation = \"sideways\"\n", "sideways");
         refused("initial_pose_sigma = [0.1, 0.1]\n", "initial_pose_sigma");
         refused("[filter\n", "not a TOML configuration");
+        refused(
+            "[filter]\nrange_sigma_m = -0.5\n",
+            "`filter.range_sigma_m` = -0.5 must be",
+        );
+        refused(
+            "[filter]\nrange_sigma_m = nan\n",
+            "`filter.range_sigma_m` = NaN must be",
+        );
         // end_s is a tuning knob of the code, not of the file.
         let e = apply(&VictoriaConfig::default(), "end_s = 100.0\n", path()).unwrap_err();
         assert!(e.to_string().contains("end_s"), "{e}");

@@ -3,6 +3,7 @@
 //! `kalmap-sensor`, `kalmap-estimator` with `--dataset mrclam:<DIR>` or
 //! `victoria-park:<DIR>`), so the processes start and feed the filter exactly as eval does.
 
+pub mod config_check;
 pub mod config_file;
 pub mod global_init;
 pub mod mrclam;

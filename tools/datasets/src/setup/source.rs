@@ -89,7 +89,7 @@ impl LoadOptions {
     /// `defaults` with the configuration file's keys in place.
     fn configured<T>(&self, defaults: T) -> Result<T, DatasetError>
     where
-        T: serde::Serialize + serde::de::DeserializeOwned,
+        T: serde::Serialize + serde::de::DeserializeOwned + super::config_check::CheckedConfig,
     {
         match &self.config_file {
             Some(path) => config_file::apply(&defaults, &read_text(path)?, path),
