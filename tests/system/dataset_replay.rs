@@ -188,8 +188,8 @@ fn corrected_ranges_through_the_group_equal_eval_with_the_correction() {
 
 /// One `--dataset-config` file given to the robot (its control delay), the sensor (its
 /// measurement delay) and the estimator (noise, update): the group equals `kalmap eval
-/// --dataset-config` with it bit for bit, and re-estimating the recording with it does too. A
-/// process that ignored the file would be off from its first input.
+/// --dataset-config` with it bit for bit. A process that ignored the file would be off from its
+/// first input. The logger records the file, and re-estimating the recording uses it.
 #[test]
 fn a_dataset_config_file_through_the_group_equals_eval_with_it() {
     let dir = tempfile::tempdir().expect("a temporary directory");
@@ -242,7 +242,7 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
     let loaded = DatasetRef::parse(&spec, robot)
         .expect("an mrclam spec")
         .load_with(&kalmap_datasets::setup::LoadOptions {
-            config_file: replay.dataset_config.map(Path::to_path_buf),
+            config: kalmap_datasets::setup::ConfigSource::file(replay.dataset_config),
             range_distortion: distortion,
             ..Default::default()
         })
@@ -294,8 +294,12 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
             flags.extend(["--dataset-config", file.as_str()]);
         }
     }
+    let mut logger = vec!["--dataset", spec.as_str(), "--meta", &meta];
+    if let Some(file) = &config_arg {
+        logger.extend(["--dataset-config", file.as_str()]);
+    }
     let flags = GroupFlags {
-        logger: &["--dataset", &spec, "--meta", &meta],
+        logger: &logger,
         estimator: &estimator,
         sensor: &sensor,
         robot: &robot_flags,
@@ -305,7 +309,27 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
 
     let run = mcap::read(&recording).expect("the recording reads");
     assert_recording_equals_offline(&run, loaded.spec(), &offline, &eval);
-    assert_reestimates_with_config(&run, replay.dataset_config);
+    // The logger recorded the file: re-estimation uses it unless given one.
+    assert_reestimates_with_config(&run, None);
+    if let Some(path) = replay.dataset_config {
+        let text = std::fs::read_to_string(path).expect("the file reads");
+        assert_eq!(run.dataset_config.as_deref(), Some(text.as_str()));
+        assert_reestimates_with_config(&run, Some(path));
+        // As a user runs it: `kalmap eval --dataset mcap:` says it used the recorded file.
+        let out = std::process::Command::new(super::support::bin("kalmap"))
+            .args(["eval", "--json", "--dataset"])
+            .arg(format!("mcap:{}", recording.display()))
+            .output()
+            .expect("kalmap eval runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        assert_eq!(report["dataset_config"], "recorded");
+        assert_eq!(report["bit_exact"], report["recorded_estimates"]);
+    }
     eprintln!(
         "{} estimates, {} eval records, all bit for bit",
         run.estimates.len(),

@@ -8,6 +8,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use anyhow::Context;
 use clap::Parser;
 use kalmap_logger::capture;
+use kalmap_logger::recorder::DATASET_CONFIG_KEY;
 use kalmap_logger::viz::{Visualizer, VizConfig};
 use kalmap_logger::{FlushPolicy, Recorder, world};
 use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, create_node};
@@ -66,6 +67,11 @@ struct Args {
     /// Extra run metadata (`KEY=VALUE`, repeatable), e.g. the mode or launch config.
     #[arg(long = "meta", value_parser = parse_key_value)]
     meta: Vec<(String, String)>,
+    /// The `--dataset-config` file the group's robot, sensor and estimator run with: its text is
+    /// recorded in the run metadata (`dataset_config`), so `kalmap eval --dataset mcap:`
+    /// re-estimates with it.
+    #[arg(long, value_name = "FILE.toml")]
+    dataset_config: Option<std::path::PathBuf>,
 
     /// Sim time (ms) between two map scenes on `/kalmap/viz/map`.
     #[arg(long, default_value_t = 200)]
@@ -128,6 +134,11 @@ fn main() -> anyhow::Result<()> {
     ]);
     run_meta.extend(world.metadata);
     run_meta.extend(args.meta.iter().cloned());
+    if let Some(path) = &args.dataset_config {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading --dataset-config {}", path.display()))?;
+        run_meta.insert(DATASET_CONFIG_KEY.to_owned(), text);
+    }
     let mut visualizer = Visualizer::new(VizConfig {
         scene_period_ns: args.viz_scene_ms.saturating_mul(1_000_000),
         path_period_ns: args.viz_path_ms.saturating_mul(1_000_000),

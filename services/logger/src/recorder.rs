@@ -31,6 +31,9 @@ use crate::viz::{self, VizMessage};
 pub const GAPS_METADATA: &str = "kalmap.seq_gaps";
 /// Name of the metadata record describing the run (written at the start).
 pub const RUN_METADATA: &str = "kalmap.run";
+/// The run metadata key holding the text of the group's `--dataset-config` file (so a
+/// recording re-estimates with it).
+pub const DATASET_CONFIG_KEY: &str = "dataset_config";
 
 /// zstd level of the chunks: 1 compresses the JSON messages about as well as the default (3)
 /// at a fraction of its CPU time.

@@ -11,7 +11,7 @@ use kalmap_robot::pacing::{Pacer, Rate};
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let options = kalmap_datasets::setup::LoadOptions {
-        config_file: args.dataset_config.clone(),
+        config: kalmap_datasets::setup::ConfigSource::file(args.dataset_config.as_deref()),
         ..Default::default()
     };
     let loaded = source

@@ -5,6 +5,7 @@
 
 use crate::sim::{Scenario, ScenarioError, SetupError};
 use kalmap_datasets::DatasetError;
+pub use kalmap_datasets::setup::ConfigSource;
 pub use kalmap_datasets::setup::global_init::GlobalFix;
 use kalmap_datasets::setup::{
     DatasetRef, LoadOptions, Loaded, RunError, SourceError, initial_estimator,
@@ -15,7 +16,6 @@ use kalmap_ekf::{
     Linearisation, Mode,
 };
 use nalgebra::{Matrix3, Vector3};
-use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FilterSourceError {
@@ -52,17 +52,17 @@ pub enum FilterSource {
 impl FilterSource {
     /// The world named by `dataset`; `linearisation` overrides the world's own (a scenario's
     /// `linearisation`, a dataset's default), as `kalmap eval --linearisation` does, and a
-    /// dataset is configured by `dataset_config` (`--dataset-config`) where one is given.
+    /// dataset is configured by `dataset_config` (`--dataset-config`, or a recording's).
     pub fn open(
         dataset: &str,
         robot: u32,
         seed: u64,
         linearisation: Option<Linearisation>,
-        dataset_config: Option<&Path>,
+        dataset_config: ConfigSource,
     ) -> Result<Self> {
         if let Some(source) = DatasetRef::parse(dataset, robot) {
             let options = LoadOptions {
-                config_file: dataset_config.map(Path::to_path_buf),
+                config: dataset_config,
                 ..LoadOptions::default()
             };
             let mut loaded = source
@@ -76,7 +76,7 @@ impl FilterSource {
             }
             return Ok(Self::Dataset(Box::new(loaded)));
         }
-        if dataset_config.is_some() {
+        if dataset_config != ConfigSource::Defaults {
             return Err(FilterSourceError::ConfigOnSimulation);
         }
         let mut scenario = Scenario::from_spec(dataset)?;

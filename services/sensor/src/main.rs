@@ -102,7 +102,7 @@ fn run(args: Args) -> Result<()> {
     }
     if let Some(source) = source {
         let options = kalmap_datasets::setup::LoadOptions {
-            config_file: args.dataset_config.clone(),
+            config: kalmap_datasets::setup::ConfigSource::file(args.dataset_config.as_deref()),
             range_distortion,
             as_published: args.as_published,
         };

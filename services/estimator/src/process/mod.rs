@@ -132,7 +132,7 @@ pub fn run(args: Args) -> Result<()> {
         args.robot,
         args.seed,
         args.linearisation,
-        args.dataset_config.as_deref(),
+        kalmap_robot::filter_source::ConfigSource::file(args.dataset_config.as_deref()),
     )?;
     if let Some(form) = args.covariance {
         source.set_covariance(form);

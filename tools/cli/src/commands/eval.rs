@@ -80,8 +80,9 @@ pub struct EvalArgs {
     /// MRCLAM and Victoria Park: a TOML file overriding some of the dataset's documented
     /// defaults (sensor and odometry noise, calibration, update, σ of the first pose;
     /// `--print-config` prints every key, in the format this reads). A key it leaves out keeps
-    /// its default; an unknown key is an error. The flags above override it. With `mcap:`, the
-    /// file the group ran with. The group's processes take the same flag.
+    /// its default; an unknown key is an error. The flags above override it. The group's
+    /// processes take the same flag; with `mcap:`, a file instead of the one the logger recorded
+    /// (by default a recording re-estimates with its own).
     #[arg(long, value_name = "FILE.toml")]
     pub dataset_config: Option<PathBuf>,
     /// MRCLAM and Victoria Park: print the configuration this run would use (the defaults, the

@@ -7,6 +7,7 @@
 //! and an empty scan leaves the filter as it is, as in the process. So a recording of a run
 //! that lost nothing and switched no mode is reproduced bit for bit.
 
+use kalmap_datasets::setup::ConfigSource;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
@@ -64,6 +65,8 @@ pub struct RecordedRun {
     pub scans: Vec<Scan>,
     pub estimates: Vec<RecordedPose>,
     pub truth: Vec<(u64, Vector3<f64>)>,
+    /// The `--dataset-config` file the group ran with, as the logger recorded it.
+    pub dataset_config: Option<String>,
 }
 
 fn decode<T: serde::de::DeserializeOwned>(
@@ -131,6 +134,9 @@ pub fn read_visiting(
         scans,
         estimates,
         truth,
+        dataset_config: meta
+            .and_then(|m| m.get(kalmap_logger::recorder::DATASET_CONFIG_KEY))
+            .cloned(),
     })
 }
 
@@ -228,16 +234,22 @@ pub fn reestimate(
     dataset_config: Option<&std::path::Path>,
 ) -> Result<(Vec<Reestimate>, Estimator), McapError> {
     let (mode, association) = recorded_setup(run)?;
-    // The recording does not say which linearisation, covariance form or dataset configuration
-    // the group ran: the world's defaults unless the caller says (`kalmap eval
-    // --linearisation`, `--covariance`, `--dataset-config`).
-    let mut source = FilterSource::open(
-        &run.dataset,
-        run.robot,
-        run.seed,
-        linearisation,
-        dataset_config,
-    )?;
+    // The recording does not say which linearisation or covariance form the group ran: the
+    // world's defaults unless the caller says (`kalmap eval --linearisation`, `--covariance`).
+    // Its dataset configuration is the one the logger recorded, unless the caller gives one
+    // (`--dataset-config`).
+    let config = match (dataset_config, &run.dataset_config) {
+        (Some(path), _) => ConfigSource::File(path.to_path_buf()),
+        (None, Some(text)) => ConfigSource::Recorded {
+            label: format!(
+                "the recording's {}",
+                kalmap_logger::recorder::DATASET_CONFIG_KEY
+            ),
+            text: text.clone(),
+        },
+        (None, None) => ConfigSource::Defaults,
+    };
+    let mut source = FilterSource::open(&run.dataset, run.robot, run.seed, linearisation, config)?;
     if let Some(form) = covariance {
         source.set_covariance(form);
     }

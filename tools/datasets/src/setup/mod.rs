@@ -16,7 +16,7 @@ use kalmap_ekf::motion::MotionModel;
 use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-pub use source::{DatasetRef, LoadOptions, Loaded, SourceError};
+pub use source::{ConfigSource, DatasetRef, LoadOptions, Loaded, SourceError};
 
 /// A dataset turned into estimator inputs plus what it is scored against.
 #[derive(Debug, Clone, Default)]

@@ -70,13 +70,12 @@ impl DatasetRef {
     }
 }
 
-/// What a caller changes in how a dataset is read and run: a configuration file
-/// (`--dataset-config`, see [`config_file`]) and, over it, MRCLAM's `--range-distortion` and
-/// `--as-published`.
+/// What a caller changes in how a dataset is read and run: a configuration (`--dataset-config`,
+/// see [`config_file`]) and, over it, MRCLAM's `--range-distortion` and `--as-published`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoadOptions {
-    /// A TOML file overriding some of the dataset's defaults.
-    pub config_file: Option<PathBuf>,
+    /// Keys overriding some of the dataset's defaults.
+    pub config: ConfigSource,
     /// The cameras' range distortion to divide out instead of the configuration's (see
     /// [`crate::mrclam::Calibration::range_distortion`]).
     pub range_distortion: Option<[f64; 2]>,
@@ -85,15 +84,38 @@ pub struct LoadOptions {
     pub as_published: bool,
 }
 
+/// Where a run's configuration file comes from.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum ConfigSource {
+    /// None: the documented defaults.
+    #[default]
+    Defaults,
+    /// A TOML file (`--dataset-config FILE.toml`).
+    File(PathBuf),
+    /// The text of the file a recorded group ran with (the logger's `dataset_config` run
+    /// metadata), named `label` in errors.
+    Recorded { label: String, text: String },
+}
+
+impl ConfigSource {
+    /// `File(path)`, or the defaults without a path.
+    pub fn file(path: Option<&std::path::Path>) -> Self {
+        path.map_or(Self::Defaults, |p| Self::File(p.to_path_buf()))
+    }
+}
+
 impl LoadOptions {
     /// `defaults` with the configuration file's keys in place.
     fn configured<T>(&self, defaults: T) -> Result<T, DatasetError>
     where
         T: serde::Serialize + serde::de::DeserializeOwned + super::config_check::CheckedConfig,
     {
-        match &self.config_file {
-            Some(path) => config_file::apply(&defaults, &read_text(path)?, path),
-            None => Ok(defaults),
+        match &self.config {
+            ConfigSource::Defaults => Ok(defaults),
+            ConfigSource::File(path) => config_file::apply(&defaults, &read_text(path)?, path),
+            ConfigSource::Recorded { label, text } => {
+                config_file::apply(&defaults, text, std::path::Path::new(label))
+            }
         }
     }
 }

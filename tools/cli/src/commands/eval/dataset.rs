@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
 use kalmap_datasets::mrclam::parse_range_distortion;
-use kalmap_datasets::setup::{DatasetRef, LoadOptions};
+use kalmap_datasets::setup::{ConfigSource, DatasetRef, LoadOptions};
 use kalmap_ekf::{AssociationMethod, LandmarkMap};
 use std::path::{Path, PathBuf};
 
@@ -37,7 +37,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         bail!("--as-published reads MRCLAM's files; victoria-park is always read as published");
     }
     let options = LoadOptions {
-        config_file: args.dataset_config.clone(),
+        config: ConfigSource::file(args.dataset_config.as_deref()),
         range_distortion,
         as_published: args.as_published,
     };

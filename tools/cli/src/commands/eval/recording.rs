@@ -21,6 +21,9 @@ struct RecordingReport {
     max_position_difference_m: f64,
     /// Against the recorded ground truth at the estimate stamps (null without ground truth).
     position_rmse_m: Option<f64>,
+    /// The dataset configuration re-estimated with: `defaults`, `recorded` (the file the
+    /// logger recorded) or the `--dataset-config` path.
+    dataset_config: String,
     wall_s: f64,
 }
 
@@ -81,6 +84,11 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
         bit_exact,
         max_position_difference_m,
         position_rmse_m,
+        dataset_config: match (&args.dataset_config, &run.dataset_config) {
+            (Some(path), _) => path.display().to_string(),
+            (None, Some(_)) => "recorded".to_owned(),
+            (None, None) => "defaults".to_owned(),
+        },
         wall_s: started.elapsed().as_secs_f64(),
     };
     if args.json {
@@ -97,6 +105,7 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
         if let Some(v) = report.position_rmse_m {
             println!("  position RMSE against the recorded ground truth {v:.4} m");
         }
+        println!("  dataset configuration: {}", report.dataset_config);
     }
     Ok(())
 }
