@@ -195,4 +195,87 @@ mod tests {
         let e = apply(&VictoriaConfig::default(), "end_s = 100.0\n", path()).unwrap_err();
         assert!(e.to_string().contains("end_s"), "{e}");
     }
+
+    /// Every key path of `table`, tables included.
+    fn key_paths(table: &Table, prefix: &str, out: &mut Vec<String>) {
+        for (key, value) in table {
+            let path = format!("{prefix}{key}");
+            if let Value::Table(inner) = value {
+                key_paths(inner, &format!("{path}."), out);
+            }
+            out.push(path);
+        }
+    }
+
+    fn any_value() -> impl proptest::strategy::Strategy<Value = Value> {
+        use proptest::prelude::*;
+        prop_oneof![
+            any::<i64>().prop_map(Value::Integer),
+            any::<f64>().prop_map(Value::Float),
+            prop_oneof![Just(0.5), Just(1e-3), Just(3.0), Just(f64::NAN), Just(-1.0)]
+                .prop_map(Value::Float),
+            any::<bool>().prop_map(Value::Boolean),
+            "[a-z-]{0,12}".prop_map(Value::String),
+            proptest::collection::vec(any::<f64>(), 0..4)
+                .prop_map(|v| Value::Array(v.into_iter().map(Value::Float).collect())),
+            Just(Value::Table(Table::new())),
+        ]
+    }
+
+    /// A document putting `value` at `path` (dotted) in `doc`, unless a scalar is in the way.
+    fn put(doc: &mut Table, path: &str, value: Value) {
+        let mut parts: Vec<&str> = path.split('.').collect();
+        let Some(last) = parts.pop() else { return };
+        let mut table = doc;
+        for part in parts {
+            let entry = table
+                .entry(part.to_owned())
+                .or_insert_with(|| Value::Table(Table::new()));
+            let Value::Table(inner) = entry else { return };
+            table = inner;
+        }
+        table.insert(last.to_owned(), value);
+    }
+
+    proptest::proptest! {
+        /// Any document over the configuration's keys (and some it has not got), with values of
+        /// any type: read without a panic, and what is accepted is in range and prints back to
+        /// itself.
+        #[test]
+        fn any_document_is_read_or_refused_and_never_panics(
+            picks in proptest::collection::vec((0usize..64, any_value()), 0..6),
+            victoria in proptest::prelude::any::<bool>(),
+        ) {
+            fn check<T>(defaults: T, picks: &[(usize, Value)]) -> Result<(), String>
+            where
+                T: Serialize + DeserializeOwned + CheckedConfig + PartialEq + std::fmt::Debug,
+            {
+                let base = Table::try_from(&defaults).expect("a table");
+                let mut keys = Vec::new();
+                key_paths(&base, "", &mut keys);
+                keys.extend(["typo".into(), "filter.typo".into(), "association.view.x".into()]);
+                let mut doc = Table::new();
+                for (k, v) in picks {
+                    put(&mut doc, &keys[k % keys.len()], v.clone());
+                }
+                let text = toml::to_string(&doc).map_err(|e| e.to_string())?;
+                if let Ok(config) = apply(&defaults, &text, path()) {
+                    if config.check().is_err() {
+                        return Err(format!("accepted out of range: {text}"));
+                    }
+                    let again = apply(&defaults, &to_toml(&config), path());
+                    if again.ok().as_ref() != Some(&config) {
+                        return Err(format!("does not print back: {text}"));
+                    }
+                }
+                Ok(())
+            }
+            let result = if victoria {
+                check(VictoriaConfig::default(), &picks)
+            } else {
+                check(MrclamConfig::default(), &picks)
+            };
+            proptest::prop_assert!(result.is_ok(), "{:?}", result);
+        }
+    }
 }
