@@ -4,8 +4,8 @@
 
 use super::mrclam::MrclamConfig;
 use super::victoria_park::VictoriaConfig;
-use kalmap_ekf::AssociationConfig;
 use kalmap_ekf::FilterConfig;
+use kalmap_ekf::{AssociationConfig, AssociationMethod};
 
 /// A configuration whose values can be checked.
 pub trait CheckedConfig {
@@ -108,6 +108,14 @@ impl CheckedConfig for VictoriaConfig {
             &[&[n.speed_density, n.steering_density][..], &n.additive].concat(),
         )?;
         check_association(&self.association)?;
+        // Its detections carry no ids, and `--association` can only say nn (see `Loaded`).
+        if self.association.method != AssociationMethod::NearestNeighbor {
+            return Err(format!(
+                "`association.method` = {:?}: Victoria Park runs NearestNeighbor (its detections \
+                 carry no ids)",
+                self.association.method
+            ));
+        }
         let l = &self.limits;
         if !(l.min_m.is_finite() && l.min_m >= 0.0 && l.max_m.is_finite() && l.min_m < l.max_m) {
             return Err(format!(
@@ -161,6 +169,9 @@ mod tests {
         let mut v = VictoriaConfig::default();
         v.limits.min_m = 80.0;
         assert!(v.check().unwrap_err().contains("limits"));
+        let mut v = VictoriaConfig::default();
+        v.association.method = AssociationMethod::Jcbb;
+        assert!(v.check().unwrap_err().contains("association.method"));
         let mut v = VictoriaConfig::default();
         v.association.match_probability = 0.0;
         assert!(
