@@ -37,6 +37,8 @@ pub struct DatasetReport {
     /// What the reader read, dropped and repaired (MRCLAM: rows, sightings, barcodes it does
     /// not know; Victoria Park: detections); empty for a recording.
     pub reader: BTreeMap<String, usize>,
+    /// The configuration file the run read (`--dataset-config`), or `defaults`.
+    pub dataset_config: String,
 }
 
 /// Root mean square; `None` for no values.
@@ -153,5 +155,6 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
             .iter()
             .map(|&(name, n)| (name.to_string(), n))
             .collect(),
+        dataset_config: "defaults".into(),
     }
 }

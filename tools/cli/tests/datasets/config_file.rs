@@ -54,7 +54,17 @@ fn the_printed_defaults_read_back_as_the_same_run() {
     let file_arg = file.display().to_string();
     let args = ["--dataset", dataset.as_str(), "--robot", "2"];
     let with_file = eval_json(&[&args[..], &["--dataset-config", &file_arg]].concat());
-    assert_eq!(scores(with_file), scores(eval_json(&args)));
+    let without = eval_json(&args);
+    assert_eq!(without["dataset_config"], "defaults");
+    assert_eq!(with_file["dataset_config"], file_arg.as_str());
+    // The same run otherwise.
+    let only_scores = |mut r: serde_json::Value| {
+        r.as_object_mut()
+            .expect("an object")
+            .remove("dataset_config");
+        scores(r)
+    };
+    assert_eq!(only_scores(with_file), only_scores(without));
     // Victoria Park's print as well (reading the file back prints it again).
     let park = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -102,6 +112,7 @@ fn a_file_of_three_keys_runs_the_plain_ekf_of_the_ablation() {
         Some(expected.core.position_rmse_m)
     );
     assert_eq!(report["update_iterations"], 1);
+    assert_eq!(report["dataset_config"], file_arg.as_str());
     assert_eq!(report["linearisation"], "current");
     // Not the defaults' run (0.224 m): the file took effect.
     let landmarks = expected.core.landmark_rmse_m.expect("slam maps landmarks");

@@ -76,7 +76,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         prior = Some(subset);
     }
     let mut setup = loaded.setup(args.mode, map, prior)?;
-    let (report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
+    let (mut report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
         setup.association = Some(association);
         let hidden = hidden_ids::hide(loaded.spec());
@@ -93,6 +93,9 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         let report = dataset::report::score(loaded.spec(), &run);
         (report, run, loaded.spec().clone())
     };
+    if let Some(path) = &args.dataset_config {
+        report.dataset_config = path.display().to_string();
+    }
     write_outputs(args, &run)?;
     if let Some(out) = &args.figure_out {
         let robot = match source {
@@ -156,6 +159,12 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
     if !r.reader.is_empty() {
         let counts: Vec<String> = r.reader.iter().map(|(k, n)| format!("{k} {n}")).collect();
         println!("  read               {}", counts.join(", "));
+    }
+    if let Some(path) = &args.dataset_config {
+        println!(
+            "  configuration      {} (over the defaults)",
+            path.display()
+        );
     }
     for erratum in &r.errata_fixed {
         println!("  erratum corrected  {erratum} (--as-published: read as published)");
