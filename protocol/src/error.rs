@@ -33,9 +33,10 @@ pub enum ProtocolError {
         ours: String,
         theirs: String,
     },
-    /// Removing domain files failed.
+    /// Removing domain files failed. (The cause is in the message, not chained as a source, so
+    /// it is printed once either way.)
     #[error("removing domain files: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// A string does not name a known enum value.
     #[error("unknown {what} {value:?} (expected one of: {expected})")]
     UnknownValue {
@@ -56,4 +57,10 @@ pub enum ProtocolError {
     /// A numeric wire value does not map to a known enum value.
     #[error("invalid {what} value {value}")]
     InvalidWireValue { what: &'static str, value: u32 },
+}
+
+impl From<std::io::Error> for ProtocolError {
+    fn from(e: std::io::Error) -> Self {
+        Self::Io(e)
+    }
 }

@@ -31,10 +31,17 @@ pub enum CaptureError {
     Protocol(#[from] ProtocolError),
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// The cause is in the message, not chained as a source, so it is printed once either way.
     #[error("serializing a visualization message: {0}")]
-    Viz(#[from] serde_json::Error),
+    Viz(serde_json::Error),
     #[error("iceoryx2 {what}: {detail}")]
     Ipc { what: &'static str, detail: String },
+}
+
+impl From<serde_json::Error> for CaptureError {
+    fn from(e: serde_json::Error) -> Self {
+        Self::Viz(e)
+    }
 }
 
 fn ipc_err(what: &'static str) -> impl Fn(&dyn core::fmt::Debug) -> CaptureError {
