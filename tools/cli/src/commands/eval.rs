@@ -80,7 +80,8 @@ pub struct EvalArgs {
     /// MRCLAM and Victoria Park: a TOML file overriding some of the dataset's documented
     /// defaults (sensor and odometry noise, calibration, update, σ of the first pose;
     /// `--print-config` prints every key, in the format this reads). A key it leaves out keeps
-    /// its default; an unknown key is an error. The flags above override it. The group's
+    /// its default; an unknown key or a value out of range is an error. `--linearisation`,
+    /// `--covariance`, `--range-distortion` and `--as-published` override it. The group's
     /// processes take the same flag; with `mcap:`, a file instead of the one the logger recorded
     /// (by default a recording re-estimates with its own).
     #[arg(long, value_name = "FILE.toml")]
