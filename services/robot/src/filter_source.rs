@@ -34,10 +34,7 @@ pub enum FilterSourceError {
     Mode { mode: Mode, reason: ModeError },
     #[error("this dataset has no landmark priors")]
     NoPriors,
-    #[error(
-        "--dataset-config configures a recorded dataset; a simulation is configured by its \
-         scenario (sim:<file.toml>)"
-    )]
+    #[error("{}", kalmap_datasets::setup::config_file::NOT_FOR_SIMULATION)]
     ConfigOnSimulation,
 }
 

@@ -83,10 +83,7 @@ fn run(args: Args) -> Result<()> {
         return dataset_run::run(&args, &source);
     }
     if args.dataset_config.is_some() {
-        anyhow::bail!(
-            "--dataset-config configures a recorded dataset; {} is configured by its scenario",
-            args.dataset
-        );
+        anyhow::bail!(kalmap_datasets::setup::config_file::NOT_FOR_SIMULATION);
     }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;

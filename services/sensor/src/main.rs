@@ -109,10 +109,7 @@ fn run(args: Args) -> Result<()> {
         return dataset_run::run(&args, &source, &options);
     }
     if args.dataset_config.is_some() {
-        anyhow::bail!(
-            "--dataset-config configures a recorded dataset; {} is configured by its scenario",
-            args.dataset
-        );
+        anyhow::bail!(kalmap_datasets::setup::config_file::NOT_FOR_SIMULATION);
     }
     let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     scenario.sensor.hide_ids |= args.hide_ids;

@@ -225,20 +225,10 @@ fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapEr
     Ok((mode, association))
 }
 
-/// Re-runs the filter over the recorded inputs: the estimate after every scan, and the final
-/// filter.
-pub fn reestimate(
-    run: &RecordedRun,
-    linearisation: Option<kalmap_ekf::Linearisation>,
-    covariance: Option<kalmap_ekf::CovarianceForm>,
-    dataset_config: Option<&std::path::Path>,
-) -> Result<(Vec<Reestimate>, Estimator), McapError> {
-    let (mode, association) = recorded_setup(run)?;
-    // The recording does not say which linearisation or covariance form the group ran: the
-    // world's defaults unless the caller says (`kalmap eval --linearisation`, `--covariance`).
-    // Its dataset configuration is the one the logger recorded, unless the caller gives one
-    // (`--dataset-config`).
-    let config = match (dataset_config, &run.dataset_config) {
+/// The dataset configuration a recording re-estimates with: `dataset_config` if the caller
+/// gives one (`--dataset-config`), else the one the logger recorded, else the defaults.
+pub fn config_source(run: &RecordedRun, dataset_config: Option<&Path>) -> ConfigSource {
+    match (dataset_config, &run.dataset_config) {
         (Some(path), _) => ConfigSource::File(path.to_path_buf()),
         (None, Some(text)) => ConfigSource::Recorded {
             label: format!(
@@ -248,7 +238,21 @@ pub fn reestimate(
             text: text.clone(),
         },
         (None, None) => ConfigSource::Defaults,
-    };
+    }
+}
+
+/// Re-runs the filter over the recorded inputs: the estimate after every scan, and the final
+/// filter.
+pub fn reestimate(
+    run: &RecordedRun,
+    linearisation: Option<kalmap_ekf::Linearisation>,
+    covariance: Option<kalmap_ekf::CovarianceForm>,
+    dataset_config: Option<&Path>,
+) -> Result<(Vec<Reestimate>, Estimator), McapError> {
+    let (mode, association) = recorded_setup(run)?;
+    // The recording does not say which linearisation or covariance form the group ran: the
+    // world's defaults unless the caller says (`kalmap eval --linearisation`, `--covariance`).
+    let config = config_source(run, dataset_config);
     let mut source = FilterSource::open(&run.dataset, run.robot, run.seed, linearisation, config)?;
     if let Some(form) = covariance {
         source.set_covariance(form);

@@ -37,7 +37,8 @@ pub struct DatasetReport {
     /// What the reader read, dropped and repaired (MRCLAM: rows, sightings, barcodes it does
     /// not know; Victoria Park: detections); empty for a recording.
     pub reader: BTreeMap<String, usize>,
-    /// The configuration file the run read (`--dataset-config`), or `defaults`.
+    /// The configuration file the run read (`--dataset-config`), or `defaults` (the caller
+    /// says; [`score`] does not know).
     pub dataset_config: String,
 }
 

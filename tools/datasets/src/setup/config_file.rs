@@ -13,6 +13,10 @@ use serde::de::DeserializeOwned;
 use std::path::Path;
 use toml::{Table, Value};
 
+/// Why a simulation refuses `--dataset-config` (its scenario file configures it).
+pub const NOT_FOR_SIMULATION: &str = "--dataset-config configures a recorded dataset; a \
+                                      simulation is configured by its scenario (sim:<file.toml>)";
+
 /// `config` as a TOML document (every key, the tables after the plain values).
 pub fn to_toml<T: Serialize>(config: &T) -> String {
     // Every dataset configuration is a struct of numbers, booleans, names and arrays.

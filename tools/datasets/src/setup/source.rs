@@ -102,6 +102,15 @@ impl ConfigSource {
     pub fn file(path: Option<&std::path::Path>) -> Self {
         path.map_or(Self::Defaults, |p| Self::File(p.to_path_buf()))
     }
+
+    /// How reports name it (`dataset_config`): `defaults`, the file's path or `recorded`.
+    pub fn name(&self) -> String {
+        match self {
+            Self::Defaults => "defaults".into(),
+            Self::File(path) => path.display().to_string(),
+            Self::Recorded { .. } => "recorded".into(),
+        }
+    }
 }
 
 impl LoadOptions {

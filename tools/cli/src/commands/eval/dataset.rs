@@ -93,9 +93,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         let report = dataset::report::score(loaded.spec(), &run);
         (report, run, loaded.spec().clone())
     };
-    if let Some(path) = &args.dataset_config {
-        report.dataset_config = path.display().to_string();
-    }
+    report.dataset_config = options.config.name();
     write_outputs(args, &run)?;
     if let Some(out) = &args.figure_out {
         let robot = match source {

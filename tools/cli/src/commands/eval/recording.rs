@@ -84,11 +84,7 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
         bit_exact,
         max_position_difference_m,
         position_rmse_m,
-        dataset_config: match (&args.dataset_config, &run.dataset_config) {
-            (Some(path), _) => path.display().to_string(),
-            (None, Some(_)) => "recorded".to_owned(),
-            (None, None) => "defaults".to_owned(),
-        },
+        dataset_config: mcap::config_source(&run, args.dataset_config.as_deref()).name(),
         wall_s: started.elapsed().as_secs_f64(),
     };
     if args.json {
