@@ -72,6 +72,27 @@ fn check_association(a: &AssociationConfig) -> Result<(), String> {
         ));
     }
     positive("association.min_likelihood_ratio", a.min_likelihood_ratio)?;
+    let p = &a.provisional;
+    if !(p.confirm_hits >= 1 && p.confirm_hits <= p.window_scans) {
+        return Err(format!(
+            "`association.provisional.confirm_hits` = {} must be 1..=window_scans ({})",
+            p.confirm_hits, p.window_scans
+        ));
+    }
+    let score = &p.score;
+    if !(score.delete_llr.is_finite() && score.delete_llr < 0.0) {
+        return Err(format!(
+            "`association.provisional.score.delete_llr` = {} must be a number < 0",
+            score.delete_llr
+        ));
+    }
+    positive(
+        "association.provisional.score.confirm_llr",
+        score.confirm_llr,
+    )?;
+    if a.jcbb_max_nodes == 0 {
+        return Err("`association.jcbb_max_nodes` = 0 must be at least 1".into());
+    }
     if let Some(view) = a.view {
         positive("association.view.max_range_m", view.max_range_m)?;
         positive("association.view.fov_rad", view.fov_rad)?;
@@ -172,6 +193,12 @@ mod tests {
         let mut v = VictoriaConfig::default();
         v.association.method = AssociationMethod::Jcbb;
         assert!(v.check().unwrap_err().contains("association.method"));
+        let mut v = VictoriaConfig::default();
+        v.association.provisional.score.confirm_llr = f64::NAN;
+        assert!(v.check().unwrap_err().contains("score.confirm_llr"));
+        let mut v = VictoriaConfig::default();
+        v.association.provisional.confirm_hits = 9;
+        assert!(v.check().unwrap_err().contains("confirm_hits"));
         let mut v = VictoriaConfig::default();
         v.association.match_probability = 0.0;
         assert!(
