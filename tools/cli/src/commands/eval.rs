@@ -61,9 +61,10 @@ pub struct EvalArgs {
     pub association: String,
     /// Where the Jacobians are evaluated in slam and prior-slam: `current` (the plain EKF),
     /// `first-estimates` (FEJ) or `observability-constrained` (OC-EKF); both of the latter keep
-    /// the global heading unobservable, see the README's MRCLAM section. Default:
-    /// `first-estimates` on MRCLAM (with its iterated updates only the propagation uses them)
-    /// and Victoria Park, a scenario's `linearisation` in a simulation, else `current`.
+    /// the global heading unobservable, see the README's MRCLAM section (with iterated updates
+    /// FEJ keeps only its propagation, the OC-EKF also projects every iterate's Jacobian).
+    /// Default: `first-estimates` on MRCLAM and Victoria Park, a scenario's `linearisation` in
+    /// a simulation, else `current`.
     #[arg(long)]
     pub linearisation: Option<Linearisation>,
     /// MRCLAM: correct the cameras' radial range distortion, a sighting at bearing b reporting

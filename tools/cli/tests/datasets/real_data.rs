@@ -324,8 +324,7 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
 fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
     // Measured: slam pose NEES (3 dof) 5.1 15.8 3.3 13.3 39.4 plain, 5.3 8.9 2.5 9.5 5.6 with
     // FEJ, 5.1 4.7 2.5 9.3 5.9 with the OC-EKF: the plain EKF's over-confidence on robots 2, 4
-    // and 5 is mostly gone. Single updates: iterated ones take their observation Jacobians at
-    // the iterates, which leaves only FEJ's propagation.
+    // and 5 is mostly gone. Single updates here; the iterated ones are the next test.
     let plain = plain_ekf();
     for linearisation in [
         kalmap_ekf::Linearisation::FirstEstimates,
@@ -353,6 +352,36 @@ fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
             "{linearisation:?}: NEES summed over the robots {sum} against {plain_sum}"
         );
     }
+}
+
+#[test]
+fn the_oc_ekf_keeps_iterated_updates_consistent_on_dataset6() {
+    // The defaults' iterated updates take their observation Jacobians at the iterates, so only
+    // the propagation keeps FEJ's linearisation; the OC-EKF projects every iterate's Jacobian.
+    // Measured: slam pose NEES 5.6 5.3 2.9 10.8 17.9 (defaults) against 5.1 4.0 2.3 9.4 6.4,
+    // summed 42.5 against 27.2.
+    let defaults = MrclamConfig::default();
+    assert_eq!(
+        defaults.filter.linearisation,
+        kalmap_ekf::Linearisation::FirstEstimates
+    );
+    let mut oc = defaults;
+    oc.filter.linearisation = kalmap_ekf::Linearisation::ObservabilityConstrained;
+    let (mut defaults_sum, mut oc_sum) = (0.0, 0.0);
+    for robot in 1..=5 {
+        let d = run_mrclam(6, robot, Mode::Slam, &defaults, None);
+        let c = run_mrclam(6, robot, Mode::Slam, &oc, None);
+        eprintln!(
+            "robot {robot}: slam NEES defaults {:.1}, OC-EKF {:.1}",
+            d.core.nees_mean, c.core.nees_mean
+        );
+        defaults_sum += d.core.nees_mean;
+        oc_sum += c.core.nees_mean;
+    }
+    assert!(
+        oc_sum < 0.8 * defaults_sum,
+        "NEES summed over the robots: OC-EKF {oc_sum}, defaults {defaults_sum}"
+    );
 }
 
 #[test]

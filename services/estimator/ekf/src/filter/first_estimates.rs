@@ -18,7 +18,9 @@
 //! Jacobian at the current estimate and projects out the part that would observe the
 //! unobservable directions: `H* = H (I − N (NᵀN)⁻¹ Nᵀ)`, with N the global translation and
 //! rotation at the predicted pose and the landmark's first estimate, so that `H* N = 0` and
-//! the propagation carries N forward exactly.
+//! the propagation carries N forward exactly. With iterated updates every iterate's Jacobian
+//! is projected the same way (N stays at the predicted pose and the first estimate), so the
+//! Gauss–Newton steps cannot observe the unobservable directions either.
 
 use crate::observation::PredictedObservation;
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, SMatrix, Vector2, Vector3};
@@ -81,6 +83,22 @@ impl FirstEstimates {
         *self.landmarks.entry(id).or_insert(*current)
     }
 
+    /// Where the OC-EKF projects an iterated update's Jacobians (the predicted pose and the
+    /// landmark's first estimate), or `None` for the other linearisations, whose iterations
+    /// take the Jacobians at the iterates.
+    pub(crate) fn null_space_point(
+        &mut self,
+        linearisation: Linearisation,
+        id: u32,
+        pose: &Vector3<f64>,
+        landmark: &Vector2<f64>,
+    ) -> Option<NullSpacePoint> {
+        (linearisation == Linearisation::ObservabilityConstrained).then(|| NullSpacePoint {
+            pose: self.observation_pose(pose),
+            landmark: self.landmark(id, landmark),
+        })
+    }
+
     /// H's robot and landmark blocks (slam modes) for an observation of landmark `id` whose
     /// prediction at the current estimate (`pose`, `landmark`) is `current`; `None` if the
     /// linearisation point is degenerate (the landmark on the sensor).
@@ -108,6 +126,13 @@ impl FirstEstimates {
     }
 }
 
+/// The state at which the unobservable directions N are taken (see [`project`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct NullSpacePoint {
+    pub pose: Vector3<f64>,
+    pub landmark: Vector2<f64>,
+}
+
 /// `H (I − N (NᵀN)⁻¹ Nᵀ)` over (robot x, y, θ, landmark x, y), N = translation in x, in y, and
 /// rotation about the origin at (`pose`, `landmark`).
 fn constrained(
@@ -119,6 +144,23 @@ fn constrained(
     h.fixed_view_mut::<2, 3>(0, 0).copy_from(&current.jac_pose);
     h.fixed_view_mut::<2, 2>(0, 3)
         .copy_from(&current.jac_landmark);
+    let projected = project(
+        &h,
+        &NullSpacePoint {
+            pose: *pose,
+            landmark: *landmark,
+        },
+    );
+    (
+        projected.fixed_view::<2, 3>(0, 0).into_owned(),
+        projected.fixed_view::<2, 2>(0, 3).into_owned(),
+    )
+}
+
+/// `h (I − N (NᵀN)⁻¹ Nᵀ)` for h over (robot x, y, θ, landmark x, y), N at `at`: the
+/// part of h that would observe the global translation or rotation removed.
+pub(crate) fn project(h: &SMatrix<f64, 2, 5>, at: &NullSpacePoint) -> SMatrix<f64, 2, 5> {
+    let (pose, landmark) = (at.pose, at.landmark);
     #[rustfmt::skip]
     let n = SMatrix::<f64, 5, 3>::from_row_slice(&[
         1.0, 0.0, -pose[1],
@@ -130,13 +172,9 @@ fn constrained(
     // NᵀN is positive definite: its translation block is 2I and the rotation column has a 1
     // where the translations have 0.
     let Some(inverse) = (n.transpose() * n).try_inverse() else {
-        return (current.jac_pose, current.jac_landmark);
+        return *h;
     };
-    let projected = h - h * n * inverse * n.transpose();
-    (
-        projected.fixed_view::<2, 3>(0, 0).into_owned(),
-        projected.fixed_view::<2, 2>(0, 3).into_owned(),
-    )
+    h - h * n * inverse * n.transpose()
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@
 //! re-observed after a long excursion with a heading error of tens of degrees.
 
 use super::Ekf;
+use super::first_estimates::{NullSpacePoint, project};
 use super::update::{cauchy_r_scale, innovation};
 use crate::angle::wrap_angle;
 use nalgebra::{Matrix2, Matrix2x3, SMatrix, SVector, Vector2, Vector3};
@@ -47,14 +48,16 @@ pub(crate) enum Target {
 }
 
 impl Ekf {
-    /// Iterates the linearisation of `z` of `target`; `None` when h is undefined on the way
-    /// (zero range) or S is singular.
+    /// Iterates the linearisation of `z` of `target`, with every Jacobian projected at
+    /// `null_space` if given (OC-EKF); `None` when h is undefined on the way (zero range) or S
+    /// is singular.
     pub(crate) fn iterate_observation(
         &self,
         z: &Vector2<f64>,
         target: Target,
         r: &Matrix2<f64>,
         iterations: u32,
+        null_space: Option<NullSpacePoint>,
     ) -> Option<Linearisation> {
         let mut x0 = Vector5::zeros();
         x0.fixed_rows_mut::<3>(0).copy_from(&self.state.pose());
@@ -97,6 +100,10 @@ impl Ekf {
                     r + pred.jac_landmark * map_cov * pred.jac_landmark.transpose()
                 }
             };
+            if let Some(at) = &null_space {
+                // OC-EKF: each iterate's Jacobian, projected.
+                h = project(&h, at);
+            }
             let mut dx = x0 - xi;
             dx[2] = wrap_angle(dx[2]);
             let nu = innovation(z, &pred.z) - h * dx;
@@ -110,8 +117,8 @@ impl Ekf {
                 s_inv = s.try_inverse()?;
             }
             let linearisation = Linearisation {
-                jac_pose: pred.jac_pose,
-                jac_landmark: pred.jac_landmark,
+                jac_pose: h.fixed_view::<2, 3>(0, 0).into_owned(),
+                jac_landmark: h.fixed_view::<2, 2>(0, 3).into_owned(),
                 nu,
                 r: r_eff * r_scale,
                 prior_nis,
@@ -129,5 +136,124 @@ impl Ekf {
             xi = next;
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{FilterConfig, Linearisation, Observation};
+    use crate::motion::{MotionModel, VelocityModel, VelocityNoise};
+    use crate::observation::{RangeBearing, RangeBearingModel};
+    use crate::{Ekf, Mode};
+    use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};
+
+    const LANDMARKS: [(u32, [f64; 2]); 3] = [(1, [4.0, 1.0]), (2, [3.0, -2.0]), (3, [5.0, 3.0])];
+
+    /// N (global translation and rotation) over the whole state at the points FEJ keeps: the
+    /// predicted pose and each landmark's first estimate.
+    fn null_space(ekf: &Ekf) -> DMatrix<f64> {
+        let fe = &ekf.first_estimates;
+        let pose = fe.predicted_pose.expect("predicted");
+        let mut n = DMatrix::zeros(ekf.state.dim(), 3);
+        let mut rows = |row: usize, p: Vector2<f64>| {
+            n[(row, 0)] = 1.0;
+            n[(row + 1, 1)] = 1.0;
+            n[(row, 2)] = -p[1];
+            n[(row + 1, 2)] = p[0];
+        };
+        rows(0, pose.fixed_rows::<2>(0).into_owned());
+        for &id in ekf.state.landmark_ids() {
+            let index = ekf.state.landmark_index(id).expect("in the state");
+            rows(index, fe.landmarks[&id]);
+        }
+        n[(2, 2)] = 1.0;
+        n
+    }
+
+    /// The information the filter holds on the unobservable directions, NᵀP⁻¹N.
+    fn information(ekf: &Ekf) -> Matrix3<f64> {
+        let n = null_space(ekf);
+        let p_inv = ekf
+            .state
+            .cov
+            .to_dense()
+            .try_inverse()
+            .expect("P invertible");
+        let info = n.transpose() * p_inv * n;
+        Matrix3::from_fn(|r, c| info[(r, c)])
+    }
+
+    /// The largest relative change of NᵀP⁻¹N over the updates of a slam run that starts 0.3
+    /// rad off in heading (so the iterates move far from the prediction).
+    fn largest_information_change(linearisation: Linearisation, iterations: u32) -> f64 {
+        let config = FilterConfig {
+            range_sigma_m: 0.1,
+            bearing_sigma_rad: 0.01,
+            gate_probability: 1.0 - 1e-12,
+            sensor: RangeBearingModel::new([0.0, 0.0]),
+            update_iterations: iterations,
+            linearisation,
+            stamp_sigma_s: 0.0,
+            cauchy_half_weight_nis: 0.0,
+        };
+        let model = VelocityModel::new(VelocityNoise {
+            v_const: 1e-3,
+            v_per_v2: 1e-2,
+            v_per_w2: 1e-3,
+            w_const: 1e-3,
+            w_per_v2: 1e-3,
+            w_per_w2: 1e-2,
+            additive: [1e-6, 1e-6, 1e-6],
+        });
+        let initial_cov = Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.09));
+        let mut ekf = Ekf::new(config, Box::new(model), Vector3::zeros(), initial_cov);
+        ekf.switch_mode(Mode::Slam, None, None).expect("slam");
+        let mut truth = Vector3::new(0.0, 0.0, 0.3);
+        let mut largest: f64 = 0.0;
+        for step in 0..20 {
+            ekf.predict(&Vector2::new(0.5, 0.1), 0.2);
+            truth = model.step(&truth, &Vector2::new(0.5, 0.15), 0.2).pose;
+            for (id, landmark) in LANDMARKS {
+                let z = config
+                    .sensor
+                    .predict(&truth, &Vector2::from(landmark))
+                    .expect("in range")
+                    .z;
+                let observation = Observation {
+                    landmark_id: id,
+                    z: RangeBearing {
+                        range_m: z[0],
+                        bearing_rad: z[1],
+                    },
+                };
+                let known = ekf.state.contains(id);
+                let before = (step > 0 && known).then(|| information(&ekf));
+                ekf.update(&observation);
+                if let Some(before) = before {
+                    // Relative, entry by entry: the rotation's information is much smaller
+                    // than the translations'.
+                    let after = information(&ekf);
+                    let change = (0..3)
+                        .map(|k| ((after[(k, k)] - before[(k, k)]) / before[(k, k)]).abs())
+                        .fold(0.0, f64::max);
+                    largest = largest.max(change);
+                }
+            }
+        }
+        largest
+    }
+
+    /// The OC-EKF's point, kept through the iterations: no update gains information on the
+    /// global translation or rotation. FEJ's iterated updates, whose Jacobians are the
+    /// iterates', do gain it (that is the inconsistency the projection removes).
+    #[test]
+    fn iterated_oc_updates_gain_no_information_on_the_unobservable_directions() {
+        let oc = largest_information_change(Linearisation::ObservabilityConstrained, 5);
+        let oc_single = largest_information_change(Linearisation::ObservabilityConstrained, 1);
+        let fej = largest_information_change(Linearisation::FirstEstimates, 5);
+        eprintln!("largest relative change: OC {oc:e}, single {oc_single:e}, FEJ {fej:e}");
+        assert!(oc < 1e-6, "OC, iterated: {oc}");
+        assert!(oc_single < 1e-6, "OC, single updates: {oc_single}");
+        assert!(fej > 1e-3, "FEJ, iterated: {fej}");
     }
 }

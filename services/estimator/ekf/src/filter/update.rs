@@ -7,6 +7,7 @@
 //! `(I − KH) P (I − KH)ᵀ + K R Kᵀ` in exact arithmetic. Under `nn` association the downdates
 //! of a scan are held back and applied in one pass at its end (see [`super::pending`]).
 
+use super::first_estimates::NullSpacePoint;
 use super::iterated::Target;
 use super::{Ekf, Mode, Observation, ScanUpdate};
 use crate::angle::wrap_angle;
@@ -148,6 +149,7 @@ impl Ekf {
                     Target::Fixed(landmark.position_m, landmark.cov_m2),
                     &r,
                     iterations,
+                    None,
                 ),
                 Some(landmark) => match self.config.sensor.predict(&pose, &landmark.position_m) {
                     Some(pred) => {
@@ -166,7 +168,14 @@ impl Ekf {
             },
             Mode::Slam | Mode::PriorSlam => match self.state.landmark_index(id) {
                 Some(index) if iterations > 1 => {
-                    self.iterated_update(&z, Target::State(index), &r, iterations)
+                    let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
+                    let null_space = self.first_estimates.null_space_point(
+                        self.config.linearisation,
+                        id,
+                        &pose,
+                        &landmark,
+                    );
+                    self.iterated_update(&z, Target::State(index), &r, iterations, null_space)
                 }
                 Some(index) => {
                     let landmark = self.state.mean.fixed_rows::<2>(index).into_owned();
@@ -206,12 +215,13 @@ impl Ekf {
         target: Target,
         r: &Matrix2<f64>,
         iterations: u32,
+        null_space: Option<NullSpacePoint>,
     ) -> UpdateOutcome {
         if let (Target::State(k), true) = (target, self.compressed.is_on()) {
             // Into A first, so the iterations read the rows the update will use.
             self.compressed.active_slot(&self.state.cov, k);
         }
-        let Some(lin) = self.iterate_observation(z, target, r, iterations) else {
+        let Some(lin) = self.iterate_observation(z, target, r, iterations, null_space) else {
             return UpdateOutcome::Degenerate;
         };
         if lin.prior_nis.is_nan() || lin.prior_nis > self.gate_nis {
