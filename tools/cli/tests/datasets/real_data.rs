@@ -320,6 +320,23 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
     }
 }
 
+/// Dataset6 slam pose NEES summed over the five robots, for `a` and for `b` (each robot's
+/// printed, under the names given).
+fn summed_slam_nees(a: (&str, &MrclamConfig), b: (&str, &MrclamConfig)) -> (f64, f64) {
+    let (mut sum_a, mut sum_b) = (0.0, 0.0);
+    for robot in 1..=5 {
+        let run_a = run_mrclam(6, robot, Mode::Slam, a.1, None);
+        let run_b = run_mrclam(6, robot, Mode::Slam, b.1, None);
+        eprintln!(
+            "robot {robot}: slam NEES {} {:.1}, {} {:.1}",
+            a.0, run_a.core.nees_mean, b.0, run_b.core.nees_mean
+        );
+        sum_a += run_a.core.nees_mean;
+        sum_b += run_b.core.nees_mean;
+    }
+    (sum_a, sum_b)
+}
+
 #[test]
 fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
     // Measured: slam pose NEES (3 dof) 5.1 15.8 3.3 13.3 39.4 plain, 5.3 8.9 2.5 9.5 5.6 with
@@ -332,25 +349,18 @@ fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
     ] {
         let mut consistent = plain;
         consistent.filter.linearisation = linearisation;
-        let (mut plain_sum, mut sum) = (0.0, 0.0);
-        for robot in 1..=5 {
-            let p = run_mrclam(6, robot, Mode::Slam, &plain, None);
-            let c = run_mrclam(6, robot, Mode::Slam, &consistent, None);
-            eprintln!(
-                "robot {robot}: slam NEES plain {:.1}, {linearisation:?} {:.1}",
-                p.core.nees_mean, c.core.nees_mean
-            );
-            plain_sum += p.core.nees_mean;
-            sum += c.core.nees_mean;
-            // Localization does not use them.
-            let loc_plain = run_mrclam(6, robot, Mode::Localization, &plain, None);
-            let loc = run_mrclam(6, robot, Mode::Localization, &consistent, None);
-            assert_eq!(loc_plain.core.position_rmse_m, loc.core.position_rmse_m);
-        }
+        let (plain_sum, sum) =
+            summed_slam_nees(("plain", &plain), (linearisation.as_str(), &consistent));
         assert!(
             sum < 0.5 * plain_sum,
             "{linearisation:?}: NEES summed over the robots {sum} against {plain_sum}"
         );
+        // Localization does not use them.
+        for robot in 1..=5 {
+            let loc_plain = run_mrclam(6, robot, Mode::Localization, &plain, None);
+            let loc = run_mrclam(6, robot, Mode::Localization, &consistent, None);
+            assert_eq!(loc_plain.core.position_rmse_m, loc.core.position_rmse_m);
+        }
     }
 }
 
@@ -367,17 +377,7 @@ fn the_oc_ekf_keeps_iterated_updates_consistent_on_dataset6() {
     );
     let mut oc = defaults;
     oc.filter.linearisation = kalmap_ekf::Linearisation::ObservabilityConstrained;
-    let (mut defaults_sum, mut oc_sum) = (0.0, 0.0);
-    for robot in 1..=5 {
-        let d = run_mrclam(6, robot, Mode::Slam, &defaults, None);
-        let c = run_mrclam(6, robot, Mode::Slam, &oc, None);
-        eprintln!(
-            "robot {robot}: slam NEES defaults {:.1}, OC-EKF {:.1}",
-            d.core.nees_mean, c.core.nees_mean
-        );
-        defaults_sum += d.core.nees_mean;
-        oc_sum += c.core.nees_mean;
-    }
+    let (defaults_sum, oc_sum) = summed_slam_nees(("defaults", &defaults), ("OC-EKF", &oc));
     assert!(
         oc_sum < 0.8 * defaults_sum,
         "NEES summed over the robots: OC-EKF {oc_sum}, defaults {defaults_sum}"
