@@ -48,6 +48,11 @@ fn ablation_table() {
         "plain + oc-ekf",
         &with(1, Linearisation::ObservabilityConstrained, 0.0),
     );
+    // The OC-EKF's projection in every iteration, with the defaults' other two parts.
+    row(
+        "defaults with the oc-ekf",
+        &with(5, Linearisation::ObservabilityConstrained, 1.0),
+    );
     for cauchy in [0.5, 2.0, 4.0] {
         row(
             &format!("cauchy half-weight nis {cauchy}"),
