@@ -2,7 +2,7 @@
 //! the ids are kept aside to score the association and to name each mapped landmark after the
 //! landmark whose sighting created it, so the map error is taken against the right truth.
 
-use crate::dataset::align::rigid_align;
+use crate::dataset::align::{MapAlignment, map_alignment};
 use crate::dataset::{DatasetRun, DatasetSpec, RunError, RunSetup};
 use kalmap_ekf::{AssociationReport, AssociationTally};
 use kalmap_ekf::{Input, UNKNOWN_ID};
@@ -46,7 +46,8 @@ pub struct HiddenRun {
     /// RMSE of every confirmed landmark created by a true landmark's sighting against that
     /// landmark (duplicates each count), raw and after a rigid 2-D alignment.
     pub landmark_rmse_m: Option<f64>,
-    pub aligned_landmark_rmse_m: Option<f64>,
+    /// What a rigid 2-D alignment of those takes out and leaves.
+    pub alignment: Option<MapAlignment>,
 }
 
 /// Runs `hidden` with `setup` (whose association must not be `known`) and scores it.
@@ -73,7 +74,7 @@ pub fn run(hidden: &HiddenIds, setup: RunSetup) -> Result<HiddenRun, RunError> {
     Ok(HiddenRun {
         landmarks_mapped: ekf.confirmed_landmarks().count(),
         landmark_rmse_m,
-        aligned_landmark_rmse_m: rigid_align(&pairs).map(|(_, _, rmse)| rmse),
+        alignment: map_alignment(&pairs),
         association,
         run,
     })

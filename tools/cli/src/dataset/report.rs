@@ -1,6 +1,6 @@
 //! Scoring a dataset run: the core's JSON keys plus dataset-only ones.
 
-use super::align::rigid_align;
+use super::align::{MapAlignment, map_alignment};
 use super::{DatasetRun, DatasetSpec};
 use crate::eval::EvalReport;
 use kalmap_datasets::interp::PoseTrack;
@@ -17,6 +17,10 @@ pub struct DatasetReport {
     pub core: EvalReport,
     /// Map RMSE after a rigid 2-D alignment of the estimate to the true landmarks.
     pub aligned_landmark_rmse_m: Option<f64>,
+    /// What that alignment takes out: how far the estimated map is turned against the truth
+    /// about its centroid (counter-clockwise positive), and how far its centroid is off.
+    pub map_rotation_rad: Option<f64>,
+    pub map_offset_m: Option<f64>,
     /// Position RMSE against the GPS fixes inside the estimate's span.
     pub gps_rmse_m: Option<f64>,
     /// Record stamps inside the ground-truth span (the ones scored).
@@ -52,17 +56,28 @@ pub(crate) fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| (sum / n as f64).sqrt())
 }
 
-/// Landmark RMSE (unaligned and aligned) of `map` against `truth`, and how many mapped
-/// landmarks have no truth.
-pub fn map_errors(map: &LandmarkMap, truth: &LandmarkMap) -> (Option<f64>, Option<f64>, usize) {
+/// The errors of a map against the landmark truth.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MapErrors {
+    /// Landmark RMSE, unaligned.
+    pub rmse_m: Option<f64>,
+    /// What a rigid alignment takes out and leaves.
+    pub alignment: Option<MapAlignment>,
+    /// Mapped landmarks without a truth.
+    pub unmatched: usize,
+}
+
+/// The errors of `map` against `truth`.
+pub fn map_errors(map: &LandmarkMap, truth: &LandmarkMap) -> MapErrors {
     let pairs: Vec<_> = map
         .iter()
         .filter_map(|l| truth.get(l.id).map(|t| (l.position_m, t.position_m)))
         .collect();
-    let unmatched = map.len() - pairs.len();
-    let raw = rms(pairs.iter().map(|(e, t)| (e - t).norm()));
-    let aligned = rigid_align(&pairs).map(|(_, _, rmse)| rmse);
-    (raw, aligned, unmatched)
+    MapErrors {
+        rmse_m: rms(pairs.iter().map(|(e, t)| (e - t).norm())),
+        alignment: map_alignment(&pairs),
+        unmatched: map.len() - pairs.len(),
+    }
 }
 
 pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
@@ -92,9 +107,9 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         }
     };
     let map = ekf.current_map();
-    let (landmark_rmse, aligned, unmatched) = match (&spec.landmark_truth, slam) {
+    let map_errors = match (&spec.landmark_truth, slam) {
         (Some(truth), true) => map_errors(&map, truth),
-        _ => (None, None, 0),
+        _ => MapErrors::default(),
     };
     let gps_rmse = if spec.gps.is_empty() || run.records.len() < 2 {
         None
@@ -113,7 +128,7 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
             .iter()
             .map(|(t, r)| wrap_angle(r.pose[2] - t[2])))),
         final_position_error_m: nan_if_none(scored.last().map(position_error)),
-        landmark_rmse_m: landmark_rmse,
+        landmark_rmse_m: map_errors.rmse_m,
         landmarks_mapped: if slam {
             ekf.state().landmark_count()
         } else {
@@ -136,10 +151,12 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
     };
     DatasetReport {
         core,
-        aligned_landmark_rmse_m: aligned,
+        aligned_landmark_rmse_m: map_errors.alignment.map(|a| a.aligned_rmse_m),
+        map_rotation_rad: map_errors.alignment.map(|a| a.rotation_rad),
+        map_offset_m: map_errors.alignment.map(|a| a.offset_m.norm()),
         gps_rmse_m: gps_rmse,
         scored_steps: scored.len(),
-        landmarks_unmatched: unmatched,
+        landmarks_unmatched: map_errors.unmatched,
         covariance: if ekf.compressed() {
             kalmap_ekf::CovarianceForm::Compressed
         } else {

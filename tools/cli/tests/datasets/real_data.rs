@@ -468,6 +468,82 @@ fn eval_reports_what_the_reader_read_and_dropped() {
 }
 
 #[test]
+fn the_map_rotation_and_offset_are_what_the_alignment_takes_out() {
+    // Turning the --map-out map back by `map_rotation_rad` about its centroid and moving it by
+    // `map_offset_m` leaves `aligned_landmark_rmse_m`. Dataset6 robot 4, measured: turned
+    // +5.48°, centroid 0.290 m off, 0.480 m before and 0.070 m after the alignment.
+    let dataset6 = format!("mrclam:{}", mrclam_dir(6).display());
+    let out = std::env::temp_dir().join(format!("kalmap-map-rotation-{}.txt", std::process::id()));
+    let out_arg = out.display().to_string();
+    let report = eval_json(&[
+        "--dataset",
+        &dataset6,
+        "--robot",
+        "4",
+        "--mode",
+        "slam",
+        "--map-out",
+        &out_arg,
+    ]);
+    let text = std::fs::read_to_string(&out).expect("the map was written");
+    std::fs::remove_file(&out).ok();
+    let map = kalmap_ekf::LandmarkMap::parse(&text, &out).expect("a map file");
+    let truth = mrclam::load(&mrclam_dir(6), 4, &MrclamConfig::default())
+        .expect("reads")
+        .spec
+        .landmark_truth
+        .expect("landmark truth");
+    let rotation = report["map_rotation_rad"].as_f64().expect("a rotation");
+    let offset = report["map_offset_m"].as_f64().expect("an offset");
+    let aligned = report["aligned_landmark_rmse_m"].as_f64().expect("aligned");
+    let pairs: Vec<_> = map
+        .iter()
+        .map(|l| {
+            (
+                l.position_m,
+                truth.get(l.id).expect("a true landmark").position_m,
+            )
+        })
+        .collect();
+    let n = pairs.len() as f64;
+    let centroid_e = pairs.iter().map(|p| p.0).sum::<nalgebra::Vector2<f64>>() / n;
+    let centroid_t = pairs.iter().map(|p| p.1).sum::<nalgebra::Vector2<f64>>() / n;
+    assert!(((centroid_e - centroid_t).norm() - offset).abs() < 1e-9);
+    let back = nalgebra::Rotation2::new(-rotation);
+    let rmse = (pairs
+        .iter()
+        .map(|(e, t)| (back * (e - centroid_e) + centroid_t - t).norm_squared())
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    eprintln!(
+        "turned {:+.2}°, centroid {offset:.3} m off, RMSE {:.3} → {aligned:.3} m",
+        rotation.to_degrees(),
+        report["landmark_rmse_m"].as_f64().unwrap_or(f64::NAN)
+    );
+    assert!((rmse - aligned).abs() < 1e-9, "{rmse} against {aligned}");
+    // Turned the other way, the map is far from the truth: the sign means what it says.
+    let wrong = nalgebra::Rotation2::new(rotation);
+    let wrong_rmse = (pairs
+        .iter()
+        .map(|(e, t)| (wrong * (e - centroid_e) + centroid_t - t).norm_squared())
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    assert!(wrong_rmse > 2.0 * aligned, "{wrong_rmse}");
+    // Localization maps nothing.
+    let loc = eval_json(&[
+        "--dataset",
+        &dataset6,
+        "--robot",
+        "4",
+        "--mode",
+        "localization",
+    ]);
+    assert!(loc["map_rotation_rad"].is_null() && loc["map_offset_m"].is_null());
+}
+
+#[test]
 fn a_dataset_with_fewer_landmarks_reads_and_runs() {
     // Dataset8 (not in data/) lists subjects 1–19 in Barcodes.dat and landmarks 6–19: Dataset6
     // robot 1 with subject 20 taken out of both files maps 14 landmarks, and the sightings of

@@ -85,7 +85,9 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         report.core.association = Some(scored.association);
         report.core.landmark_rmse_m = scored.landmark_rmse_m;
         report.core.landmarks_mapped = scored.landmarks_mapped;
-        report.aligned_landmark_rmse_m = scored.aligned_landmark_rmse_m;
+        report.aligned_landmark_rmse_m = scored.alignment.map(|a| a.aligned_rmse_m);
+        report.map_rotation_rad = scored.alignment.map(|a| a.rotation_rad);
+        report.map_offset_m = scored.alignment.map(|a| a.offset_m.norm());
         report.landmarks_unmatched = scored.association.spurious_landmarks;
         (report, scored.run, hidden.spec)
     } else {
@@ -146,6 +148,12 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
     }
     if let Some(v) = r.aligned_landmark_rmse_m {
         println!("  aligned lm RMSE    {v:.4} m");
+    }
+    if let (Some(rotation), Some(offset)) = (r.map_rotation_rad, r.map_offset_m) {
+        println!(
+            "  map vs truth       turned {:+.2}° about its centroid, centroid {offset:.3} m off",
+            rotation.to_degrees()
+        );
     }
     if let Some(v) = r.gps_rmse_m {
         println!("  GPS RMSE           {v:.4} m");
