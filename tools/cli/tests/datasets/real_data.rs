@@ -509,13 +509,17 @@ fn the_map_rotation_and_offset_are_what_the_alignment_takes_out() {
     let centroid_e = pairs.iter().map(|p| p.0).sum::<nalgebra::Vector2<f64>>() / n;
     let centroid_t = pairs.iter().map(|p| p.1).sum::<nalgebra::Vector2<f64>>() / n;
     assert!(((centroid_e - centroid_t).norm() - offset).abs() < 1e-9);
-    let back = nalgebra::Rotation2::new(-rotation);
-    let rmse = (pairs
-        .iter()
-        .map(|(e, t)| (back * (e - centroid_e) + centroid_t - t).norm_squared())
-        .sum::<f64>()
-        / n)
-        .sqrt();
+    // The RMSE of the map turned by `angle` about its centroid and moved onto the truth's.
+    let rmse_turned_by = |angle: f64| {
+        let turn = nalgebra::Rotation2::new(angle);
+        (pairs
+            .iter()
+            .map(|(e, t)| (turn * (e - centroid_e) + centroid_t - t).norm_squared())
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    };
+    let rmse = rmse_turned_by(-rotation);
     eprintln!(
         "turned {:+.2}°, centroid {offset:.3} m off, RMSE {:.3} → {aligned:.3} m",
         rotation.to_degrees(),
@@ -523,13 +527,7 @@ fn the_map_rotation_and_offset_are_what_the_alignment_takes_out() {
     );
     assert!((rmse - aligned).abs() < 1e-9, "{rmse} against {aligned}");
     // Turned the other way, the map is far from the truth: the sign means what it says.
-    let wrong = nalgebra::Rotation2::new(rotation);
-    let wrong_rmse = (pairs
-        .iter()
-        .map(|(e, t)| (wrong * (e - centroid_e) + centroid_t - t).norm_squared())
-        .sum::<f64>()
-        / n)
-        .sqrt();
+    let wrong_rmse = rmse_turned_by(rotation);
     assert!(wrong_rmse > 2.0 * aligned, "{wrong_rmse}");
     // Localization maps nothing.
     let loc = eval_json(&[
