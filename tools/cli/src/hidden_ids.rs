@@ -44,7 +44,7 @@ pub struct HiddenRun {
     /// Confirmed landmarks in the final map.
     pub landmarks_mapped: usize,
     /// RMSE of every confirmed landmark created by a true landmark's sighting against that
-    /// landmark (duplicates each count), raw and after a rigid 2-D alignment.
+    /// landmark (duplicates each count), before any alignment.
     pub landmark_rmse_m: Option<f64>,
     /// What a rigid 2-D alignment of those takes out and leaves.
     pub alignment: Option<MapAlignment>,

@@ -46,6 +46,15 @@ pub struct DatasetReport {
     pub dataset_config: String,
 }
 
+impl DatasetReport {
+    /// The keys a rigid alignment of the map fills (`None`: no map to align).
+    pub fn set_map_alignment(&mut self, alignment: Option<MapAlignment>) {
+        self.aligned_landmark_rmse_m = alignment.map(|a| a.aligned_rmse_m);
+        self.map_rotation_rad = alignment.map(|a| a.rotation_rad);
+        self.map_offset_m = alignment.map(|a| a.offset_m.norm());
+    }
+}
+
 /// Root mean square; `None` for no values.
 pub(crate) fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -149,11 +158,11 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         steps: run.records.len(),
         wall_s: run.wall_s,
     };
-    DatasetReport {
+    let mut report = DatasetReport {
         core,
-        aligned_landmark_rmse_m: map_errors.alignment.map(|a| a.aligned_rmse_m),
-        map_rotation_rad: map_errors.alignment.map(|a| a.rotation_rad),
-        map_offset_m: map_errors.alignment.map(|a| a.offset_m.norm()),
+        aligned_landmark_rmse_m: None,
+        map_rotation_rad: None,
+        map_offset_m: None,
         gps_rmse_m: gps_rmse,
         scored_steps: scored.len(),
         landmarks_unmatched: map_errors.unmatched,
@@ -174,5 +183,7 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
             .map(|&(name, n)| (name.to_string(), n))
             .collect(),
         dataset_config: "defaults".into(),
-    }
+    };
+    report.set_map_alignment(map_errors.alignment);
+    report
 }

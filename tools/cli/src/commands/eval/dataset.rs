@@ -85,9 +85,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         report.core.association = Some(scored.association);
         report.core.landmark_rmse_m = scored.landmark_rmse_m;
         report.core.landmarks_mapped = scored.landmarks_mapped;
-        report.aligned_landmark_rmse_m = scored.alignment.map(|a| a.aligned_rmse_m);
-        report.map_rotation_rad = scored.alignment.map(|a| a.rotation_rad);
-        report.map_offset_m = scored.alignment.map(|a| a.offset_m.norm());
+        report.set_map_alignment(scored.alignment);
         report.landmarks_unmatched = scored.association.spurious_landmarks;
         (report, scored.run, hidden.spec)
     } else {
