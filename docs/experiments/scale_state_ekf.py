@@ -17,6 +17,9 @@ DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'dat
 
 CHI2_999 = 13.815510557964274
 
+# The scales that can be states, with the index of the control each multiplies (u = (v, w)).
+CONTROLS = {'w': 1, 'v': 0}
+
 
 def load(ds, r):
     base = os.path.join(DATA, ds)
@@ -71,14 +74,10 @@ def arc(phi):
 
 
 class Filter:
-    def __init__(self, a, pose0):
+    def __init__(self, a, pose0, t0):
         self.a = a
-        # calibration states after the pose: [s_w] or [s_v, s_w]
-        self.cal = []
-        if a.est_w:
-            self.cal.append('w')
-        if a.est_v:
-            self.cal.append('v')
+        # calibration states after the pose, in this order: s_w, s_v (each if estimated)
+        self.cal = [c for c in CONTROLS if getattr(a, f'est_{c}')]
         self.nc = len(self.cal)
         self.L = 3 + self.nc
         self.x = np.zeros(self.L)
@@ -86,21 +85,17 @@ class Filter:
         self.P = np.zeros((self.L, self.L))
         self.P[:3, :3] = np.diag([0.01**2] * 3)
         for k, c in enumerate(self.cal):
-            if c == 'w':
-                self.x[3 + k] = a.w_scale
-                self.P[3 + k, 3 + k] = a.w_sigma**2
-            else:
-                self.x[3 + k] = a.v_scale
-                self.P[3 + k, 3 + k] = a.v_sigma**2
+            self.x[3 + k] = getattr(a, f'{c}_scale')
+            self.P[3 + k, 3 + k] = getattr(a, f'{c}_sigma')**2
         self.slot = {}
         self.first = {}
         self.prev_pred = pose0.copy()  # FEJ: the propagated pose at the last step
-        self.t = None
+        self.t = t0
 
     def scale(self, c):
         if c in self.cal:
             return self.x[3 + self.cal.index(c)]
-        return self.a.w_scale if c == 'w' else self.a.v_scale
+        return getattr(self.a, f'{c}_scale')
 
     def predict(self, t, u):
         dt = t - self.t
@@ -137,10 +132,8 @@ class Filter:
         Phi[:3, :3] = F
         for k, c in enumerate(self.cal):
             # d pose / d scale = G[:, j] * u_j
-            if c == 'w':
-                Phi[:3, 3 + k] = G[:, 1] * u[1]
-            else:
-                Phi[:3, 3 + k] = G[:, 0] * u[0]
+            j = CONTROLS[c]
+            Phi[:3, 3 + k] = G[:, j] * u[j]
         P = self.P
         Pll = P[:L, :L]
         P[:L, :L] = Phi @ Pll @ Phi.T
@@ -149,7 +142,7 @@ class Filter:
             P[:L, L:] = Phi @ P[:L, L:]
             P[L:, :L] = P[:L, L:].T
         for k, c in enumerate(self.cal):
-            P[3 + k, 3 + k] += (a.w_drift if c == 'w' else a.v_drift) * dt
+            P[3 + k, 3 + k] += getattr(a, f'{c}_drift') * dt
         self.x[:3] = new
         self.prev_pred = new.copy()
 
@@ -220,8 +213,7 @@ def run(a, ds, r):
         pose0 = gt_at(g, t0)
     else:
         pose0 = np.zeros(3)
-    f = Filter(a, pose0)
-    f.t = t0
+    f = Filter(a, pose0, t0)
     # events: (time, kind, payload); controls at stamp + 0.2, sightings at stamp - 0.05
     ctrl_t = o[:, 0] + 0.2
     u_now = o[np.searchsorted(ctrl_t, t0, side='right') - 1, 1:3] if ctrl_t[0] <= t0 else np.zeros(2)
@@ -241,7 +233,6 @@ def run(a, ds, r):
     traj = []
     stats = {'init': 0, 'fused': 0, 'gated': 0}
     last_out = None
-    scale_hist = []
     for (t, kind, k) in ev:
         f.predict(t, u_now)
         if kind == 0:
@@ -284,14 +275,13 @@ def main():
     p.add_argument('--ds', default='Dataset6', help='MRCLAM dataset folder under data/mrclam')
     p.add_argument('--robots', default='1,2,3,4,5', help='robots to run')
     p.add_argument('--oc', type=int, default=1, help='1: OC-EKF, 0: Jacobians at the current estimate')
-    p.add_argument('--est-w', type=int, default=0, help='1: the omega scale is a state')
-    p.add_argument('--est-v', type=int, default=0, help='1: the v scale is a state')
-    p.add_argument('--w-scale', type=float, default=0.91, help='omega scale (the prior mean when estimated)')
-    p.add_argument('--v-scale', type=float, default=0.93, help='v scale (the prior mean when estimated)')
-    p.add_argument('--w-sigma', type=float, default=0.05, help='prior sigma of the omega scale')
-    p.add_argument('--v-sigma', type=float, default=0.05, help='prior sigma of the v scale')
-    p.add_argument('--w-drift', type=float, default=0.0, help='random-walk density of the omega scale, 1/s')
-    p.add_argument('--v-drift', type=float, default=0.0, help='random-walk density of the v scale, 1/s')
+    for c, name, scale in [('w', 'omega', 0.91), ('v', 'v', 0.93)]:
+        p.add_argument(f'--est-{c}', type=int, default=0, help=f'1: the {name} scale is a state')
+        p.add_argument(f'--{c}-scale', type=float, default=scale,
+                       help=f'{name} scale (the prior mean when estimated)')
+        p.add_argument(f'--{c}-sigma', type=float, default=0.05, help=f'prior sigma of the {name} scale')
+        p.add_argument(f'--{c}-drift', type=float, default=0.0,
+                       help=f'random-walk density of the {name} scale, 1/s')
     p.add_argument('--sr', type=float, default=0.5, help='range sigma, m')
     p.add_argument('--sb', type=float, default=0.0124, help='bearing sigma, rad')
     p.add_argument('--cauchy', type=float, default=1.0, help='Cauchy half-weight NIS (0: no loss)')
