@@ -61,17 +61,34 @@ fn fit(sightings: &[&Sighting], theta: f64) -> (Vector2<f64>, f64) {
     (mean, spread)
 }
 
-fn best_heading(sightings: &[&Sighting]) -> f64 {
-    let mut best = (f64::INFINITY, 0.0);
-    for k in 0..720 {
-        let theta = wrap_angle(k as f64 * std::f64::consts::PI / 360.0);
-        let (_, spread) = fit(sightings, theta);
-        if spread < best.0 {
-            best = (spread, theta);
-        }
-    }
-    // Golden-section-free refinement: shrink a bracket around the grid optimum.
-    let (mut theta, mut step) = (best.1, std::f64::consts::PI / 360.0);
+/// How many of the least-squares spread's best local minima over the heading are tried.
+const HEADING_CANDIDATES: usize = 3;
+
+/// The headings at the [`HEADING_CANDIDATES`] lowest local minima of the spread (on a 0.5°
+/// grid), lowest first.
+fn candidate_headings(sightings: &[&Sighting]) -> Vec<f64> {
+    const STEPS: usize = 720;
+    let theta = |k: usize| wrap_angle(k as f64 * std::f64::consts::PI / 360.0);
+    let spreads: Vec<f64> = (0..STEPS).map(|k| fit(sightings, theta(k)).1).collect();
+    let mut minima: Vec<(f64, f64)> = (0..STEPS)
+        .filter(|&k| {
+            let (before, after) = ((k + STEPS - 1) % STEPS, (k + 1) % STEPS);
+            spreads[k] <= spreads[before] && spreads[k] < spreads[after]
+        })
+        .map(|k| (spreads[k], theta(k)))
+        .collect();
+    minima.sort_by(|a, b| a.0.total_cmp(&b.0));
+    minima
+        .into_iter()
+        .take(HEADING_CANDIDATES)
+        .map(|(_, t)| t)
+        .collect()
+}
+
+/// The heading near `theta` that minimises the spread: a bracket shrunk around it, starting
+/// at the grid's 0.5°.
+fn refine_heading(sightings: &[&Sighting], mut theta: f64) -> f64 {
+    let mut step = std::f64::consts::PI / 360.0;
     for _ in 0..40 {
         let here = fit(sightings, theta).1;
         let (lo, hi) = (
@@ -87,6 +104,27 @@ fn best_heading(sightings: &[&Sighting]) -> f64 {
         }
     }
     wrap_angle(theta)
+}
+
+/// From `theta`: the sightings within 3× the median residual of the fit there (at least
+/// 0.05 m), the heading refined on them, and those.
+fn trimmed_fit<'a>(all: &[&'a Sighting], theta: f64) -> (f64, Vec<&'a Sighting>) {
+    let theta = refine_heading(all, theta);
+    let (mean, _) = fit(all, theta);
+    let residuals: Vec<f64> = all
+        .iter()
+        .map(|s| (implied(s, theta) - mean).norm())
+        .collect();
+    let mut sorted = residuals.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2].max(0.05);
+    let kept: Vec<&Sighting> = all
+        .iter()
+        .zip(&residuals)
+        .filter(|(_, r)| **r <= 3.0 * median)
+        .map(|(s, _)| *s)
+        .collect();
+    (refine_heading(&kept, theta), kept)
 }
 
 /// The pose at the first sighting of a map landmark from which the sightings of the following
@@ -187,23 +225,18 @@ fn locate_from(
         return None;
     }
     let all: Vec<&Sighting> = sightings.iter().collect();
-    let theta = best_heading(&all);
-    let (mean, _) = fit(&all, theta);
-    let mut residuals: Vec<f64> = all
-        .iter()
-        .map(|s| (implied(s, theta) - mean).norm())
-        .collect();
-    let mut sorted = residuals.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2].max(0.05);
-    let kept: Vec<&Sighting> = all
-        .iter()
-        .zip(residuals.drain(..))
-        .filter(|(_, r)| *r <= 3.0 * median)
-        .map(|(s, _)| *s)
-        .collect();
-    let theta = best_heading(&kept);
-    let (position, spread_m) = fit(&kept, theta);
+    // The lowest spread over every sighting can belong to a wrong heading when a few gross
+    // outliers sit far out at the right one: of the few best candidates, keep the one whose
+    // trimmed fit explains the most sightings (then the smaller spread).
+    let (theta, kept, spread_m) = candidate_headings(&all)
+        .into_iter()
+        .map(|theta| {
+            let (theta, kept) = trimmed_fit(&all, theta);
+            let spread = fit(&kept, theta).1;
+            (theta, kept, spread)
+        })
+        .max_by(|a, b| a.1.len().cmp(&b.1.len()).then(b.2.total_cmp(&a.2)))?;
+    let (position, _) = fit(&kept, theta);
     Some(GlobalFix {
         stamp_ns: anchor?.0,
         pose: Vector3::new(position[0], position[1], theta),
@@ -211,4 +244,59 @@ fn locate_from(
         sightings: kept.len(),
         window_sightings: all.len(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kalmap_ekf::observation::RangeBearing;
+    use kalmap_ekf::{MapLandmark, Observation};
+    use nalgebra::Matrix2;
+
+    #[test]
+    fn a_still_robot_is_found_exactly_despite_sightings_with_the_bearing_off_by_pi() {
+        let truth = Vector3::new(1.0, 2.0, 0.5);
+        let landmarks = [(6, 3.0, 2.5), (7, 2.5, 4.0), (8, 0.0, 4.0), (9, 3.5, 0.5)];
+        let mut map = LandmarkMap::new();
+        for (id, x, y) in landmarks {
+            let position_m = Vector2::new(x, y);
+            let cov_m2 = Matrix2::identity() * 1e-6;
+            map.insert(MapLandmark {
+                id,
+                position_m,
+                cov_m2,
+            })
+            .expect("distinct ids");
+        }
+        let sighting = |id: u32, x: f64, y: f64, off_rad: f64| {
+            let (dx, dy) = (x - truth[0], y - truth[1]);
+            let bearing_rad = wrap_angle(dy.atan2(dx) - truth[2] + off_rad);
+            let z = RangeBearing {
+                range_m: dx.hypot(dy),
+                bearing_rad,
+            };
+            Observation { landmark_id: id, z }
+        };
+        let mut inputs = vec![Input::Control {
+            stamp_ns: 0,
+            control: Vector2::zeros(),
+        }];
+        for k in 0..5u64 {
+            let mut observations: Vec<Observation> = landmarks
+                .iter()
+                .map(|&(id, x, y)| sighting(id, x, y, 0.0))
+                .collect();
+            if k < 3 {
+                // MRCLAM's bursts of gross outliers: the bearing off by about π.
+                observations.push(sighting(8, 0.0, 4.0, std::f64::consts::PI));
+            }
+            inputs.push(Input::Scan {
+                stamp_ns: (k + 1) * 100_000_000,
+                observations,
+            });
+        }
+        let fix = locate(&inputs, &map, 4, 60.0).expect("found");
+        assert!((fix.pose - truth).norm() < 1e-4, "{:?}", fix.pose);
+        assert_eq!((fix.sightings, fix.window_sightings), (20, 23));
+    }
 }
