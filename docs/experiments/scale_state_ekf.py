@@ -1,8 +1,8 @@
 """Prototype (not part of kalmap; numpy): EKF SLAM on MRCLAM with the omega scale (optionally v scale) in the state.
 
-Mirrors kalmap's MRCLAM defaults with single updates: control delay 0.2 s, measurement delay
-0.05 s, v_scale 0.93, spectral-density odometry noise, sigma_r 0.5, sigma_b 0.0124, chi2 gate
-0.999, Cauchy half-weight NIS 1, OC-EKF (FEJ propagation + projected observation Jacobians)
+Mirrors kalmap's previous MRCLAM defaults (ranges as reported, omega scale 0.91) with single
+updates: control delay 0.2 s, measurement delay 0.05 s, v_scale 0.93, spectral-density odometry
+noise, sigma_r 0.5, sigma_b 0.0124, chi2 gate 0.999, Cauchy half-weight NIS 1, OC-EKF (FEJ propagation + projected observation Jacobians)
 or the plain EKF. Known association, landmark subjects 6-20. The README's paragraph on
 estimating the scales in the state quotes its output:
 

@@ -175,12 +175,13 @@ fn mrclam_dataset6_through_the_group_equals_eval_bit_for_bit() {
     replay_mrclam(dataset6(), 1, Mode::Slam, Replay::default());
 }
 
-/// The sensor's `--range-distortion fitted` publishes the ranges `kalmap eval
-/// --range-distortion fitted` reads: the group equals that run bit for bit too.
+/// The sensor's `--range-distortion none` publishes the ranges as the files have them, as
+/// `kalmap eval --range-distortion none` reads them (the default corrects them): the group
+/// equals that run bit for bit too.
 #[test]
-fn corrected_ranges_through_the_group_equal_eval_with_the_correction() {
+fn uncorrected_ranges_through_the_group_equal_eval_without_the_correction() {
     let replay = Replay {
-        range_distortion: Some("fitted"),
+        range_distortion: Some("none"),
         ..Replay::default()
     };
     replay_mrclam(dataset6(), 3, Mode::Slam, replay);

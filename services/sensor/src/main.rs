@@ -44,7 +44,7 @@ struct Args {
     #[arg(long)]
     hide_ids: bool,
     /// MRCLAM: publish the ranges corrected for the cameras' radial distortion, as `kalmap eval
-    /// --range-distortion` reads them: `none` (the default), `fitted` or `D0,D2` (a sighting at
+    /// --range-distortion` reads them: `fitted` (the default), `none` or `D0,D2` (a sighting at
     /// bearing b reports (1 + D0 + D2·b²) × the true range).
     #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
     range_distortion: Option<String>,

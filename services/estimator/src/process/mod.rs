@@ -50,8 +50,8 @@ pub struct Args {
     pub association: kalmap_ekf::AssociationMethod,
     /// Where the Jacobians are evaluated in slam and prior-slam: `current` (the plain EKF),
     /// `first-estimates` (FEJ) or `observability-constrained` (OC-EKF), as `kalmap eval
-    /// --linearisation`. Default: the world's (MRCLAM and Victoria Park `first-estimates`, a
-    /// scenario TOML's `linearisation`, else `current`).
+    /// --linearisation`. Default: the world's (MRCLAM `observability-constrained`, Victoria
+    /// Park `first-estimates`, a scenario TOML's `linearisation`, else `current`).
     #[arg(long)]
     pub linearisation: Option<kalmap_ekf::Linearisation>,
     /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it

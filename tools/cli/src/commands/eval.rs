@@ -63,13 +63,13 @@ pub struct EvalArgs {
     /// `first-estimates` (FEJ) or `observability-constrained` (OC-EKF); both of the latter keep
     /// the global heading unobservable, see the README's MRCLAM section (with iterated updates
     /// FEJ keeps only its propagation, the OC-EKF also projects every iterate's Jacobian).
-    /// Default: `first-estimates` on MRCLAM and Victoria Park, a scenario's `linearisation` in
-    /// a simulation, else `current`.
+    /// Default: `observability-constrained` on MRCLAM, `first-estimates` on Victoria Park, a
+    /// scenario's `linearisation` in a simulation, else `current`.
     #[arg(long)]
     pub linearisation: Option<Linearisation>,
     /// MRCLAM: correct the cameras' radial range distortion, a sighting at bearing b reporting
-    /// (1 + D0 + D2·b²) × the true range: `none` (the default), `fitted` (0.033,−0.4606,
-    /// fitted on Dataset6 at the Vicon poses) or `D0,D2`. See the README's MRCLAM section.
+    /// (1 + D0 + D2·b²) × the true range: `fitted` (the default: 0.033,−0.4606, fitted on
+    /// Dataset6 at the Vicon poses), `none` or `D0,D2`. See the README's MRCLAM section.
     #[arg(long, value_name = "none|fitted|D0,D2", allow_hyphen_values = true)]
     pub range_distortion: Option<String>,
     /// MRCLAM: read the files exactly as published. By default the reader corrects the known

@@ -52,9 +52,9 @@ fn a_scenario_file_chooses_the_linearisation_and_the_flag_overrides_it() {
 fn mrclam_reports_its_default_update_and_the_flag_overrides_the_linearisation() {
     let run = |extra: &[&str]| eval_slam(&dataset6(), &[&["--robot", "3"], extra].concat());
     let default = run(&[]);
-    assert_eq!(default["linearisation"], "first-estimates");
-    assert_eq!(default["update_iterations"], 5);
-    assert_eq!(default["cauchy_half_weight_nis"], 1.0);
+    assert_eq!(default["linearisation"], "observability-constrained");
+    assert_eq!(default["update_iterations"], 1);
+    assert_eq!(default["cauchy_half_weight_nis"], 0.0);
     let current = run(&["--linearisation", "current"]);
     assert_eq!(current["linearisation"], "current");
     assert_ne!(figures(&default), figures(&current));

@@ -27,8 +27,6 @@ fn ablation_table() {
     let base = MrclamConfig::default();
     println!("config (loc slam lm slam-nees) per robot 1..5");
     row("defaults", &base);
-    // The three parts of the default update, each taken out, and each alone on the plain EKF
-    // (single updates at the current estimate, Gaussian loss).
     let with = |iterations: u32, linearisation: Linearisation, cauchy: f64| {
         let mut f = base.filter;
         f.update_iterations = iterations;
@@ -36,44 +34,68 @@ fn ablation_table() {
         f.cauchy_half_weight_nis = cauchy;
         MrclamConfig { filter: f, ..base }
     };
-    let (fej, current) = (Linearisation::FirstEstimates, Linearisation::Current);
-    row("without iterated updates", &with(1, fej, 1.0));
-    row("without fej", &with(5, current, 1.0));
-    row("without cauchy loss", &with(5, fej, 0.0));
-    row("plain ekf", &with(1, current, 0.0));
-    row("plain + iterated updates", &with(5, current, 0.0));
-    row("plain + fej", &with(1, fej, 0.0));
-    row("plain + cauchy loss", &with(1, current, 1.0));
-    row(
-        "plain + oc-ekf",
-        &with(1, Linearisation::ObservabilityConstrained, 0.0),
+    let calibrated = |config: &MrclamConfig, w_scale: f64, range_distortion: [f64; 2]| {
+        let mut c = *config;
+        c.calibration.w_scale = w_scale;
+        c.calibration.range_distortion = range_distortion;
+        c
+    };
+    let (oc, fej, current) = (
+        Linearisation::ObservabilityConstrained,
+        Linearisation::FirstEstimates,
+        Linearisation::Current,
     );
-    // The OC-EKF's projection in every iteration, with the defaults' other two parts.
+    let (none, fitted) = ([0.0, 0.0], FITTED_RANGE_DISTORTION);
+    // The three parts of the defaults, each taken out ...
+    row("without the oc-ekf (plain)", &with(1, current, 0.0));
+    row("fej instead of the oc-ekf", &with(1, fej, 0.0));
     row(
-        "defaults with the oc-ekf",
-        &with(5, Linearisation::ObservabilityConstrained, 1.0),
+        "without the range correction",
+        &calibrated(&base, 0.97, none),
     );
-    for cauchy in [0.5, 2.0, 4.0] {
+    row(
+        "w_scale 0.91 (the issue's)",
+        &calibrated(&base, 0.91, fitted),
+    );
+    // ... and each alone on the plain EKF with the calibration.
+    let plain = calibrated(&with(1, current, 0.0), 0.91, none);
+    row("plain ekf, issue's calibration", &plain);
+    row("plain + oc-ekf", &calibrated(&base, 0.91, none));
+    row(
+        "plain + range correction",
+        &calibrated(&plain, 0.91, fitted),
+    );
+    row("plain + w_scale 0.97", &calibrated(&plain, 0.97, none));
+    // What the defaults leave out: iterated updates and a Cauchy loss (the previous defaults,
+    // with FEJ, ω scale 0.91 and no range correction).
+    row("+ iterated updates (5)", &with(5, oc, 0.0));
+    row("+ cauchy loss", &with(1, oc, 1.0));
+    row("+ both", &with(5, oc, 1.0));
+    row(
+        "previous defaults",
+        &calibrated(&with(5, fej, 1.0), 0.91, none),
+    );
+    for w_scale in [0.94, 0.96, 0.98, 1.0] {
         row(
-            &format!("cauchy half-weight nis {cauchy}"),
-            &with(5, fej, cauchy),
-        );
-    }
-    for iterations in [2, 3, 10] {
-        row(
-            &format!("iterations {iterations}"),
-            &with(iterations, fej, 1.0),
+            &format!("w_scale {w_scale}"),
+            &calibrated(&base, w_scale, fitted),
         );
     }
     row(
         "no calibration",
         &MrclamConfig {
-            calibration: Calibration::default(),
+            calibration: Calibration {
+                fix_known_errata: true,
+                ..Calibration::default()
+            },
             ..base
         },
     );
     let only = |f: fn(&mut Calibration)| {
-        let mut c = Calibration::default();
+        let mut c = Calibration {
+            fix_known_errata: true,
+            ..Calibration::default()
+        };
         f(&mut c);
         MrclamConfig {
             calibration: c,
@@ -82,18 +104,24 @@ fn ablation_table() {
     };
     row("lag only", &only(|c| c.control_delay_s = 0.2));
     row(
-        "scale only",
+        "scales only",
         &only(|c| {
             c.v_scale = 0.93;
-            c.w_scale = 0.91
+            c.w_scale = 0.97
         }),
     );
     row("meas delay only", &only(|c| c.measurement_delay_s = 0.05));
+    row(
+        "range correction only",
+        &only(|c| c.range_distortion = FITTED_RANGE_DISTORTION),
+    );
     for (r, b) in [
-        (0.25, 0.0124),
-        (0.35, 0.0124),
-        (0.5, 0.0124),
-        (0.35, 0.02),
+        (0.2, 0.0124),
+        (0.3, 0.0124),
+        (0.4, 0.0124),
+        (0.6, 0.0124),
+        (0.5, 0.01),
+        (0.5, 0.015),
         (0.5, 0.02),
     ] {
         let mut f = base.filter;
@@ -113,20 +141,6 @@ fn ablation_table() {
             &MrclamConfig { filter: f, ..base },
         );
     }
-    // The cameras' radial range distortion divided out (off in the defaults: see README),
-    // with the range σ it leaves room for, and with the OC-EKF.
-    let mut corrected = base;
-    corrected.calibration.range_distortion = FITTED_RANGE_DISTORTION;
-    row("range distortion", &corrected);
-    for r in [0.3, 0.2] {
-        let mut c = corrected;
-        c.filter.range_sigma_m = r;
-        row(&format!("range distortion σr {r}"), &c);
-    }
-    let mut c = corrected;
-    c.filter.update_iterations = 1;
-    c.filter.linearisation = Linearisation::ObservabilityConstrained;
-    row("range distortion + oc-ekf, single updates", &c);
     if std::env::var_os("ABLATION_ALL").is_none() {
         return;
     }

@@ -45,7 +45,7 @@ fn the_printed_defaults_read_back_as_the_same_run() {
     let printed = printed_config(&["--dataset", &dataset, "--robot", "2"]);
     for key in [
         "range_sigma_m = 0.5",
-        "update_iterations = 5",
+        "update_iterations = 1",
         "control_delay_s = 0.2",
     ] {
         assert!(printed.contains(key), "{key} in\n{printed}");
@@ -114,7 +114,7 @@ fn a_file_of_three_keys_runs_the_plain_ekf_of_the_ablation() {
     assert_eq!(report["update_iterations"], 1);
     assert_eq!(report["dataset_config"], file_arg.as_str());
     assert_eq!(report["linearisation"], "current");
-    // Not the defaults' run (0.224 m): the file took effect.
+    // Not the defaults' run (0.142 m; this one 1.652 m): the file took effect.
     let landmarks = expected.core.landmark_rmse_m.expect("slam maps landmarks");
     assert!(landmarks > 0.4, "{landmarks}");
     // A flag overrides the file.

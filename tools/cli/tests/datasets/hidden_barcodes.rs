@@ -56,15 +56,16 @@ fn hidden_barcodes_reach_the_filter_as_anonymous_sightings_and_score_the_associa
 /// (s.d. 0.02 m + 0.03 × range, bearing 0.01 rad: the best of the models tried, see
 /// data/README.md). The landmarks stand in clusters 0.18–0.36 m apart and the range error is
 /// 0.05–0.3 m, so sightings of cluster mates along the line of sight cannot be told apart.
-/// Measured precision ceiling, robots 1–5: 0.929 0.962 0.994 0.907 0.989 (kalmap jcbb: 0.48–0.70).
+/// Measured precision ceiling, robots 1–5: 0.929 0.962 0.994 0.907 0.989 (kalmap jcbb: 0.47–0.73).
 #[test]
 fn even_the_true_pose_and_map_cannot_tell_every_sighting_apart() {
-    let raw = MrclamConfig::default();
+    let mut raw = MrclamConfig::default();
+    raw.calibration.range_distortion = [0.0, 0.0];
     let ceilings: Vec<f64> = (1..=5)
         .map(|robot| precision_ceiling(robot, &raw, [0.02, 0.03]))
         .collect();
-    // With the cameras' range distortion divided out the range error is about a third
-    // (σ ≈ 0.01 m + 0.012 × range), and the ceiling rises.
+    // With the cameras' range distortion divided out (the default) the range error is about a
+    // third (σ ≈ 0.01 m + 0.012 × range), and the ceiling rises.
     let mut corrected = raw;
     corrected.calibration.range_distortion = FITTED_RANGE_DISTORTION;
     let corrected: Vec<f64> = (1..=5)

@@ -39,14 +39,13 @@ fn sigma(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 
 #[test]
 fn the_fitted_range_distortion_removes_most_of_dataset6s_range_error() {
-    let raw = MrclamConfig::default();
+    let corrected = MrclamConfig::default();
     assert_eq!(
-        raw.calibration.range_distortion,
-        [0.0, 0.0],
-        "off by default"
+        corrected.calibration.range_distortion, FITTED_RANGE_DISTORTION,
+        "on by default"
     );
-    let mut corrected = raw;
-    corrected.calibration.range_distortion = FITTED_RANGE_DISTORTION;
+    let mut raw = corrected;
+    raw.calibration.range_distortion = [0.0, 0.0];
 
     let before = relative_range_errors(&raw);
     let after = relative_range_errors(&corrected);

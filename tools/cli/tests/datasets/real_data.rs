@@ -42,31 +42,34 @@ fn mrclam_reader_counts_match_the_published_files() {
 }
 
 #[test]
-fn dataset6_localization_and_prior_slam_stay_accurate() {
-    // Measured with the defaults: localization 0.171 0.169 0.117 0.203 0.125 m,
-    // prior-slam (6, 9, 12, 15) 0.178 0.179 0.115 0.229 0.127 m.
+fn dataset6_localization_and_prior_slam_meet_the_targets() {
+    // Measured with the defaults: localization 0.1415 0.1618 0.0997 0.2162 0.0896 m,
+    // prior-slam (6, 9, 12, 15) 0.1654 0.1697 0.1037 0.2423 0.0904 m, slam 0.226 0.315 0.121
+    // 0.469 0.387 m. Robot 5's prior-slam is within 1 mm of its localization.
     let config = MrclamConfig::default();
     for robot in 1..=5 {
+        let i = robot as usize - 1;
         let loc = run_mrclam(6, robot, Mode::Localization, &config, None);
-        assert!(
-            loc.core.position_rmse_m < 0.25,
-            "robot {robot}: {}",
-            loc.core.position_rmse_m
-        );
+        let loc_m = loc.core.position_rmse_m;
+        assert!(loc_m <= LOCALIZATION_TARGET_M[i], "robot {robot}: {loc_m}");
         let prior = run_mrclam(6, robot, Mode::PriorSlam, &config, Some(&[6, 9, 12, 15]));
-        assert!(
-            prior.core.position_rmse_m < 0.3,
-            "robot {robot}: {}",
-            prior.core.position_rmse_m
-        );
         assert!(prior.scored_steps > 45_000);
+        // The target: between localization and slam.
+        let slam_m = run_mrclam(6, robot, Mode::Slam, &config, None)
+            .core
+            .position_rmse_m;
+        let prior_m = prior.core.position_rmse_m;
+        assert!(
+            loc_m <= prior_m && prior_m <= slam_m,
+            "robot {robot}: localization {loc_m}, prior-slam {prior_m}, slam {slam_m}"
+        );
     }
 }
 
 #[test]
 fn dataset1_and_dataset9_slam_maps_are_good_after_rigid_alignment() {
-    // Measured: aligned landmark RMSE Dataset9 0.110 0.043 0.093 0.110 0.106 m, Dataset1
-    // (its erratum corrected by the reader) 0.064 0.023 0.088 0.046 0.085 m (target ≤ 0.2 m).
+    // Measured: aligned landmark RMSE Dataset9 0.104 0.022 0.105 0.120 0.075 m, Dataset1
+    // (its erratum corrected by the reader) 0.058 0.054 0.061 0.069 0.087 m (target ≤ 0.2 m).
     let config = MrclamConfig::default();
     for n in [1, 9] {
         for robot in 1..=5 {
@@ -130,9 +133,9 @@ const SLAM_LANDMARK_TARGET_M: [f64; 5] = [0.288, 0.272, 0.263, 0.543, 0.788];
 
 #[test]
 fn dataset6_slam_meets_the_smoother_targets() {
-    // Measured with the defaults: position 0.417 0.269 0.161 0.525 0.447 m, landmarks 0.142
-    // 0.224 0.191 0.480 0.770 m (the plain EKF: landmarks 0.178 0.608 0.226 0.656 1.062 m).
-    // Robot 5's margin is thin (0.770 against 0.788).
+    // Measured with the defaults: position 0.226 0.315 0.121 0.469 0.387 m, landmarks 0.181
+    // 0.142 0.104 0.506 0.532 m (the plain EKF: see the ablation). Robot 4's margin is the
+    // thinnest (0.506 against 0.543).
     let config = MrclamConfig::default();
     for robot in 1..=5u32 {
         let r = run_mrclam(6, robot, Mode::Slam, &config, None);
@@ -159,7 +162,7 @@ fn the_run_starts_when_the_first_command_takes_effect() {
     // Dataset6 robot 2 is already turning at its first record (ground truth −0.29 rad/s),
     // answering commands from before the log. Started at the first record instead, the filter
     // holds it still for the 0.2 s response delay and its map ends rotated by that heading
-    // error: measured 0.446 m landmark RMSE against 0.224 m (same shape: aligned 0.051 m).
+    // error: measured 0.313 m landmark RMSE against 0.142 m.
     let config = MrclamConfig::default();
     let data = mrclam::load(&mrclam_dir(6), 2, &config).expect("reads");
     let first_ns = data.spec.inputs[0].stamp_ns();
@@ -226,7 +229,7 @@ fn localization_from_global_initialisation_meets_the_targets_on_every_dataset6_r
 fn ground_truth_that_starts_late_starts_the_run_there() {
     // Dataset6 robot 1 with its first 30 s of ground truth cut: the run starts at the first
     // ground truth left, from the pose there, instead of at the origin of the world frame.
-    // Measured: slam position RMSE 0.275 m (0.432 m from the log's start).
+    // Measured: slam position RMSE 0.253 m.
     let config = MrclamConfig::default();
     let mut data = mrclam::load(&mrclam_dir(6), 1, &config).expect("reads");
     let first_input_ns = data.spec.inputs[0].stamp_ns();
@@ -278,9 +281,9 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
     // Dataset1's erratum is corrected by the reader: as published, 11 and 17 sit in each
     // other's place and robot 1 rejects 70 % of its sightings whatever the start. Whole-run
     // figures are printed: a filter that is right at the start can still get lost later (it
-    // does not re-localize). With the plain EKF, Dataset9 robot 4 lost track after fast turns
-    // ~100 s in and found it again ~700 s later (872 of 3633 sightings rejected); with the
-    // iterated updates and the Cauchy loss it keeps it (40 of 3633).
+    // does not re-localize). Measured with the defaults: at most 45 of a run's sightings
+    // rejected (Dataset9 robot 1); with the fix's least-squares heading alone, Dataset1 robot 5
+    // started 2.8 m off and rejected 11 of its first 96.
     const CHECKED_S: u64 = 60;
     let config = MrclamConfig::default();
     for n in [1, 9] {
@@ -339,9 +342,9 @@ fn summed_slam_nees(a: (&str, &MrclamConfig), b: (&str, &MrclamConfig)) -> (f64,
 
 #[test]
 fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
-    // Measured: slam pose NEES (3 dof) 5.1 15.8 3.3 13.3 39.4 plain, 5.3 8.9 2.5 9.5 5.6 with
-    // FEJ, 5.1 4.7 2.5 9.3 5.9 with the OC-EKF: the plain EKF's over-confidence on robots 2, 4
-    // and 5 is mostly gone. Single updates here; the iterated ones are the next test.
+    // Measured: slam pose NEES (3 dof) 4.2 77.8 4.1 12.5 2.6 plain, 4.0 4.2 2.2 8.8 3.0 with
+    // FEJ, 3.9 3.5 2.2 5.7 3.0 with the OC-EKF (the defaults): the plain EKF's over-confidence
+    // on robots 2 and 4 is gone. Single updates here; the iterated ones are the next test.
     let plain = plain_ekf();
     for linearisation in [
         kalmap_ekf::Linearisation::FirstEstimates,
@@ -366,21 +369,20 @@ fn observability_consistent_jacobians_make_dataset6_slam_consistent() {
 
 #[test]
 fn the_oc_ekf_keeps_iterated_updates_consistent_on_dataset6() {
-    // The defaults' iterated updates take their observation Jacobians at the iterates, so only
-    // the propagation keeps FEJ's linearisation; the OC-EKF projects every iterate's Jacobian.
-    // Measured: slam pose NEES 5.6 5.3 2.9 10.8 17.9 (defaults) against 5.1 4.0 2.3 9.4 6.4,
-    // summed 42.5 against 27.2.
-    let defaults = MrclamConfig::default();
-    assert_eq!(
-        defaults.filter.linearisation,
-        kalmap_ekf::Linearisation::FirstEstimates
-    );
-    let mut oc = defaults;
+    // Iterated updates take their observation Jacobians at the iterates, so FEJ keeps only its
+    // propagation's linearisation; the OC-EKF projects every iterate's Jacobian.
+    // Measured (5 iterations, the Cauchy loss, otherwise the defaults): slam pose NEES
+    // 4.5 6.4 3.0 6.0 3.7 with FEJ against 4.0 3.3 2.3 5.7 3.2, summed 23.6 against 18.5.
+    let mut fej = MrclamConfig::default();
+    fej.filter.update_iterations = 5;
+    fej.filter.cauchy_half_weight_nis = 1.0;
+    fej.filter.linearisation = kalmap_ekf::Linearisation::FirstEstimates;
+    let mut oc = fej;
     oc.filter.linearisation = kalmap_ekf::Linearisation::ObservabilityConstrained;
-    let (defaults_sum, oc_sum) = summed_slam_nees(("defaults", &defaults), ("OC-EKF", &oc));
+    let (fej_sum, oc_sum) = summed_slam_nees(("iterated FEJ", &fej), ("iterated OC-EKF", &oc));
     assert!(
-        oc_sum < 0.8 * defaults_sum,
-        "NEES summed over the robots: OC-EKF {oc_sum}, defaults {defaults_sum}"
+        oc_sum < 0.8 * fej_sum,
+        "NEES summed over the robots: OC-EKF {oc_sum}, FEJ {fej_sum}"
     );
 }
 
@@ -389,8 +391,8 @@ fn localization_from_a_global_fix_anywhere_in_the_run_converges_within_a_minute(
     // What a late-joining localization estimator does without ground truth: global
     // initialisation from the sightings after it joined, then the filter. Dataset6's ground
     // truth scores it from starts every 60 s of every robot's run. The fix itself is off by up to
-    // 1.7 m and 24° where its sightings span a long dead-reckoned stretch; the filter, started
-    // with σ (0.3 m, 0.3 m, 0.1 rad), pulls in from almost all of those.
+    // 1.4 m where its sightings span a long dead-reckoned stretch; the filter, started with
+    // σ (0.3 m, 0.3 m, 0.1 rad), pulls in from almost all of those (measured: 68 of 68).
     let config = MrclamConfig::default();
     let (mut converged, mut tried, mut fix_errors) = (0, 0, Vec::new());
     for robot in 1..=5 {
@@ -471,7 +473,7 @@ fn eval_reports_what_the_reader_read_and_dropped() {
 fn the_map_rotation_and_offset_are_what_the_alignment_takes_out() {
     // Turning the --map-out map back by `map_rotation_rad` about its centroid and moving it by
     // `map_offset_m` leaves `aligned_landmark_rmse_m`. Dataset6 robot 4, measured: turned
-    // +5.48°, centroid 0.290 m off, 0.480 m before and 0.070 m after the alignment.
+    // +6.53°, centroid 0.231 m off, 0.506 m before and 0.056 m after the alignment.
     let dataset6 = format!("mrclam:{}", mrclam_dir(6).display());
     let out = std::env::temp_dir().join(format!("kalmap-map-rotation-{}.txt", std::process::id()));
     let out_arg = out.display().to_string();

@@ -150,7 +150,7 @@ mod tests {
         expected.calibration.control_delay_s = 0.1;
         assert_eq!(config, expected);
         assert_eq!(
-            config.filter.update_iterations, 5,
+            config.filter.bearing_sigma_rad, 0.0124,
             "a sibling key keeps its default"
         );
         assert_eq!(apply(&defaults, "", path()).unwrap(), defaults);

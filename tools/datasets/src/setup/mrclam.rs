@@ -4,7 +4,7 @@
 use super::global_init::GlobalFix;
 use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
-use crate::mrclam::{Calibration, MrclamRun, read_robot};
+use crate::mrclam::{Calibration, FITTED_RANGE_DISTORTION, MrclamRun, read_robot};
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
 use kalmap_ekf::{
     AssociationConfig, AssociationMethod, FilterConfig, LandmarkMap, Linearisation, Mode,
@@ -36,15 +36,14 @@ impl Default for MrclamConfig {
                 range_sigma_m: 0.5,
                 bearing_sigma_rad: 0.0124,
                 gate_probability: 0.999,
-                // What keeps the slam maps' global rotation (README, MRCLAM section and the
-                // ablation): iterated updates for the large corrections after a blind
-                // stretch (they relinearise the observations at their iterates), first-estimate
-                // Jacobians in the propagation so the unobservable heading gains no spurious
-                // information from it, and a Cauchy loss so the bursts of bearing errors while
-                // a robot spins pull less.
-                update_iterations: 5,
-                linearisation: Linearisation::FirstEstimates,
-                cauchy_half_weight_nis: 1.0,
+                // Chosen on Dataset6 from a grid over the update, the linearisation, the loss,
+                // the ω scale and the range correction (README, MRCLAM section): the OC-EKF
+                // keeps the unobservable global heading from gaining spurious information, and
+                // with it iterated updates and a Cauchy loss change little on Dataset6 (and
+                // lose track on Dataset9 robot 3), so the update is the single plain one.
+                update_iterations: 1,
+                linearisation: Linearisation::ObservabilityConstrained,
+                cauchy_half_weight_nis: 0.0,
                 ..FilterConfig::default()
             },
             noise: VelocityNoise {
@@ -59,11 +58,12 @@ impl Default for MrclamConfig {
             calibration: Calibration {
                 control_delay_s: 0.2,
                 v_scale: 0.93,
-                w_scale: 0.91,
+                // The gain of commands held ≥ 0.8 s at 0.35–0.45 rad/s (0.95–0.98 per robot);
+                // the 0.91 is the mean over all commands, short ones included.
+                w_scale: 0.97,
                 measurement_delay_s: 0.05,
-                // Off: FITTED_RANGE_DISTORTION improves localization and the aligned maps
-                // but moves the slam maps' global rotation (README, MRCLAM section).
-                range_distortion: [0.0, 0.0],
+                // The cameras' radial distortion, fitted on Dataset6 at the Vicon poses.
+                range_distortion: FITTED_RANGE_DISTORTION,
                 // Dataset1's swapped subjects (data/README.md); `--as-published` reads it raw.
                 fix_known_errata: true,
             },
