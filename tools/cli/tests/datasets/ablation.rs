@@ -81,16 +81,7 @@ fn ablation_table() {
             &calibrated(&base, w_scale, fitted),
         );
     }
-    row(
-        "no calibration",
-        &MrclamConfig {
-            calibration: Calibration {
-                fix_known_errata: true,
-                ..Calibration::default()
-            },
-            ..base
-        },
-    );
+    // No calibration but Dataset1's erratum fix, then one part of it at a time.
     let only = |f: fn(&mut Calibration)| {
         let mut c = Calibration {
             fix_known_errata: true,
@@ -102,6 +93,7 @@ fn ablation_table() {
             ..base
         }
     };
+    row("no calibration", &only(|_| {}));
     row("lag only", &only(|c| c.control_delay_s = 0.2));
     row(
         "scales only",

@@ -279,7 +279,7 @@ fn localization_without_ground_truth_starts_from_the_first_sightings() {
     // almost every sighting inside the gate (a wrong start would reject most of them; the fix
     // itself is fitted to the first 20 sightings, a few seconds' worth).
     // Dataset1's erratum is corrected by the reader: as published, 11 and 17 sit in each
-    // other's place and robot 1 rejects 70 % of its sightings whatever the start. Whole-run
+    // other's place and robot 1 rejects a third of its sightings (1 494 of 4 771). Whole-run
     // figures are printed: a filter that is right at the start can still get lost later (it
     // does not re-localize). Measured with the defaults: at most 45 of a run's sightings
     // rejected (Dataset9 robot 1); with the fix's least-squares heading alone, Dataset1 robot 5

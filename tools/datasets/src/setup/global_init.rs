@@ -228,15 +228,14 @@ fn locate_from(
     // The lowest spread over every sighting can belong to a wrong heading when a few gross
     // outliers sit far out at the right one: of the few best candidates, keep the one whose
     // trimmed fit explains the most sightings (then the smaller spread).
-    let (theta, kept, spread_m) = candidate_headings(&all)
+    let (theta, kept, (position, spread_m)) = candidate_headings(&all)
         .into_iter()
         .map(|theta| {
             let (theta, kept) = trimmed_fit(&all, theta);
-            let spread = fit(&kept, theta).1;
-            (theta, kept, spread)
+            let position_and_spread = fit(&kept, theta);
+            (theta, kept, position_and_spread)
         })
-        .max_by(|a, b| a.1.len().cmp(&b.1.len()).then(b.2.total_cmp(&a.2)))?;
-    let (position, _) = fit(&kept, theta);
+        .max_by(|a, b| a.1.len().cmp(&b.1.len()).then(b.2.1.total_cmp(&a.2.1)))?;
     Some(GlobalFix {
         stamp_ns: anchor?.0,
         pose: Vector3::new(position[0], position[1], theta),
