@@ -1,7 +1,7 @@
 //! MRCLAM with the barcodes hidden: the filter never sees an id, and the association is scored
 //! against the barcodes it did not see.
 
-use crate::common::{dataset6_scans_at_truth, mrclam_dir};
+use crate::common::{dataset6_scans_at_truth, mrclam_dir, run_mrclam};
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_cli::hidden_ids;
 use kalmap_datasets::mrclam::FITTED_RANGE_DISTORTION;
@@ -48,6 +48,36 @@ fn hidden_barcodes_reach_the_filter_as_anonymous_sightings_and_score_the_associa
         "MRCLAM has no clutter: every landmark has a barcode"
     );
     assert!(scored.landmark_rmse_m.is_some_and(f64::is_finite));
+}
+
+/// Dataset1, every robot, jcbb with the barcodes hidden: the map a filter told the barcodes
+/// makes, and no other. Measured: aligned RMSE 0.059 / 0.061 / 0.064 / 0.049 / 0.087 m
+/// (known association 0.058 / 0.054 / 0.061 / 0.069 / 0.087 m), 15 landmarks, no duplicate,
+/// precision 1.000 on every robot.
+#[test]
+fn dataset1_with_hidden_barcodes_maps_what_known_association_maps() {
+    let config = MrclamConfig::default();
+    for robot in 1..=5 {
+        let known = run_mrclam(1, robot, Mode::Slam, &config, None)
+            .aligned_landmark_rmse_m
+            .expect("slam maps landmarks");
+        let data = mrclam::load(&mrclam_dir(1), robot, &config).expect("dataset reads");
+        let hidden = hidden_ids::hide(&data.spec);
+        let mut setup = mrclam::setup(&data, &config, Mode::Slam, None, None);
+        setup.association = Some(mrclam::association_config(AssociationMethod::Jcbb));
+        let scored = hidden_ids::run(&hidden, setup).expect("runs");
+        let a = &scored.association;
+        let aligned = scored.alignment.as_ref().expect("a map").aligned_rmse_m;
+        let what = format!(
+            "robot {robot}: {} landmarks, {} duplicates, precision {:.3}, aligned {aligned:.3} m \
+             (known {known:.3} m)",
+            scored.landmarks_mapped, a.duplicate_landmarks, a.precision
+        );
+        assert_eq!(scored.landmarks_mapped, 15, "{what}");
+        assert_eq!(a.duplicate_landmarks, 0, "{what}");
+        assert!(a.precision >= 0.98, "{what}");
+        assert!(aligned <= 1.2 * known + 0.02, "{what}");
+    }
 }
 
 /// The most any scan-by-scan association can reach on MRCLAM: each scan's sightings paired

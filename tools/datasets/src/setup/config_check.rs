@@ -48,6 +48,7 @@ fn check_filter(f: &FilterConfig) -> Result<(), String> {
     positive("filter.bearing_sigma_rad", f.bearing_sigma_rad)?;
     probability("filter.gate_probability", f.gate_probability)?;
     non_negative("filter.stamp_sigma_s", &[f.stamp_sigma_s])?;
+    non_negative("filter.range_sigma_per_m", &[f.range_sigma_per_m])?;
     non_negative("filter.cauchy_half_weight_nis", &[f.cauchy_half_weight_nis])?;
     finite("filter.sensor.offset_m", &f.sensor.offset_m)?;
     if f.update_iterations == 0 {
@@ -72,6 +73,16 @@ fn check_association(a: &AssociationConfig) -> Result<(), String> {
         ));
     }
     positive("association.min_likelihood_ratio", a.min_likelihood_ratio)?;
+    if !(0.0..1.0).contains(&a.min_match_posterior) {
+        return Err(format!(
+            "`association.min_match_posterior` = {} must be in [0, 1)",
+            a.min_match_posterior
+        ));
+    }
+    if let Some(noise) = a.range_noise {
+        positive("association.range_noise.sigma_m", noise.sigma_m)?;
+        non_negative("association.range_noise.sigma_per_m", &[noise.sigma_per_m])?;
+    }
     let p = &a.provisional;
     if !(p.confirm_hits >= 1 && p.confirm_hits <= p.window_scans) {
         return Err(format!(
@@ -168,6 +179,10 @@ mod tests {
             assert!(e.contains(key), "{key}: {e}");
         };
         refused(|c| c.filter.range_sigma_m = 0.0, "filter.range_sigma_m");
+        refused(
+            |c| c.filter.range_sigma_per_m = -0.1,
+            "filter.range_sigma_per_m",
+        );
         refused(
             |c| c.filter.bearing_sigma_rad = f64::NAN,
             "filter.bearing_sigma_rad",

@@ -5,6 +5,7 @@ use super::global_init::GlobalFix;
 use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
 use crate::mrclam::{Calibration, FITTED_RANGE_DISTORTION, MrclamRun, read_robot};
+use kalmap_ekf::association::RangeNoise;
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
 use kalmap_ekf::{
     AssociationConfig, AssociationMethod, FilterConfig, LandmarkMap, Linearisation, Mode,
@@ -186,8 +187,22 @@ pub fn locate(inputs: &[kalmap_ekf::Input], map: &LandmarkMap) -> Option<GlobalF
     super::global_init::locate(inputs, map, 4, 60.0)
 }
 
+/// The cameras' range spread, fitted on Dataset6 at the Vicon poses (robust σ per 0.5 m bin
+/// of the distortion-corrected ranges, a line through them;
+/// `docs/experiments/mrclam_range_noise.py`): 0.03 m at 1.5 m, 0.12 m at 7 m.
+pub const FITTED_RANGE_NOISE: RangeNoise = RangeNoise {
+    sigma_m: 0.005,
+    sigma_per_m: 0.017,
+};
+
 /// Association with the barcodes hidden: the defaults (3-of-5 provisional landmarks), no
-/// clutter model (MRCLAM's false sightings are bursts on real landmarks, not clutter).
+/// clutter model (MRCLAM's false sightings are bursts on real landmarks, not clutter), and
+/// the cameras' fitted range spread instead of the known-association filter's 0.5 m (which
+/// rides out outlier bursts that the barcode already assigns, but lets one sighting fit every
+/// landmark within a metre).
 pub fn association_config(method: AssociationMethod) -> AssociationConfig {
-    AssociationConfig::with_method(method)
+    AssociationConfig {
+        range_noise: Some(FITTED_RANGE_NOISE),
+        ..AssociationConfig::with_method(method)
+    }
 }

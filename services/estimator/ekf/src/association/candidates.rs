@@ -29,7 +29,7 @@ impl Ekf {
         let state = &self.state;
         let pose = state.pose();
         let sensor = self.config.sensor;
-        let r = self.measurement_cov();
+        let r = self.measurement_cov(z.range_m);
         let guess = sensor.initialise(&pose, z).position;
         // P through any downdates held back in this scan.
         let entry = |r: usize, c: usize| self.cov_entry(r, c);
@@ -37,7 +37,7 @@ impl Ekf {
         // Conservative radius: 3σ of robot position, of heading times range, of the measurement.
         let robot_sigma =
             (entry(0, 0) + entry(1, 1)).max(0.0).sqrt() + z.range_m * entry(2, 2).max(0.0).sqrt();
-        let meas_sigma = self.config.range_sigma_m + z.range_m * self.config.bearing_sigma_rad;
+        let meas_sigma = self.range_sigma_at(z.range_m) + z.range_m * self.config.bearing_sigma_rad;
         let base_radius = self.association.search_margin_m + 3.0 * (robot_sigma + meas_sigma);
         let z_vec = z.as_vector();
         let mut out = Vec::new();

@@ -60,7 +60,7 @@ impl Ekf {
         let sigma_m = (cov.trace() + pose_cov[(0, 0)] + pose_cov[(1, 1)])
             .max(0.0)
             .sqrt()
-            + self.config.range_sigma_m;
+            + self.range_sigma_at(range);
         let margin = MARGIN_SIGMAS * sigma_m;
         if range <= margin || range + margin >= view.max_range_m {
             return false;

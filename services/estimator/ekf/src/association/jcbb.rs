@@ -226,12 +226,30 @@ impl Ekf {
             }
             search.best = search.current.clone();
         }
-        let assignment: Vec<Option<Candidate>> = search
+        let mut assignment: Vec<Option<Candidate>> = search
             .best
             .iter()
             .enumerate()
             .map(|(i, c)| c.map(|k| search.compatible[i][k]))
             .collect();
+        // A pairing whose free rivals are together nearly as likely is no decision: dropped
+        // (the joint test cannot tell them apart when the scan holds one or two sightings).
+        let taken: Vec<u32> = assignment.iter().flatten().map(|c| c.landmark_id).collect();
+        let contested: Vec<bool> = assignment
+            .iter()
+            .enumerate()
+            .map(|(i, pairing)| {
+                pairing.is_some_and(|best| {
+                    let free = all[i].iter().filter(|c| !taken.contains(&c.landmark_id));
+                    config.contested(&best, free)
+                })
+            })
+            .collect();
+        for (pairing, contested) in assignment.iter_mut().zip(&contested) {
+            if *contested {
+                *pairing = None;
+            }
+        }
         self.reacquire_votes_this_scan.extend(votes);
 
         let mut fates = vec![Fate::Ambiguous; m];
@@ -311,10 +329,10 @@ impl Ekf {
         gate: f64,
     ) -> Vec<usize> {
         let pose = self.state.pose();
-        let r = self.measurement_cov();
         let placed: Vec<_> = starts
             .iter()
             .map(|&i| {
+                let r = self.measurement_cov(observations[i].z.range_m);
                 let init = self.config.sensor.initialise(&pose, &observations[i].z);
                 let cov = init.jac_measurement * r * init.jac_measurement.transpose();
                 (init.position, cov)

@@ -41,6 +41,20 @@ crate::names::named_values!(AssociationMethod, UnknownAssociation, "association"
     Jcbb => "jcbb",
 });
 
+/// A range σ that grows with range: σ_r(r) = `sigma_m` + `sigma_per_m`·r.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeNoise {
+    pub sigma_m: f64,
+    pub sigma_per_m: f64,
+}
+
+impl RangeNoise {
+    pub fn sigma_at(&self, range_m: f64) -> f64 {
+        self.sigma_m + self.sigma_per_m * range_m.abs()
+    }
+}
+
 /// Gates, search region and budget of the association.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AssociationConfig {
@@ -71,11 +85,25 @@ pub struct AssociationConfig {
     pub reacquire_after_scans: u64,
     /// Consecutive scans a re-acquisition must be seen in before it is matched.
     pub reacquire_votes: u32,
+    /// A match is made only when its landmark is at least this probable among the free
+    /// landmarks the sighting could be of (their likelihoods `N(ν; 0, S)` normalised, equal
+    /// priors): a far sighting with a wide heading uncertainty fits several landmarks metres
+    /// apart nearly equally well, and a wrong pick drags the pose and the map toward the wrong
+    /// one, after which every later sighting agrees with the mistake. Below it the sighting is
+    /// dropped as ambiguous. 0 turns the rule off.
+    #[serde(default = "default_min_match_posterior")]
+    pub min_match_posterior: f64,
     /// Iterations of the iterated update a re-acquisition is fused with (with a clutter
     /// density; see `nn::fuse_associated`).
     #[serde(default = "default_reacquire_update_iterations")]
     pub reacquire_update_iterations: u32,
     pub provisional: ProvisionalConfig,
+    /// The range noise the filter assumes while this association runs (`None`: the filter's
+    /// own). A filter told which landmark it sees can inflate R to ride out outlier bursts;
+    /// one that must tell landmarks apart needs the sensor's real spread, or a sighting fits
+    /// every landmark within the inflated σ.
+    #[serde(default)]
+    pub range_noise: Option<RangeNoise>,
     /// The sensor's view: with it, confirmed landmarks missed `expire_after_misses` scans in a
     /// row while surely in view are removed (see [`expiry`]); `None` turns that off.
     #[serde(default)]
@@ -86,6 +114,10 @@ pub struct AssociationConfig {
 
 fn default_reacquire_update_iterations() -> u32 {
     10
+}
+
+fn default_min_match_posterior() -> f64 {
+    0.9
 }
 
 fn default_expire_after_misses() -> u32 {
@@ -107,7 +139,9 @@ impl Default for AssociationConfig {
             reacquire_after_scans: 25,
             reacquire_votes: 3,
             reacquire_update_iterations: default_reacquire_update_iterations(),
+            min_match_posterior: default_min_match_posterior(),
             provisional: ProvisionalConfig::default(),
+            range_noise: None,
             view: None,
             expire_after_misses: expiry::DEFAULT_EXPIRE_AFTER_MISSES,
         }
@@ -133,6 +167,31 @@ impl AssociationConfig {
     /// Inside the individual χ² match gate.
     pub fn in_gate(&self, candidate: &Candidate, match_gate: f64) -> bool {
         !candidate.nis.is_nan() && candidate.nis < match_gate
+    }
+
+    /// The ML cost of a candidate, `NIS + ln det S` (−2 ln of its likelihood, up to a
+    /// constant).
+    pub fn cost(candidate: &Candidate) -> f64 {
+        candidate.nis + candidate.log_det_s
+    }
+
+    /// Whether `best` is too little probable among `rivals` (the sighting's free candidates,
+    /// `best` among them or not) to be matched (see `min_match_posterior`).
+    pub fn contested<'a>(
+        &self,
+        best: &Candidate,
+        rivals: impl IntoIterator<Item = &'a Candidate>,
+    ) -> bool {
+        if self.min_match_posterior <= 0.0 {
+            return false;
+        }
+        // Σ over the others of L_other / L_best, with L = exp(−cost / 2).
+        let others: f64 = rivals
+            .into_iter()
+            .filter(|c| c.landmark_id != best.landmark_id && c.nis.is_finite())
+            .map(|c| (0.5 * (Self::cost(best) - Self::cost(c))).exp())
+            .sum();
+        1.0 / (1.0 + others) < self.min_match_posterior
     }
 
     /// Whether tentative landmarks are confirmed by track score (a clutter density and the
@@ -239,5 +298,58 @@ pub(crate) fn fate_of(outcome: crate::filter::UpdateOutcome, landmark_id: u32) -
         UpdateOutcome::Rejected { nis } => Fate::Rejected { nis },
         UpdateOutcome::UnknownLandmark => Fate::Unmatched,
         UpdateOutcome::Degenerate => Fate::Degenerate,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Matrix2x3, Vector2};
+
+    fn candidate(landmark_id: u32, nis: f64, log_det_s: f64) -> Candidate {
+        Candidate {
+            landmark_id,
+            index: None,
+            jac_pose: Matrix2x3::zeros(),
+            jac_landmark: Matrix2::identity(),
+            nu: Vector2::zeros(),
+            s: Matrix2::identity(),
+            nis,
+            log_det_s,
+        }
+    }
+
+    #[test]
+    fn a_match_needs_its_posterior_among_the_free_rivals() {
+        let config = AssociationConfig::default();
+        assert_eq!(config.min_match_posterior, 0.9);
+        let best = candidate(1, 0.5, -5.0);
+        // Alone: posterior 1.
+        assert!(!config.contested(&best, [&best]));
+        // A rival 3 cost units away: likelihood ratio e^1.5, posterior 0.818 < 0.9.
+        let close = candidate(2, 3.5, -5.0);
+        assert!(config.contested(&best, [&best, &close]));
+        // 5 units: posterior 0.924, no contest; but two such rivals together are (0.859).
+        let far = candidate(3, 5.5, -5.0);
+        let far_too = candidate(4, 5.5, -5.0);
+        assert!(!config.contested(&best, [&best, &far]));
+        assert!(config.contested(&best, [&best, &far, &far_too]));
+        // A NaN candidate is no rival; the rule off decides nothing.
+        assert!(!config.contested(&best, [&candidate(5, f64::NAN, 0.0)]));
+        let off = AssociationConfig {
+            min_match_posterior: 0.0,
+            ..config
+        };
+        assert!(!off.contested(&best, [&close]));
+    }
+
+    #[test]
+    fn range_noise_grows_with_range() {
+        let noise = RangeNoise {
+            sigma_m: 0.005,
+            sigma_per_m: 0.017,
+        };
+        assert!((noise.sigma_at(0.0) - 0.005).abs() < 1e-15);
+        assert!((noise.sigma_at(7.0) - 0.124).abs() < 1e-12);
     }
 }

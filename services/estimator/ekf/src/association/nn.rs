@@ -38,8 +38,11 @@ impl Ekf {
                             self.is_reacquisition(c.landmark_id),
                         )
                 })
-                .min_by(|a, b| (a.nis + a.log_det_s).total_cmp(&(b.nis + b.log_det_s)));
+                .min_by(|a, b| AssociationConfig::cost(a).total_cmp(&AssociationConfig::cost(b)));
+            // Other free landmarks together nearly as likely as the best: no decision here.
+            let contested = best.is_some_and(|b| config.contested(b, &candidates));
             let fate = match best {
+                Some(_) if contested => Fate::Ambiguous,
                 Some(c) => {
                     taken.push(c.landmark_id);
                     if self.provisional.is_tentative(c.landmark_id) {

@@ -89,9 +89,9 @@ impl Ekf {
         let mut rows = std::mem::take(&mut self.scratch.rows);
         rows.clear();
         let pose = self.state.pose();
-        let r = self.measurement_cov();
         let sensor = self.config.sensor;
         for (i, o) in observations.iter().enumerate() {
+            let r = self.measurement_cov(o.z.range_m);
             let z = o.z.as_vector();
             if !(z.iter().all(|v| v.is_finite()) && z[0] > 0.0) {
                 continue;

@@ -188,6 +188,7 @@ mod tests {
     fn largest_information_change(linearisation: Linearisation, iterations: u32) -> f64 {
         let config = FilterConfig {
             range_sigma_m: 0.1,
+            range_sigma_per_m: 0.0,
             bearing_sigma_rad: 0.01,
             gate_probability: 1.0 - 1e-12,
             sensor: RangeBearingModel::new([0.0, 0.0]),

@@ -40,7 +40,12 @@ use nalgebra::{Matrix2, Matrix3, Vector3};
 /// Sensor noise, gate and sensor geometry.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FilterConfig {
+    /// σ of a range at zero range, metres (see `range_sigma_per_m`).
     pub range_sigma_m: f64,
+    /// Growth of the range σ with range, metres per metre: σ_r(r) = `range_sigma_m` +
+    /// `range_sigma_per_m`·r (a camera's depth error grows with depth). 0: a constant σ.
+    #[serde(default)]
+    pub range_sigma_per_m: f64,
     pub bearing_sigma_rad: f64,
     /// Probability mass inside the χ²(2) innovation gate; observations outside are rejected.
     pub gate_probability: f64,
@@ -66,6 +71,7 @@ impl Default for FilterConfig {
     fn default() -> Self {
         Self {
             range_sigma_m: 0.1,
+            range_sigma_per_m: 0.0,
             bearing_sigma_rad: 0.01,
             gate_probability: 0.999,
             sensor: RangeBearingModel::default(),
@@ -78,9 +84,15 @@ impl Default for FilterConfig {
 }
 
 impl FilterConfig {
-    pub fn measurement_cov(&self) -> Matrix2<f64> {
+    /// σ of a range of `range_m`.
+    pub fn range_sigma_at(&self, range_m: f64) -> f64 {
+        self.range_sigma_m + self.range_sigma_per_m * range_m.abs()
+    }
+
+    /// R of a sighting at `range_m`.
+    pub fn measurement_cov_at(&self, range_m: f64) -> Matrix2<f64> {
         Matrix2::new(
-            self.range_sigma_m.powi(2),
+            self.range_sigma_at(range_m).powi(2),
             0.0,
             0.0,
             self.bearing_sigma_rad.powi(2),
@@ -239,12 +251,24 @@ impl Ekf {
         }
     }
 
-    /// R for an observation now: the sensor's noise plus the bearing error a time-stamp
-    /// error makes while turning.
-    pub(crate) fn measurement_cov(&self) -> Matrix2<f64> {
-        let mut r = self.config.measurement_cov();
+    /// R for an observation at `range_m` now: the sensor's noise plus the bearing error a
+    /// time-stamp error makes while turning.
+    pub(crate) fn measurement_cov(&self, range_m: f64) -> Matrix2<f64> {
+        let mut r = self.config.measurement_cov_at(range_m);
+        r[(0, 0)] = self.range_sigma_at(range_m).powi(2);
         r[(1, 1)] += (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
         r
+    }
+
+    /// σ of a range of `range_m` under the association in force (see
+    /// [`AssociationConfig::range_noise`]).
+    pub(crate) fn range_sigma_at(&self, range_m: f64) -> f64 {
+        match self.association.range_noise {
+            Some(noise) if self.association.method != AssociationMethod::Known => {
+                noise.sigma_at(range_m)
+            }
+            _ => self.config.range_sigma_at(range_m),
+        }
     }
 
     /// Whether Jacobians are taken at first estimates now.
@@ -482,5 +506,46 @@ impl Ekf {
                 mode::map_from_state(self.landmarks_now(), &self.provisional)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod range_noise_tests {
+    use super::*;
+    use crate::association::RangeNoise;
+    use crate::motion::{VelocityModel, VelocityNoise};
+
+    #[test]
+    fn the_association_in_force_decides_the_range_noise() {
+        let config = FilterConfig {
+            range_sigma_m: 0.5,
+            range_sigma_per_m: 0.1,
+            ..FilterConfig::default()
+        };
+        assert!((config.range_sigma_at(2.0) - 0.7).abs() < 1e-12);
+        assert!((config.measurement_cov_at(2.0)[(0, 0)] - 0.49).abs() < 1e-12);
+        let model = VelocityModel::new(VelocityNoise::default());
+        let mut ekf = Ekf::new(
+            config,
+            Box::new(model),
+            Vector3::zeros(),
+            Matrix3::identity(),
+        );
+        let noise = RangeNoise {
+            sigma_m: 0.01,
+            sigma_per_m: 0.02,
+        };
+        // Known association keeps the filter's own noise, even with a range noise set.
+        ekf.set_association(AssociationConfig {
+            range_noise: Some(noise),
+            ..AssociationConfig::default()
+        });
+        assert!((ekf.range_sigma_at(2.0) - 0.7).abs() < 1e-12);
+        ekf.set_association(AssociationConfig {
+            range_noise: Some(noise),
+            ..AssociationConfig::with_method(AssociationMethod::Jcbb)
+        });
+        assert!((ekf.range_sigma_at(2.0) - 0.05).abs() < 1e-12);
+        assert!((ekf.measurement_cov(2.0)[(0, 0)] - 0.0025).abs() < 1e-12);
     }
 }

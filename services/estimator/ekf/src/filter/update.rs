@@ -139,7 +139,7 @@ impl Ekf {
             return UpdateOutcome::Degenerate;
         }
         let pose = self.state.pose();
-        let r = self.measurement_cov();
+        let r = self.measurement_cov(observation.z.range_m);
         let id = observation.landmark_id;
         match self.mode {
             Mode::Localization => match self.fixed_map.get(id).copied() {
@@ -327,7 +327,8 @@ impl Ekf {
         let gr = init.jac_pose;
         let gz = init.jac_measurement;
         let p_rr = nalgebra::Matrix3::from_fn(|r, c| self.cov_entry(r, c));
-        let cov_ll = gr * p_rr * gr.transpose() + gz * self.measurement_cov() * gz.transpose();
+        let cov_ll = gr * p_rr * gr.transpose()
+            + gz * self.measurement_cov(observation.z.range_m) * gz.transpose();
         let robot = if self.pending.is_empty() {
             None
         } else {

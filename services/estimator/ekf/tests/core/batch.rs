@@ -60,7 +60,7 @@ fn dense_sequential_at_prior(
     let (x0, mut p) = (state.mean().clone(), state.cov().to_dense());
     let mut x = x0.clone();
     let n = x.len();
-    let r = config().measurement_cov();
+    let r = config().measurement_cov_at(1.0);
     let r1 = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
     let pose0 = state.pose();
     for (o, scale) in observations.iter().zip(r_scales) {

@@ -33,6 +33,7 @@ impl Normals {
 pub fn config() -> FilterConfig {
     FilterConfig {
         range_sigma_m: 0.1,
+        range_sigma_per_m: 0.0,
         bearing_sigma_rad: 0.01,
         gate_probability: 0.999,
         sensor: RangeBearingModel::new([0.2, 0.05]),

@@ -63,7 +63,7 @@ impl DenseEkf {
 
     fn update(&mut self, id: u32, z: Vector2<f64>) {
         let sensor = config().sensor;
-        let r = config().measurement_cov();
+        let r = config().measurement_cov_at(1.0);
         let r = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
         let n = self.x.len();
         let pose = Vector3::new(self.x[0], self.x[1], self.x[2]);

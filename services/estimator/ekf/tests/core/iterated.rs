@@ -40,7 +40,7 @@ fn map_gradient(ekf: &Ekf, prior: &Ekf) -> f64 {
         z[0] - pred.z[0],
         kalmap_ekf::angle::wrap_angle(z[1] - pred.z[1]),
     );
-    let r = config().measurement_cov();
+    let r = config().measurement_cov_at(1.0);
     let g = p0.try_inverse().expect("invertible") * (x - x0)
         - pred.jac_pose.transpose() * r.try_inverse().expect("invertible") * nu;
     g.norm()

@@ -70,7 +70,8 @@ impl crate::filter::Ekf {
         }
         let (gr, gz) = (init.jac_pose, init.jac_measurement);
         let p_rr = self.compressed.pose_block();
-        let cov_ll = gr * p_rr * gr.transpose() + gz * self.measurement_cov() * gz.transpose();
+        let cov_ll = gr * p_rr * gr.transpose()
+            + gz * self.measurement_cov(observation.z.range_m) * gz.transpose();
         // The stored rows stay zero until the global update writes them.
         let index = self.state.push_landmark_with(
             observation.landmark_id,
