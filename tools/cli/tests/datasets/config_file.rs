@@ -187,18 +187,24 @@ fn a_bad_config_file_is_refused_naming_the_file_and_the_key() {
 }
 
 #[test]
-fn the_readme_shows_the_mrclam_defaults_the_program_prints() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
-        .expect("README.md reads");
+fn the_docs_show_the_mrclam_defaults_the_program_prints() {
+    let readme = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/datasets.md"
+    ))
+    .expect("docs/datasets.md reads");
     let marker = "<!-- kalmap eval --dataset mrclam:… --print-config -->\n```toml\n";
-    let start = readme.find(marker).expect("the README's defaults block") + marker.len();
+    let start = readme
+        .find(marker)
+        .expect("the defaults block in docs/datasets.md")
+        + marker.len();
     let block = &readme[start..start + readme[start..].find("```").expect("its end")];
     let printed = printed_config(&["--dataset", &dataset6()]);
-    // The printed header names the dataset; the README leaves it out.
+    // The printed header names the dataset; the docs leave it out.
     let (header, body) = printed.split_once('\n').expect("a header line");
     assert!(header.starts_with("# "), "{header}");
     assert_eq!(
         block, body,
-        "update the README's block to what --print-config prints"
+        "update the block in docs/datasets.md to what --print-config prints"
     );
 }
