@@ -4,7 +4,7 @@ use crate::sim_inputs::{SimInputs, TickInputs};
 use crate::tum::tum_line;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::map::LandmarkMap;
-use kalmap_ekf::{AssociationConfig, Estimator, Mode};
+use kalmap_ekf::{AssociationConfig, Estimator, HealthTime, Mode};
 use kalmap_ekf::{AssociationReport, AssociationTally};
 use kalmap_robot::sim::{Scenario, World};
 use nalgebra::{Matrix3, Vector3};
@@ -70,6 +70,10 @@ pub struct EvalReport {
     pub observations_rejected: u64,
     pub steps: usize,
     pub wall_s: f64,
+    /// Re-localizations after the filter was lost (see `kalmap_ekf::recovery`).
+    pub recoveries: u64,
+    /// Sim time spent ok / degraded / lost: a divergence shows without ground truth.
+    pub health_time: HealthTime,
     /// Association scored against the truth (simulation), where the data has it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub association: Option<AssociationReport>,
@@ -237,6 +241,8 @@ fn score(
         observations_rejected: c.observations_rejected,
         steps: steps.len(),
         wall_s,
+        recoveries: estimator.recoveries(),
+        health_time: estimator.health_time(),
         association: Some(tally.report(ekf)),
     }
 }

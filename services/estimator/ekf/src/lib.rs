@@ -11,12 +11,14 @@ pub mod bench_world;
 pub mod chi2;
 pub mod covariance;
 pub mod filter;
+pub mod global_fix;
 pub mod health;
 pub mod map;
 pub mod motion;
 mod names;
 pub mod observation;
 pub mod pipeline;
+pub mod recovery;
 pub mod snapshot;
 pub mod state;
 
@@ -29,5 +31,6 @@ pub use filter::{
 };
 pub use health::{Health, HealthConfig, HealthMonitor, HealthStatus};
 pub use map::{LandmarkMap, MapLandmark};
-pub use pipeline::{Estimator, Input};
+pub use pipeline::{Estimator, HealthTime, Input};
+pub use recovery::RecoveryConfig;
 pub use snapshot::{EstimatorSnapshot, SnapshotError};

@@ -6,9 +6,12 @@
 //! itself. Inputs older than the last processed stamp are refused (the process reorders within
 //! a window before calling this).
 
+use crate::association::AssociationMethod;
 use crate::association::Fate;
+use crate::filter::Mode;
 use crate::filter::{Ekf, Observation};
-use crate::health::{HealthConfig, HealthMonitor, HealthStatus};
+use crate::health::{Health, HealthConfig, HealthMonitor, HealthStatus};
+use crate::recovery::{RecentInputs, RecoveryConfig};
 use nalgebra::Vector2;
 
 /// One input of the estimator.
@@ -53,6 +56,42 @@ pub struct Estimator {
     pub(crate) health: HealthMonitor,
     /// Scans after which the pose covariance was inflated to re-acquire.
     pub(crate) pose_inflations: u64,
+    pub(crate) recovery: RecoveryConfig,
+    /// The last inputs, searched for the pose while lost.
+    pub(crate) recent: RecentInputs,
+    /// Re-localizations after a loss.
+    pub(crate) recoveries: u64,
+    /// Sim time spent `ok`, `degraded` and `lost` (the verdict after each scan holds until
+    /// the next input).
+    pub(crate) health_time_s: HealthTime,
+}
+
+/// Sim time spent in each health state, seconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HealthTime {
+    pub ok_s: f64,
+    pub degraded_s: f64,
+    pub lost_s: f64,
+}
+
+impl HealthTime {
+    fn add(&mut self, health: Health, dt_s: f64) {
+        match health {
+            Health::Ok => self.ok_s += dt_s,
+            Health::Degraded => self.degraded_s += dt_s,
+            Health::Lost => self.lost_s += dt_s,
+        }
+    }
+
+    /// Fraction of the time spent `lost` (0 for no time).
+    pub fn lost_fraction(&self) -> f64 {
+        let total = self.ok_s + self.degraded_s + self.lost_s;
+        if total > 0.0 {
+            self.lost_s / total
+        } else {
+            0.0
+        }
+    }
 }
 
 impl Estimator {
@@ -65,7 +104,31 @@ impl Estimator {
             inputs_refused: 0,
             health: HealthMonitor::default(),
             pose_inflations: 0,
+            recovery: RecoveryConfig::default(),
+            recent: RecentInputs::default(),
+            recoveries: 0,
+            health_time_s: HealthTime::default(),
         }
+    }
+
+    /// Re-localizations after a loss (see [`crate::recovery`]).
+    pub fn recoveries(&self) -> u64 {
+        self.recoveries
+    }
+
+    /// Sim time spent in each health state so far.
+    pub fn health_time(&self) -> HealthTime {
+        self.health_time_s
+    }
+
+    /// Replaces when and how a lost filter re-localizes.
+    pub fn set_recovery_config(&mut self, config: RecoveryConfig) {
+        self.recovery = config;
+        self.recent = RecentInputs::default();
+    }
+
+    pub fn recovery_config(&self) -> &RecoveryConfig {
+        &self.recovery
     }
 
     /// Scans after which the pose covariance was inflated to re-acquire (see
@@ -135,6 +198,7 @@ impl Estimator {
             }
             let dt_s = (stamp_ns - last_ns) as f64 * 1e-9;
             self.ekf.predict(&self.control, dt_s);
+            self.health_time_s.add(self.health.status().health, dt_s);
         }
         self.last_stamp_ns = Some(stamp_ns);
         Ok(())
@@ -142,9 +206,101 @@ impl Estimator {
 
     /// Processes one input; returns the outcome of each observation of a scan.
     pub fn process(&mut self, input: &Input) -> Result<Vec<Fate>, OutOfOrder> {
+        let control_before = self.control;
         self.advance_to(input.stamp_ns())?;
         self.inputs_processed += 1;
-        Ok(match input {
+        let fates = if self.searching(input.stamp_ns()) {
+            self.hold(input)
+        } else {
+            let fates = self.apply(input);
+            self.recent.observe(&fates);
+            fates
+        };
+        self.recover_if_lost(input, control_before);
+        Ok(fates)
+    }
+
+    /// Whether recovery applies to this filter: enabled, and sightings that name their
+    /// landmarks (the search needs identities).
+    fn can_recover(&self) -> bool {
+        self.recovery.enabled && self.ekf.association().method == AssociationMethod::Known
+    }
+
+    /// Whether the filter is lost, its sightings gated out, and still searching at `now_ns`
+    /// (for at most a window). Lost on the windowed NIS alone (a burst of outliers on one
+    /// landmark while the others still fit) it goes on fusing what fits.
+    fn searching(&self, now_ns: u64) -> bool {
+        self.can_recover()
+            && self.recovery.hold_fusion
+            && self
+                .recent
+                .rejections_pile_up(self.recovery.rejected_fraction)
+            && self.recent.lost_since_ns.is_some_and(|since| {
+                now_ns.saturating_sub(since) as f64 * 1e-9 <= self.recovery.max_window_s
+            })
+    }
+
+    /// An input while searching: a control is followed, a scan is not fused (its sightings
+    /// count as gated out, with no NIS: the health window ignores them).
+    fn hold(&mut self, input: &Input) -> Vec<Fate> {
+        match input {
+            Input::Control { control, .. } => {
+                self.control = *control;
+                Vec::new()
+            }
+            Input::Scan { observations, .. } => {
+                vec![Fate::Rejected { nis: f64::NAN }; observations.len()]
+            }
+        }
+    }
+
+    /// Keeps the last inputs; while health says `lost`, searches them once a second for the
+    /// pose against the map the filter has, and re-enters tracking at a fix.
+    fn recover_if_lost(&mut self, input: &Input, control_before: Vector2<f64>) {
+        if !self.can_recover() {
+            return;
+        }
+        let config = self.recovery;
+        self.recent.push(input, control_before, config.max_window_s);
+        let now_ns = input.stamp_ns();
+        let lost = self.health.status().health == Health::Lost;
+        if !lost {
+            self.recent.lost_since_ns = None;
+            if !self.recent.rejections_pile_up(config.rejected_fraction) {
+                return;
+            }
+        } else {
+            self.recent.lost_since_ns.get_or_insert(now_ns);
+        }
+        if !matches!(input, Input::Scan { .. }) || !self.recent.due(now_ns, config.retry_s) {
+            return;
+        }
+        let map = match self.ekf.mode() {
+            Mode::Localization => self.ekf.fixed_map().clone(),
+            Mode::Slam | Mode::PriorSlam => self.ekf.current_map(),
+        };
+        let found = self
+            .recent
+            .relocalize(self.ekf.motion(), &map, &config, now_ns);
+        if let Some(pose) = found {
+            // A fix the estimate already agrees with says the filter was not lost (a burst of
+            // outliers): it keeps its pose and what it knows. Only a fix it cannot explain
+            // moves it.
+            let state = self.ekf.state();
+            let agrees = crate::recovery::agrees(&state.pose(), &(config.pose_cov() * 2.0), &pose);
+            if !agrees {
+                self.ekf.reset_pose(pose, config.pose_cov());
+                self.recoveries += 1;
+            }
+            // Either way the pose is vouched for: the test judges what follows.
+            self.health = HealthMonitor::new(*self.health.config());
+            self.recent.lost_since_ns = None;
+            self.recent.clear_rejections();
+        }
+    }
+
+    fn apply(&mut self, input: &Input) -> Vec<Fate> {
+        match input {
             Input::Control { control, .. } => {
                 self.control = *control;
                 Vec::new()
@@ -170,6 +326,6 @@ impl Estimator {
                 }
                 fates
             }
-        })
+        }
     }
 }

@@ -220,6 +220,10 @@ impl Estimator {
             // The health window starts afresh: it judges the innovations seen from here on.
             health: HealthMonitor::default(),
             pose_inflations: 0,
+            recovery: crate::recovery::RecoveryConfig::default(),
+            recent: Default::default(),
+            recoveries: 0,
+            health_time_s: Default::default(),
         })
     }
 }

@@ -78,6 +78,16 @@ pub struct EvalArgs {
     /// them under `errata_fixed`.
     #[arg(long)]
     pub as_published: bool,
+    /// A recorded dataset: kidnap the filter, an injected fault to test recovery.
+    /// `AFTER_S,DX_M,DY_M,DTHETA_RAD`: that many seconds into the run the pose estimate is
+    /// moved by (dx, dy, dθ) in the map frame, its covariance left as it is (`300,2,0,1.5708`:
+    /// 2 m and 90° at 300 s). The report's `recoveries` and `health_time` show what followed.
+    #[arg(
+        long,
+        value_name = "AFTER_S,DX_M,DY_M,DTHETA_RAD",
+        allow_hyphen_values = true
+    )]
+    pub kidnap: Option<kalmap_cli::dataset::Kidnap>,
     /// MRCLAM and Victoria Park: a TOML file overriding some of the dataset's documented
     /// defaults (sensor and odometry noise, calibration, update, σ of the first pose;
     /// `--print-config` prints every key, in the format this reads). A key it leaves out keeps

@@ -66,10 +66,51 @@ pub fn run(spec: &DatasetSpec, setup: RunSetup) -> Result<DatasetRun, RunError> 
     run_with(spec, setup, |_, _, _| {})
 }
 
+/// An injected fault: `after_s` of sim time into the run, the filter's pose estimate is moved
+/// by `offset` (x_m, y_m, θ_rad in the map frame) with its covariance left as it is: a
+/// kidnapped robot, or a filter that fused something badly wrong.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kidnap {
+    pub after_s: f64,
+    pub offset: nalgebra::Vector3<f64>,
+}
+
+impl std::str::FromStr for Kidnap {
+    type Err = String;
+
+    /// `AFTER_S,DX_M,DY_M,DTHETA_RAD`.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let values: Option<Vec<f64>> = text.split(',').map(|v| v.trim().parse().ok()).collect();
+        match values.as_deref() {
+            Some(&[after_s, dx, dy, dtheta])
+                if after_s >= 0.0 && [dx, dy, dtheta].iter().all(|v| v.is_finite()) =>
+            {
+                Ok(Self {
+                    after_s,
+                    offset: nalgebra::Vector3::new(dx, dy, dtheta),
+                })
+            }
+            _ => Err(format!(
+                "{text:?}: expected AFTER_S,DX_M,DY_M,DTHETA_RAD (four numbers, AFTER_S >= 0)"
+            )),
+        }
+    }
+}
+
 /// [`run`], calling `after_input(index into spec.inputs, fates, estimator)` after each input.
 pub fn run_with(
     spec: &DatasetSpec,
     setup: RunSetup,
+    after_input: impl FnMut(usize, &[Fate], &Estimator),
+) -> Result<DatasetRun, RunError> {
+    run_with_kidnap(spec, setup, None, after_input)
+}
+
+/// [`run_with`], with the filter kidnapped as `kidnap` says.
+pub fn run_with_kidnap(
+    spec: &DatasetSpec,
+    setup: RunSetup,
+    mut kidnap: Option<Kidnap>,
     mut after_input: impl FnMut(usize, &[Fate], &Estimator),
 ) -> Result<DatasetRun, RunError> {
     let started = Instant::now();
@@ -87,6 +128,12 @@ pub fn run_with(
         .filter(|(_, i)| i.stamp_ns() >= start_ns)
         .collect();
     for (k, (index, input)) in inputs.iter().enumerate() {
+        if let Some(fault) = kidnap
+            && input.stamp_ns().saturating_sub(start_ns) as f64 * 1e-9 >= fault.after_s
+        {
+            estimator.ekf_mut().displace_pose(fault.offset);
+            kidnap = None;
+        }
         let fates = estimator.process(input)?;
         after_input(*index, &fates, &estimator);
         let stamp = input.stamp_ns();

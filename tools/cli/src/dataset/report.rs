@@ -157,6 +157,8 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         observations_rejected: c.observations_rejected,
         steps: run.records.len(),
         wall_s: run.wall_s,
+        recoveries: run.estimator.recoveries(),
+        health_time: run.estimator.health_time(),
     };
     let mut report = DatasetReport {
         core,

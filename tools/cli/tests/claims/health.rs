@@ -208,7 +208,14 @@ fn a_kidnapped_robot_goes_lost() {
     ] {
         for seed in 1..=3 {
             let o = options(mode, seed, method);
-            let trace = run(&o, initial_estimator(&o).expect("filter"), Some(60.0), 300);
+            // The detector alone: with recovery the filter re-localizes instead (see
+            // kalmap-ekf's recovery tests).
+            let trace = run(
+                &o,
+                without_recovery(initial_estimator(&o).expect("filter")),
+                Some(60.0),
+                300,
+            );
             let before = trace
                 .scans
                 .iter()
@@ -252,6 +259,14 @@ fn a_kidnapped_robot_goes_lost() {
     }
 }
 
+fn without_recovery(mut estimator: kalmap_ekf::Estimator) -> kalmap_ekf::Estimator {
+    estimator.set_recovery_config(kalmap_ekf::RecoveryConfig {
+        enabled: false,
+        ..Default::default()
+    });
+    estimator
+}
+
 #[test]
 fn localizing_against_a_wrong_map_goes_lost() {
     // Every landmark of the map is 1 m or 2 m off, each in its own direction (a shift of the
@@ -275,7 +290,14 @@ fn localizing_against_a_wrong_map_goes_lost() {
                 .expect("valid");
         }
         o.map = Some(wrong);
-        let trace = run(&o, initial_estimator(&o).expect("filter"), None, 0);
+        // The detector alone: a search against a wrong map fits it now and then, and health
+        // would flap between ok and lost.
+        let trace = run(
+            &o,
+            without_recovery(initial_estimator(&o).expect("filter")),
+            None,
+            0,
+        );
         let lost_at = trace.first(Health::Lost, 0.0);
         let lost = trace.count(Health::Lost);
         eprintln!(

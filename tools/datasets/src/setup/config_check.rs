@@ -127,8 +127,32 @@ impl CheckedConfig for MrclamConfig {
         positive("calibration.w_scale", c.w_scale)?;
         finite("calibration.range_distortion", &c.range_distortion)?;
         non_negative("initial_pose_sigma", &self.initial_pose_sigma)?;
-        non_negative("global_init_sigma", &self.global_init_sigma)
+        non_negative("global_init_sigma", &self.global_init_sigma)?;
+        check_recovery(&self.recovery)
     }
+}
+
+fn check_recovery(r: &kalmap_ekf::RecoveryConfig) -> Result<(), String> {
+    if r.min_landmarks < 3 {
+        return Err(format!(
+            "`recovery.min_landmarks` = {} must be at least 3 (fewer cannot fix a pose)",
+            r.min_landmarks
+        ));
+    }
+    positive("recovery.max_window_s", r.max_window_s)?;
+    non_negative("recovery.retry_s", &[r.retry_s])?;
+    for (key, v) in [
+        ("recovery.min_explained", r.min_explained),
+        ("recovery.rejected_fraction", r.rejected_fraction),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(format!("`{key}` = {v} must be in [0, 1]"));
+        }
+    }
+    for s in r.pose_sigma {
+        positive("recovery.pose_sigma", s)?;
+    }
+    Ok(())
 }
 
 impl CheckedConfig for VictoriaConfig {
@@ -183,6 +207,12 @@ mod tests {
             |c| c.filter.range_sigma_per_m = -0.1,
             "filter.range_sigma_per_m",
         );
+        refused(|c| c.recovery.min_landmarks = 2, "recovery.min_landmarks");
+        refused(
+            |c| c.recovery.min_explained = f64::NAN,
+            "recovery.min_explained",
+        );
+        refused(|c| c.recovery.pose_sigma[2] = 0.0, "recovery.pose_sigma");
         refused(
             |c| c.filter.bearing_sigma_rad = f64::NAN,
             "filter.bearing_sigma_rad",

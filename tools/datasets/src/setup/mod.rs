@@ -5,7 +5,8 @@
 
 pub mod config_check;
 pub mod config_file;
-pub mod global_init;
+/// Global initialisation lives with the filter (it also re-localizes a lost one).
+pub use kalmap_ekf::global_fix as global_init;
 pub mod mrclam;
 pub mod replay;
 pub mod source;
@@ -55,6 +56,8 @@ pub struct RunSetup {
     pub association: Option<kalmap_ekf::association::AssociationConfig>,
     /// Run slam with the compressed EKF ([`Ekf::set_compressed`]).
     pub compressed: bool,
+    /// When and how a lost filter re-localizes.
+    pub recovery: kalmap_ekf::RecoveryConfig,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -105,6 +108,7 @@ pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
         }
     }
     let mut estimator = Estimator::new(ekf);
+    estimator.set_recovery_config(setup.recovery);
     estimator.start_clock_at(setup.start_stamp_ns);
     Ok(estimator)
 }

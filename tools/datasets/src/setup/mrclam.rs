@@ -5,6 +5,7 @@ use super::global_init::GlobalFix;
 use super::{DatasetSpec, RunSetup};
 use crate::DatasetError;
 use crate::mrclam::{Calibration, FITTED_RANGE_DISTORTION, MrclamRun, read_robot};
+use kalmap_ekf::RecoveryConfig;
 use kalmap_ekf::association::RangeNoise;
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
 use kalmap_ekf::{
@@ -27,6 +28,9 @@ pub struct MrclamConfig {
     pub global_init_sigma: [f64; 3],
     /// Run slam with the compressed EKF (off: MRCLAM's maps are small).
     pub compressed: bool,
+    /// Re-localization of a lost filter against its map (see `kalmap_ekf::recovery`).
+    #[serde(default)]
+    pub recovery: RecoveryConfig,
 }
 
 impl Default for MrclamConfig {
@@ -71,6 +75,7 @@ impl Default for MrclamConfig {
             initial_pose_sigma: [0.01, 0.01, 0.01],
             global_init_sigma: [0.3, 0.3, 0.1],
             compressed: false,
+            recovery: RecoveryConfig::default(),
         }
     }
 }
@@ -173,6 +178,7 @@ pub fn setup(
         prior: Some(prior.unwrap_or_else(|| data.run.landmarks.clone())),
         association: None,
         compressed: config.compressed,
+        recovery: config.recovery,
     }
 }
 

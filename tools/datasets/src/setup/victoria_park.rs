@@ -137,5 +137,10 @@ pub fn setup(data: &VictoriaData, config: &VictoriaConfig) -> RunSetup {
         prior: None,
         association: Some(config.association),
         compressed: config.compressed,
+        // Detections carry no ids: the search has nothing to match.
+        recovery: kalmap_ekf::RecoveryConfig {
+            enabled: false,
+            ..Default::default()
+        },
     }
 }

@@ -469,6 +469,44 @@ impl Ekf {
 
     /// Scales the pose block of P by `factor` ≥ 1, cross-covariances unchanged: P plus
     /// (factor − 1)·P_pose in the corner, a sum of two PSD matrices, so P stays PSD.
+    /// Places the robot at `pose` with covariance `pose_cov`, uncorrelated with the map: a
+    /// re-localization, after which the old pose and its correlations say nothing.
+    pub fn reset_pose(&mut self, pose: Vector3<f64>, pose_cov: Matrix3<f64>) {
+        self.settle();
+        for i in 0..3 {
+            self.state.mean[i] = pose[i];
+        }
+        let cov = &mut self.state.cov;
+        for row in 0..3 {
+            for col in 0..=row {
+                cov.set(row, col, pose_cov[(row, col)]);
+            }
+        }
+        for row in 3..cov.dim() {
+            for col in 0..3 {
+                cov.set(row, col, 0.0);
+            }
+        }
+        // The propagation restarts from the new pose.
+        self.first_estimates.predicted_pose = None;
+    }
+
+    /// Moves the pose estimate by `(dx_m, dy_m, dtheta_rad)` in the map frame and leaves the
+    /// covariance as it is: an injected fault (a kidnapped robot), for testing recovery.
+    pub fn displace_pose(&mut self, offset: Vector3<f64>) {
+        self.settle();
+        for i in 0..3 {
+            self.state.mean[i] += offset[i];
+        }
+        self.state.mean[2] = crate::angle::wrap_angle(self.state.mean[2]);
+        self.first_estimates.predicted_pose = None;
+    }
+
+    /// The motion model the filter predicts with.
+    pub fn motion(&self) -> &dyn MotionModel {
+        self.motion.as_ref()
+    }
+
     pub fn inflate_pose_covariance(&mut self, factor: f64) {
         self.settle();
         let cov = &mut self.state.cov;

@@ -11,6 +11,7 @@ mod jacobians;
 mod long_run;
 mod modes;
 mod reacquire;
+mod recovery;
 mod robust_loss;
 mod snapshot;
 mod tally;

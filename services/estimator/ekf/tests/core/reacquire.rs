@@ -38,9 +38,14 @@ fn a_consistent_run_never_inflates_and_a_fault_that_gates_everything_out_does() 
     assert!(faulty.pose_inflations() > 0, "inflated while lost");
 }
 
-/// The circle run with every range `extra_m` long from 20 s on.
+/// The circle run with every range `extra_m` long from 20 s on, without recovery (the
+/// inflation is what a filter falls back on when re-localizing is off or finds no fix).
 fn run_with_ranges_long_from_20_s(extra_m: f64) -> Estimator {
     let mut estimator = Estimator::new(new_ekf());
+    estimator.set_recovery_config(kalmap_ekf::RecoveryConfig {
+        enabled: false,
+        ..Default::default()
+    });
     for mut input in circle_inputs(600, &ring_landmarks(12), 6, 4) {
         if let Input::Scan {
             stamp_ns,

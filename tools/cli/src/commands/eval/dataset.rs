@@ -24,6 +24,11 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         );
     };
     let method: AssociationMethod = args.association.parse()?;
+    if args.kidnap.is_some() && method != AssociationMethod::Known {
+        bail!(
+            "--kidnap tests recovery, which re-localizes on identified sightings: use --association known"
+        );
+    }
     let range_distortion = args
         .range_distortion
         .as_deref()
@@ -89,7 +94,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         report.landmarks_unmatched = scored.association.spurious_landmarks;
         (report, scored.run, hidden.spec)
     } else {
-        let run = dataset::run(loaded.spec(), setup)?;
+        let run = dataset::run_with_kidnap(loaded.spec(), setup, args.kidnap, |_, _, _| {})?;
         let report = dataset::report::score(loaded.spec(), &run);
         (report, run, loaded.spec().clone())
     };

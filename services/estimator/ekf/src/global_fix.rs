@@ -1,5 +1,6 @@
-//! Global initialisation for localization without a known start (MRCLAM Datasets 1 and 9):
-//! the pose that best explains the first sightings of the known map.
+//! Global localization: the pose that best explains a window of sightings of a known map
+//! (identified landmarks). It starts localization without a known start (MRCLAM Datasets 1
+//! and 9) and re-localizes a filter that lost its pose ([`crate::recovery`]).
 //!
 //! Take the inputs from the first sighting of a map landmark until the sightings cover
 //! `min_landmarks` distinct landmarks and [`MIN_SIGHTINGS`] sightings (within `max_window_s`).
@@ -9,9 +10,10 @@
 //! The sighted landmarks must also span [`MIN_EXTENT_M`] (one cluster is ambiguous).
 //! Outlier sightings are trimmed once (residual > 3× the median) before the final fit.
 
-use kalmap_ekf::angle::wrap_angle;
-use kalmap_ekf::motion::{MotionModel, VelocityModel};
-use kalmap_ekf::{Input, LandmarkMap};
+use crate::angle::wrap_angle;
+use crate::map::LandmarkMap;
+use crate::motion::{MotionModel, VelocityModel};
+use crate::pipeline::Input;
 use nalgebra::{Vector2, Vector3};
 
 /// What was found, and from how many sightings.
@@ -137,6 +139,23 @@ pub fn locate(
     min_landmarks: usize,
     max_window_s: f64,
 ) -> Option<GlobalFix> {
+    locate_with(
+        &VelocityModel::default(),
+        inputs,
+        map,
+        min_landmarks,
+        max_window_s,
+    )
+}
+
+/// [`locate`], dead-reckoning with `model`'s mean motion.
+pub fn locate_with(
+    model: &dyn MotionModel,
+    inputs: &[Input],
+    map: &LandmarkMap,
+    min_landmarks: usize,
+    max_window_s: f64,
+) -> Option<GlobalFix> {
     let mut control = Vector2::zeros();
     let mut last_tried_ns: Option<u64> = None;
     for (k, input) in inputs.iter().enumerate() {
@@ -153,7 +172,14 @@ pub fn locate(
                     last_tried_ns.is_some_and(|t| stamp_ns.saturating_sub(t) < 1_000_000_000);
                 if sees_map && !tried_recently {
                     last_tried_ns = Some(*stamp_ns);
-                    let fix = locate_from(&inputs[k..], control, map, min_landmarks, max_window_s);
+                    let fix = locate_from(
+                        model,
+                        &inputs[k..],
+                        control,
+                        map,
+                        min_landmarks,
+                        max_window_s,
+                    );
                     if fix.is_some() {
                         return fix;
                     }
@@ -167,13 +193,13 @@ pub fn locate(
 /// [`locate`] with the window anchored at the first sighting of `inputs`; `control` is the one
 /// in effect when `inputs` begin.
 fn locate_from(
+    model: &dyn MotionModel,
     inputs: &[Input],
     mut control: Vector2<f64>,
     map: &LandmarkMap,
     min_landmarks: usize,
     max_window_s: f64,
 ) -> Option<GlobalFix> {
-    let model = VelocityModel::default();
     let mut rel = Vector3::zeros();
     // Stamp of the first sighting (the fix's stamp) and of the last dead-reckoning step.
     let mut anchor: Option<(u64, u64)> = None;
@@ -248,8 +274,9 @@ fn locate_from(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use kalmap_ekf::observation::RangeBearing;
-    use kalmap_ekf::{MapLandmark, Observation};
+    use crate::filter::Observation;
+    use crate::map::MapLandmark;
+    use crate::observation::RangeBearing;
     use nalgebra::Matrix2;
 
     #[test]
