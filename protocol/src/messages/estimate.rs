@@ -31,6 +31,9 @@ pub mod estimate_flags {
     /// A resumed estimator missed controls sent while it was down (they had left the inputs'
     /// history): it predicted across them with the control before the gap.
     pub const CONTROLS_MISSED: u32 = 1 << 8;
+    /// The filter was lost and re-localized against its map in this step (its pose jumped to
+    /// the fix, with a covariance that covers it).
+    pub const RECOVERED: u32 = 1 << 9;
 }
 
 /// Marginal estimate of one landmark in `map`.
@@ -85,7 +88,7 @@ pub struct Estimate {
     pub estimator_instance: u64,
     /// Number of landmarks in the filter (may exceed `landmarks.len()`).
     pub landmarks_total: u64,
-    // --- Input validation and health (issue 8) ---
+    // --- Input validation and health ---
     /// Refused inputs, observations and mode requests, per reason, since the start.
     /// (Absent in recordings made before it existed: read as zeros.)
     #[serde(default)]
@@ -94,7 +97,7 @@ pub struct Estimate {
     #[serde(default)]
     pub health: HealthReport,
     // --- end of validation and health ---
-    /// Association scored against the truth the scans carry (issue 5).
+    /// Association scored against the truth the scans carry.
     /// (Absent in recordings made before it existed: read as zeros.)
     #[serde(default)]
     pub association_stats: AssociationStats,
@@ -108,7 +111,7 @@ const _: () = assert!(
     size_of::<Estimate>()
         == 184 + VALIDATION_HEALTH_BYTES + size_of::<AssociationStats>() + MAX_LANDMARKS * 56 + 8
 );
-const _: () = assert!(size_of::<Estimate>() == 114_880 + 144 + 56 + 96);
+const _: () = assert!(size_of::<Estimate>() == 114_880 + 144 + 64 + 96);
 
 impl Estimate {
     /// The decoded mode.

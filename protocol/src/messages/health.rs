@@ -75,6 +75,13 @@ pub struct HealthReport {
     /// Recordings made before it existed read as 0.
     #[serde(default)]
     pub pose_inflations: u32,
+    /// Times the filter re-localized against its map after it was lost, since this estimator
+    /// instance started; saturates. Recordings made before it existed read as 0.
+    #[serde(default)]
+    pub recoveries: u32,
+    /// Keeps the f64s aligned without hidden padding.
+    #[serde(skip)]
+    pub reserved: u32,
     /// `nis_sum` above this is `degraded`.
     pub degraded_above: f64,
     /// `nis_sum` above this is `lost`.
@@ -85,7 +92,7 @@ pub struct HealthReport {
     pub lost_after_s: f64,
 }
 
-const _: () = assert!(size_of::<HealthReport>() == 56);
+const _: () = assert!(size_of::<HealthReport>() == 64);
 
 impl HealthReport {
     pub fn health(&self) -> Result<Health, ProtocolError> {

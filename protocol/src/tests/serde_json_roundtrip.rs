@@ -137,6 +137,8 @@ fn estimate() {
             nis_sum: F[5],
             dof: 80,
             pose_inflations: 7,
+            recoveries: 2,
+            reserved: 0,
             degraded_above: F[1],
             lost_above: F[3],
             since_accepted_s: F[0],
@@ -220,6 +222,20 @@ fn mode_request_and_reply() {
     assert!(static_str(&rep.reason).starts_with("???"));
     let back = roundtrip(&rep);
     assert!(back.is_accepted());
+}
+
+#[test]
+fn a_health_report_recorded_before_recoveries_existed_reads_as_none() {
+    let report = HealthReport {
+        recoveries: 4,
+        ..HealthReport::default()
+    };
+    let mut json = serde_json::to_value(roundtrip(&report)).expect("serialize");
+    let object = json.as_object_mut().expect("an object");
+    assert!(!object.contains_key("reserved"), "padding is not recorded");
+    object.remove("recoveries");
+    let old: HealthReport = serde_json::from_value(json).expect("deserialize");
+    assert_eq!(old.recoveries, 0);
 }
 
 #[test]

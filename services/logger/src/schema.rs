@@ -129,6 +129,7 @@ fn health() -> Value {
             "since_accepted_s": f64_("sim time since an observation was last fused, s"),
             "lost_after_s": f64_("lost when nothing is fused for this long, s"),
             "pose_inflations": u32_("times the pose covariance was inflated to re-acquire (absent before it was recorded)"),
+            "recoveries": u32_("times the filter re-localized against its map after it was lost (absent before it was recorded)"),
         },
         "required": ["state", "window_observations", "nis_sum", "dof", "degraded_above",
                      "lost_above", "since_accepted_s", "lost_after_s"],

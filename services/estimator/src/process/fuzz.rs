@@ -308,6 +308,7 @@ pub(super) fn core(mode: Mode, method: AssociationMethod) -> Core {
         no_truth_warnings: 0,
         located_at_ns: None,
         scoring: super::scoring::Scoring::default(),
+        published_recoveries: 0,
     }
 }
 

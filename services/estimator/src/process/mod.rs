@@ -116,6 +116,9 @@ pub(crate) struct Core {
     pub located_at_ns: Option<u64>,
     /// Association scored against the scans' truth ids.
     pub scoring: scoring::Scoring,
+    /// The estimator's recoveries when the last estimate went out (the next one after a
+    /// recovery carries `RECOVERED`).
+    pub published_recoveries: u64,
 }
 
 fn instance_id() -> u64 {
@@ -157,6 +160,7 @@ pub fn run(args: Args) -> Result<()> {
         no_truth_warnings: 0,
         located_at_ns: None,
         scoring: scoring::Scoring::default(),
+        published_recoveries: 0,
     };
     let mut checkpointer = args.checkpoint.as_ref().map(|path| {
         checkpoint::Checkpointer::new(

@@ -18,8 +18,13 @@ use kalmap_protocol::{
 };
 use std::time::{Duration, Instant};
 
-/// The filter's health verdict in its wire form, with how often it inflated its pose covariance.
-pub fn health_report(h: &kalmap_ekf::HealthStatus, pose_inflations: u64) -> HealthReport {
+/// The filter's health verdict in its wire form, with how often it inflated its pose covariance
+/// and how often it re-localized.
+pub fn health_report(
+    h: &kalmap_ekf::HealthStatus,
+    pose_inflations: u64,
+    recoveries: u64,
+) -> HealthReport {
     let state = match h.health {
         kalmap_ekf::Health::Ok => Health::Ok,
         kalmap_ekf::Health::Degraded => Health::Degraded,
@@ -32,6 +37,8 @@ pub fn health_report(h: &kalmap_ekf::HealthStatus, pose_inflations: u64) -> Heal
         nis_sum: h.nis_sum.min(f64::MAX),
         dof: h.dof,
         pose_inflations: u32::try_from(pose_inflations).unwrap_or(u32::MAX),
+        recoveries: u32::try_from(recoveries).unwrap_or(u32::MAX),
+        reserved: 0,
         degraded_above: h.degraded_above,
         lost_above: h.lost_above,
         since_accepted_s: h.since_accepted_s,
@@ -154,7 +161,16 @@ impl Publisher {
             e.flags |= estimate_flags::JOINED_LATE;
         }
         e.rejected = *core.rejections.counts();
-        e.health = health_report(&core.estimator.health(), core.estimator.pose_inflations());
+        let recoveries = core.estimator.recoveries();
+        e.health = health_report(
+            &core.estimator.health(),
+            core.estimator.pose_inflations(),
+            recoveries,
+        );
+        if recoveries > core.published_recoveries {
+            e.flags |= estimate_flags::RECOVERED;
+            core.published_recoveries = recoveries;
+        }
         e.association_stats = core.scoring.stats(ekf);
         if core.resume.resumed {
             e.flags |= estimate_flags::RESUMED_FROM_CHECKPOINT;
@@ -229,7 +245,7 @@ mod tests {
     use kalmap_ekf::{AssociationMethod, Input, Mode, Observation};
 
     #[test]
-    fn the_health_report_carries_the_pose_inflations_and_saturates() {
+    fn the_health_report_carries_the_inflations_and_recoveries_and_saturates() {
         let status = kalmap_ekf::HealthStatus {
             health: kalmap_ekf::Health::Lost,
             window_observations: 3,
@@ -240,11 +256,15 @@ mod tests {
             since_accepted_s: 7.5,
             lost_after_s: 5.0,
         };
-        let report = health_report(&status, 17);
-        assert_eq!(report.pose_inflations, 17);
+        let report = health_report(&status, 17, 2);
+        assert_eq!((report.pose_inflations, report.recoveries), (17, 2));
         assert_eq!(report.health().expect("valid"), Health::Lost);
         assert_eq!(report.nis_sum, f64::MAX, "JSON has no infinity");
-        assert_eq!(health_report(&status, u64::MAX).pose_inflations, u32::MAX);
+        let saturated = health_report(&status, u64::MAX, u64::MAX);
+        assert_eq!(
+            (saturated.pose_inflations, saturated.recoveries),
+            (u32::MAX, u32::MAX)
+        );
     }
 
     /// The state message, received through shared memory, equals the filter's ids, mean and

@@ -44,12 +44,12 @@ struct EstimatorStatus {
     inputs_dropped: u64,
     steps: u64,
     landmarks: u64,
-    // --- Input validation and health (issue 8) ---
+    // --- Input validation and health ---
     /// Refusals per reason, every reason (the text output lists the non-zero ones).
     rejected: BTreeMap<&'static str, u64>,
     health: HealthStatus,
     // --- end of validation and health ---
-    // --- Restarts and checkpoints (issue 8, supervision) ---
+    // --- Restarts and checkpoints (supervision) ---
     /// This estimator continued from its `--checkpoint` file after a restart.
     resumed_from_checkpoint: bool,
     /// It resumed but some controls sent while it was down had left the inputs' history.
@@ -58,7 +58,7 @@ struct EstimatorStatus {
     association: AssociationStatus,
 }
 
-/// The estimator's association method and its running statistics (issue 5).
+/// The estimator's association method and its running statistics.
 #[derive(Debug, serde::Serialize)]
 struct AssociationStatus {
     /// `known`, `nn` or `jcbb`.
@@ -116,6 +116,8 @@ struct HealthStatus {
     lost_after_s: f64,
     /// Times the pose covariance was inflated to re-acquire.
     pose_inflations: u32,
+    /// Times the filter re-localized against its map after it was lost.
+    recoveries: u32,
 }
 
 fn health_status(h: &HealthReport) -> HealthStatus {
@@ -132,6 +134,7 @@ fn health_status(h: &HealthReport) -> HealthStatus {
         since_accepted_s: h.since_accepted_s,
         lost_after_s: h.lost_after_s,
         pose_inflations: h.pose_inflations,
+        recoveries: h.recoveries,
     }
 }
 
@@ -147,7 +150,7 @@ fn rejected(counts: &RejectionCounts) -> BTreeMap<&'static str, u64> {
 fn print_validation_and_health(e: &EstimatorStatus) {
     let h = &e.health;
     println!(
-        "  health {}: NIS {:.1} over {} innovations ({} dof); degraded above {:.1}, lost above {:.1}; last fused {:.1} s ago (lost after {:.0} s); pose covariance inflated {} times to re-acquire",
+        "  health {}: NIS {:.1} over {} innovations ({} dof); degraded above {:.1}, lost above {:.1}; last fused {:.1} s ago (lost after {:.0} s); pose covariance inflated {} times to re-acquire; recovered {} times",
         h.state,
         h.nis_sum,
         h.window_observations,
@@ -156,7 +159,8 @@ fn print_validation_and_health(e: &EstimatorStatus) {
         h.lost_above,
         h.since_accepted_s,
         h.lost_after_s,
-        h.pose_inflations
+        h.pose_inflations,
+        h.recoveries
     );
     let refused: Vec<String> = e
         .rejected

@@ -9,6 +9,7 @@ mod config_file;
 #[path = "../claims/eval_json.rs"]
 mod eval_json;
 mod hidden_barcodes;
+mod perturbation;
 mod range_distortion;
 mod real_data;
 mod victoria;

@@ -64,7 +64,7 @@ impl Default for MrclamConfig {
                 control_delay_s: 0.2,
                 v_scale: 0.93,
                 // The gain of commands held ≥ 0.8 s at 0.35–0.45 rad/s (0.95–0.98 per robot);
-                // the 0.91 is the mean over all commands, short ones included.
+                // 0.91 is the mean over all commands, short ones included.
                 w_scale: 0.97,
                 measurement_delay_s: 0.05,
                 // The cameras' radial distortion, fitted on Dataset6 at the Vicon poses.
