@@ -52,8 +52,8 @@ struct Args {
     #[arg(long)]
     stop_after: Option<f64>,
 
-    /// Isolation domain passed to every child. Precedence: this flag, [launch] domain,
-    /// $KALMAP_DOMAIN, "kalmap".
+    /// Isolation domain passed to every child. Precedence, as for every kalmap binary: this
+    /// flag, $KALMAP_DOMAIN, [launch] domain, "kalmap".
     #[arg(long)]
     domain: Option<String>,
 
@@ -76,14 +76,21 @@ fn main() -> ExitCode {
     }
 }
 
+/// The domain: the flag, then the environment, then the launch file, then the default (the
+/// environment wins over the file, as it does for every other kalmap binary's default).
+fn resolve_domain(flag: Option<String>, env: Option<String>, file: Option<String>) -> String {
+    flag.or(env)
+        .or(file)
+        .unwrap_or_else(|| DEFAULT_DOMAIN.to_owned())
+}
+
 fn run(args: Args) -> anyhow::Result<ExitCode> {
     let file = LaunchFile::load(args.config.as_deref())?;
-    let domain = args
-        .domain
-        .clone()
-        .or_else(|| file.launch.domain.clone())
-        .or_else(|| std::env::var(DOMAIN_ENV).ok())
-        .unwrap_or_else(|| DEFAULT_DOMAIN.to_owned());
+    let domain = resolve_domain(
+        args.domain.clone(),
+        std::env::var(DOMAIN_ENV).ok(),
+        file.launch.domain.clone(),
+    );
     validate_domain_name(&domain)?;
 
     let mut vars = Vars {
@@ -209,5 +216,22 @@ fn remove_domain_leftovers(domain: &str) {
             &format!("[launch] domain {domain} still has live nodes; leaving its files"),
         ),
         Err(e) => output::line(true, &format!("[launch] {e}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::resolve_domain;
+
+    #[test]
+    fn the_flag_then_the_environment_then_the_file_name_the_domain() {
+        let some = |s: &str| Some(s.to_owned());
+        assert_eq!(resolve_domain(some("f"), some("e"), some("c")), "f");
+        assert_eq!(resolve_domain(None, some("e"), some("c")), "e");
+        assert_eq!(resolve_domain(None, None, some("c")), "c");
+        assert_eq!(
+            resolve_domain(None, None, None),
+            kalmap_protocol::DEFAULT_DOMAIN
+        );
     }
 }

@@ -333,3 +333,34 @@ restart = "never"
     assert_eq!(st.code(), Some(1), "a required child failed");
     assert_eq!(l.events(), ["run"], "not restarted");
 }
+
+#[test]
+fn kalmap_domain_from_the_environment_reaches_every_process() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/sim.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_kalmap-launch"))
+        .arg(config)
+        .arg("--dry-run")
+        .env("KALMAP_DOMAIN", "envdomain")
+        .stdin(Stdio::null())
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() >= 4, "{text}");
+    for line in &lines {
+        assert!(line.contains("--domain envdomain"), "{line}");
+    }
+    // The flag still wins over the environment.
+    let out = Command::new(env!("CARGO_BIN_EXE_kalmap-launch"))
+        .args([config, "--dry-run", "--domain", "flagdomain"])
+        .env("KALMAP_DOMAIN", "envdomain")
+        .stdin(Stdio::null())
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.lines().all(|l| l.contains("--domain flagdomain")),
+        "{text}"
+    );
+}
