@@ -64,6 +64,9 @@ pub struct Estimator {
     /// Sim time spent `ok`, `degraded` and `lost` (the verdict after each scan holds until
     /// the next input).
     pub(crate) health_time_s: HealthTime,
+    /// The health verdict after the last scan (it changes only when a scan is observed or the
+    /// window is reset), kept so the per-input bookkeeping does not re-sum the window.
+    pub(crate) health_now: Health,
 }
 
 /// Sim time spent in each health state, seconds.
@@ -108,6 +111,7 @@ impl Estimator {
             recent: RecentInputs::default(),
             recoveries: 0,
             health_time_s: HealthTime::default(),
+            health_now: Health::Ok,
         }
     }
 
@@ -140,6 +144,7 @@ impl Estimator {
     /// Replaces the health test's window and thresholds (and forgets its window).
     pub fn set_health_config(&mut self, config: HealthConfig) {
         self.health = HealthMonitor::new(config);
+        self.health_now = self.health.status().health;
     }
 
     /// The health test's verdict after the last scan.
@@ -198,7 +203,7 @@ impl Estimator {
             }
             let dt_s = (stamp_ns - last_ns) as f64 * 1e-9;
             self.ekf.predict(&self.control, dt_s);
-            self.health_time_s.add(self.health.status().health, dt_s);
+            self.health_time_s.add(self.health_now, dt_s);
         }
         self.last_stamp_ns = Some(stamp_ns);
         Ok(())
@@ -263,7 +268,7 @@ impl Estimator {
         let config = self.recovery;
         self.recent.push(input, control_before, config.max_window_s);
         let now_ns = input.stamp_ns();
-        let lost = self.health.status().health == Health::Lost;
+        let lost = self.health_now == Health::Lost;
         if !lost {
             self.recent.lost_since_ns = None;
             if !self.recent.rejections_pile_up(config.rejected_fraction) {
@@ -294,6 +299,7 @@ impl Estimator {
             }
             // Either way the pose is vouched for: the test judges what follows.
             self.health = HealthMonitor::new(*self.health.config());
+            self.health_now = self.health.status().health;
             self.recent.lost_since_ns = None;
             self.recent.clear_rejections();
         }
@@ -311,6 +317,7 @@ impl Estimator {
             } => {
                 let fates = self.ekf.update_scan(observations);
                 self.health.observe_scan(*stamp_ns, &fates);
+                self.health_now = self.health.status().health;
                 let health = self.health.config();
                 let inflation = health.lost_pose_inflation;
                 let all_gated =

@@ -224,6 +224,7 @@ impl Estimator {
             recent: Default::default(),
             recoveries: 0,
             health_time_s: Default::default(),
+            health_now: crate::health::Health::Ok,
         })
     }
 }

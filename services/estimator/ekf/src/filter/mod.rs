@@ -254,10 +254,9 @@ impl Ekf {
     /// R for an observation at `range_m` now: the sensor's noise plus the bearing error a
     /// time-stamp error makes while turning.
     pub(crate) fn measurement_cov(&self, range_m: f64) -> Matrix2<f64> {
-        let mut r = self.config.measurement_cov_at(range_m);
-        r[(0, 0)] = self.range_sigma_at(range_m).powi(2);
-        r[(1, 1)] += (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
-        r
+        let bearing_var = self.config.bearing_sigma_rad.powi(2)
+            + (self.heading_rate_radps * self.config.stamp_sigma_s).powi(2);
+        Matrix2::new(self.range_sigma_at(range_m).powi(2), 0.0, 0.0, bearing_var)
     }
 
     /// σ of a range of `range_m` under the association in force (see
