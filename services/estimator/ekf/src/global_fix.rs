@@ -190,6 +190,69 @@ pub fn locate_with(
     None
 }
 
+/// The pose at the latest sighting from which the sightings up to the end of `inputs` cover
+/// `min_landmarks` (and [`MIN_SIGHTINGS`], [`MIN_EXTENT_M`]) within `max_window_s`: the fix
+/// a lost filter needs, from the newest evidence only, so that a jump in the true pose
+/// (a kidnap) a few seconds ago is not averaged into it. `None` if the whole window does not
+/// cover them.
+pub fn locate_latest(
+    model: &dyn MotionModel,
+    inputs: &[Input],
+    map: &LandmarkMap,
+    min_landmarks: usize,
+    max_window_s: f64,
+) -> Option<GlobalFix> {
+    let end_ns = inputs.last()?.stamp_ns();
+    let mut seen: Vec<Vector2<f64>> = Vec::new();
+    let mut seen_ids: Vec<u32> = Vec::new();
+    let mut extent_m: f64 = 0.0;
+    let mut count = 0;
+    for k in (0..inputs.len()).rev() {
+        let Input::Scan {
+            stamp_ns,
+            observations,
+        } = &inputs[k]
+        else {
+            continue;
+        };
+        if end_ns.saturating_sub(*stamp_ns) as f64 * 1e-9 > max_window_s {
+            return None;
+        }
+        for o in observations {
+            let Some(l) = map.get(o.landmark_id) else {
+                continue;
+            };
+            count += 1;
+            if !seen_ids.contains(&o.landmark_id) {
+                for p in &seen {
+                    extent_m = extent_m.max((p - l.position_m).norm());
+                }
+                seen.push(l.position_m);
+                seen_ids.push(o.landmark_id);
+            }
+        }
+        if seen_ids.len() >= min_landmarks && count >= MIN_SIGHTINGS && extent_m >= MIN_EXTENT_M {
+            let control = inputs[..k]
+                .iter()
+                .rev()
+                .find_map(|i| match i {
+                    Input::Control { control, .. } => Some(*control),
+                    Input::Scan { .. } => None,
+                })
+                .unwrap_or_else(Vector2::zeros);
+            return locate_from(
+                model,
+                &inputs[k..],
+                control,
+                map,
+                min_landmarks,
+                max_window_s,
+            );
+        }
+    }
+    None
+}
+
 /// [`locate`] with the window anchored at the first sighting of `inputs`; `control` is the one
 /// in effect when `inputs` begin.
 fn locate_from(

@@ -218,7 +218,7 @@ impl Estimator {
             self.hold(input)
         } else {
             let fates = self.apply(input);
-            self.recent.observe(&fates);
+            self.recent.observe(input.stamp_ns(), &fates);
             fates
         };
         self.recover_if_lost(input, control_before);

@@ -11,7 +11,7 @@
 //! The search needs identified sightings (known association); with nn or jcbb the filter's
 //! own landmark ids are not the sensor's, so it never finds a fix there.
 
-use crate::global_fix::{GlobalFix, locate_with};
+use crate::global_fix::{GlobalFix, locate_latest};
 use crate::map::LandmarkMap;
 use crate::motion::MotionModel;
 use crate::pipeline::Input;
@@ -25,8 +25,8 @@ pub struct RecoveryConfig {
     /// Distinct landmarks the fix's window must cover (3 is ambiguous where landmark layouts
     /// repeat, as MRCLAM's clusters do).
     pub min_landmarks: usize,
-    /// Longest window of dead reckoning the search fits, s (the search tries an eighth, a
-    /// quarter and half of it first, and keeps the shortest that fixes the pose).
+    /// Longest window of dead reckoning the search fits, s (the search fits the newest
+    /// stretch of it that covers `min_landmarks`).
     pub max_window_s: f64,
     /// Sim time between two searches while lost, s (a search costs milliseconds).
     pub retry_s: f64,
@@ -89,12 +89,22 @@ pub(crate) struct RecentInputs {
     pub(crate) lost_since_ns: Option<u64>,
     /// Whether each of the last [`RECENT_SIGHTINGS`] sightings was gated out.
     rejected: std::collections::VecDeque<bool>,
+    /// The first scan with a gated-out sighting since the last scan that fitted entirely: the
+    /// trouble began after the scan before it, so a fix looks no further back.
+    trouble_since_ns: Option<u64>,
 }
 
 impl RecentInputs {
-    /// Notes which sightings of a scan (its `fates`, as fused) were gated out.
-    pub(crate) fn observe(&mut self, fates: &[crate::association::Fate]) {
+    /// Notes which sightings of a scan at `stamp_ns` (its `fates`, as fused) were gated out.
+    pub(crate) fn observe(&mut self, stamp_ns: u64, fates: &[crate::association::Fate]) {
         use crate::association::Fate;
+        let rejected = fates.iter().any(|f| matches!(f, Fate::Rejected { .. }));
+        let matched = fates.iter().any(|f| matches!(f, Fate::Matched { .. }));
+        if rejected {
+            self.trouble_since_ns.get_or_insert(stamp_ns);
+        } else if matched {
+            self.trouble_since_ns = None;
+        }
         for fate in fates {
             let rejected = match fate {
                 Fate::Rejected { .. } => true,
@@ -119,6 +129,7 @@ impl RecentInputs {
     /// Forgets the rejections (after a search placed the robot).
     pub(crate) fn clear_rejections(&mut self) {
         self.rejected.clear();
+        self.trouble_since_ns = None;
     }
 
     /// Adds `input` (processed with `control_before` in force), keeping at most two windows.
@@ -170,17 +181,73 @@ impl RecentInputs {
         now_ns: u64,
     ) -> Option<Vector3<f64>> {
         self.last_try_ns = Some(now_ns);
-        // The shortest window that fixes the pose: dead reckoning drifts (most in fast turns),
-        // so the fewer seconds it spans, the truer the fix.
-        [0.125, 0.25, 0.5, 1.0].into_iter().find_map(|part| {
-            let window_s = part * config.max_window_s;
-            let window = self.last_window(now_ns, window_s);
-            let fix = locate_with(model, &window, map, config.min_landmarks, window_s)?;
-            let explained =
-                fix.sightings as f64 >= config.min_explained * fix.window_sightings as f64;
-            explained.then(|| dead_reckon(model, &window, &fix, now_ns))
-        })
+        // The newest stretch that covers enough landmarks: dead reckoning drifts (most in fast
+        // turns), and the pose may have jumped (a kidnap), so the fewer and later the seconds
+        // it spans, the truer the fix.
+        let window = self.last_window(now_ns, config.max_window_s);
+        let fix = locate_latest(
+            model,
+            &window,
+            map,
+            config.min_landmarks,
+            config.max_window_s,
+        )?;
+        let explained = fix.sightings as f64 >= config.min_explained * fix.window_sightings as f64;
+        // A fix anchored before the trouble began must explain the sightings since as well as
+        // dead reckoning allows: if the robot itself was carried (a kidnap), dead reckoning
+        // across the jump is wrong, and such a fix waits for a window after the jump.
+        let explains_trouble = self.trouble_since_ns.is_none_or(|since| {
+            since <= fix.stamp_ns || explains_since(model, &window, &fix, map, since, config)
+        });
+        (explained && explains_trouble).then(|| dead_reckon(model, &window, &fix, now_ns))
     }
+}
+
+/// Sighting residuals no test calls wrong: the sensor's own scatter, m.
+const RESIDUAL_FLOOR_M: f64 = 0.15;
+
+/// Whether the fix, carried forward by dead reckoning, is as good as dead reckoning allows: its
+/// scatter within three times the spread dead reckoning's own noise predicts over the window,
+/// and at least `min_explained` of the sightings from `since_ns` on within three of their
+/// predicted σ of their map landmarks. A window fitted across a jump of the true pose fails
+/// both: it compromises between the two sides, or fits the side before the jump only.
+fn explains_since(
+    model: &dyn MotionModel,
+    inputs: &[Input],
+    fix: &GlobalFix,
+    map: &LandmarkMap,
+    since_ns: u64,
+    config: &RecoveryConfig,
+) -> bool {
+    let (mut expected_m2, mut count) = (0.0, 0usize);
+    let (mut after, mut near) = (0usize, 0usize);
+    walk(model, inputs, fix, |stamp_ns, pose, cov, input| {
+        let Input::Scan { observations, .. } = input else {
+            return;
+        };
+        for o in observations {
+            let Some(l) = map.get(o.landmark_id) else {
+                continue;
+            };
+            let r = o.z.range_m;
+            // Dead reckoning's position and heading error, as seen at the landmark.
+            let sigma2 = cov[(0, 0)] + cov[(1, 1)] + r * r * cov[(2, 2)];
+            expected_m2 += sigma2;
+            count += 1;
+            if stamp_ns >= since_ns {
+                let a = pose[2] + o.z.bearing_rad;
+                let seen = pose.xy() + r * Vector2::new(a.cos(), a.sin());
+                after += 1;
+                if (seen - l.position_m).norm() <= 3.0 * sigma2.sqrt() + RESIDUAL_FLOOR_M {
+                    near += 1;
+                }
+            }
+        }
+    });
+    let expected_spread_m = (expected_m2 / count.max(1) as f64).sqrt();
+    after > 0
+        && fix.spread_m <= 3.0 * expected_spread_m + RESIDUAL_FLOOR_M
+        && near as f64 >= config.min_explained * after as f64
 }
 
 /// Whether `fix` lies inside the 99.99 % region of `cov` about `pose` (χ²(3) < 21.1). `cov`
@@ -209,6 +276,37 @@ fn control_in_force(inputs: &[Input]) -> Vector2<f64> {
         .unwrap_or_else(Vector2::zeros)
 }
 
+/// Calls `visit` with each input from the fix's stamp on, the fix's pose carried forward to
+/// it with `model`'s mean motion, and that dead reckoning's covariance (zero at the fix);
+/// returns the pose, stamp and control at the last input.
+fn walk(
+    model: &dyn MotionModel,
+    inputs: &[Input],
+    fix: &GlobalFix,
+    mut visit: impl FnMut(u64, &Vector3<f64>, &Matrix3<f64>, &Input),
+) -> (Vector3<f64>, u64, Vector2<f64>) {
+    let before = inputs.partition_point(|i| i.stamp_ns() < fix.stamp_ns);
+    let mut control = control_in_force(&inputs[..before]);
+    let (mut pose, mut last_ns) = (fix.pose, fix.stamp_ns);
+    let mut cov = Matrix3::zeros();
+    for input in &inputs[before..] {
+        let t = input.stamp_ns();
+        if t > last_ns {
+            let dt_s = (t - last_ns) as f64 * 1e-9;
+            let step = model.step(&pose, &control, dt_s);
+            cov = step.jac_pose * cov * step.jac_pose.transpose()
+                + model.process_noise(&step, &control, dt_s);
+            pose = step.pose;
+            last_ns = t;
+        }
+        visit(t, &pose, &cov, input);
+        if let Input::Control { control: c, .. } = input {
+            control = *c;
+        }
+    }
+    (pose, last_ns, control)
+}
+
 /// The fix's pose carried forward with `model`'s mean motion to `now_ns`.
 fn dead_reckon(
     model: &dyn MotionModel,
@@ -216,24 +314,12 @@ fn dead_reckon(
     fix: &GlobalFix,
     now_ns: u64,
 ) -> Vector3<f64> {
-    let before = inputs.partition_point(|i| i.stamp_ns() <= fix.stamp_ns);
-    let mut control = control_in_force(&inputs[..before]);
-    let (mut pose, mut last_ns) = (fix.pose, fix.stamp_ns);
-    let mut step = |pose: &mut Vector3<f64>, control: &Vector2<f64>, to_ns: u64| {
-        if to_ns > last_ns {
-            *pose = model
-                .step(pose, control, (to_ns - last_ns) as f64 * 1e-9)
-                .pose;
-            last_ns = to_ns;
-        }
-    };
-    for input in &inputs[before..] {
-        step(&mut pose, &control, input.stamp_ns());
-        if let Input::Control { control: c, .. } = input {
-            control = *c;
-        }
+    let (mut pose, last_ns, control) = walk(model, inputs, fix, |_, _, _, _| {});
+    if now_ns > last_ns {
+        pose = model
+            .step(&pose, &control, (now_ns - last_ns) as f64 * 1e-9)
+            .pose;
     }
-    step(&mut pose, &control, now_ns);
     pose[2] = crate::angle::wrap_angle(pose[2]);
     pose
 }
