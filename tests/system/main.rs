@@ -10,6 +10,7 @@ mod crashes;
 mod dataset_replay;
 mod domains;
 mod faults;
+mod kidnap;
 mod late_join;
 mod late_logger;
 mod launch;

@@ -14,7 +14,8 @@ pub use filter_setup::SetupError;
 pub use rng::{Stream, stream_rng};
 pub use robot::{RobotSim, RobotTick};
 pub use scenario::{
-    PathConfig, PriorConfig, RangeBias, Scenario, ScenarioError, SensorConfig, WorldConfig,
+    KidnapConfig, PathConfig, PriorConfig, RangeBias, Scenario, ScenarioError, SensorConfig,
+    WorldConfig,
 };
 pub use sensor::{SensorSim, TrueObservation};
 pub use world::World;

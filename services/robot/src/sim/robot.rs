@@ -1,5 +1,6 @@
 //! The simulated robot: a waypoint controller drives the true pose with exact arc motion; the
-//! odometry reports the true control plus white noise of the scenario's density.
+//! odometry reports the true control plus white noise of the scenario's density. A kidnap
+//! carries the true pose elsewhere between two ticks.
 
 use super::controller::WaypointController;
 use super::rng::{Stream, stream_rng};
@@ -33,6 +34,8 @@ pub struct RobotSim {
     period_ns: u64,
     dt_s: f64,
     rng: ChaCha8Rng,
+    /// The tick at which the robot is carried, and by how much (map frame).
+    kidnap: Option<(u64, Vector3<f64>)>,
 }
 
 impl RobotSim {
@@ -61,6 +64,10 @@ impl RobotSim {
             period_ns,
             dt_s: period_ns as f64 * 1e-9,
             rng,
+            kidnap: scenario.kidnap.map(|k| {
+                let tick = (k.at_s / scenario.control_period_s).round() as u64;
+                (tick, Vector3::new(k.dx_m, k.dy_m, k.dtheta_rad))
+            }),
         }
     }
 }
@@ -71,6 +78,12 @@ impl Iterator for RobotSim {
     fn next(&mut self) -> Option<RobotTick> {
         if self.index >= self.max_ticks {
             return None;
+        }
+        if let Some((tick, jump)) = self.kidnap
+            && tick == self.index
+        {
+            self.pose += jump;
+            self.pose[2] = kalmap_ekf::angle::wrap_angle(self.pose[2]);
         }
         let control = self.controller.control(&self.pose)?;
         let m = self.model.control_covariance(&control, self.dt_s);

@@ -34,7 +34,7 @@ pub enum ScenarioError {
 }
 
 /// Names accepted as `sim:<name>`.
-pub const BUILTINS: &str = "loop, open-path, figure-eight, bailey-smallmap, bailey-webmap, bailey-densemap, bailey-linemap";
+pub const BUILTINS: &str = "loop, kidnap, open-path, figure-eight, bailey-smallmap, bailey-webmap, bailey-densemap, bailey-linemap";
 
 /// Where the true landmarks come from.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -115,6 +115,18 @@ impl Default for SensorConfig {
     }
 }
 
+/// A kidnap: at `at_s` (seconds after the epoch) the robot is carried by `[dx_m, dy_m]` in the
+/// map frame and turned by `dtheta_rad`, and odometry sees nothing of it. `[kidnap]` in a
+/// scenario file; the estimator must notice and find itself again.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KidnapConfig {
+    pub at_s: f64,
+    pub dx_m: f64,
+    pub dy_m: f64,
+    pub dtheta_rad: f64,
+}
+
 /// Priors for some landmarks (used by prior-slam when no prior file is given).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -159,6 +171,9 @@ pub struct Scenario {
     /// `kalmap_ekf::CovarianceForm`).
     #[serde(default)]
     pub covariance: kalmap_ekf::CovarianceForm,
+    /// The robot is carried elsewhere once during the run.
+    #[serde(default)]
+    pub kidnap: Option<KidnapConfig>,
 }
 
 fn one() -> u32 {
@@ -229,6 +244,7 @@ impl Scenario {
     pub fn builtin(name: &str) -> Result<Self, ScenarioError> {
         let scenario = match name {
             "loop" => super::scenario_builtins::loop_scenario(),
+            "kidnap" => super::scenario_builtins::kidnap(),
             "open-path" => super::scenario_builtins::open_path(),
             "figure-eight" => super::scenario_builtins::figure_eight(),
             other => match other.strip_prefix("bailey-") {
@@ -320,6 +336,14 @@ impl Scenario {
                     row[0]
                 )));
             }
+        }
+        if let Some(k) = self.kidnap
+            && !(positive(k.at_s)
+                && k.dx_m.is_finite()
+                && k.dy_m.is_finite()
+                && k.dtheta_rad.is_finite())
+        {
+            return Err(self.invalid("kidnap needs at_s > 0 and a finite dx_m, dy_m, dtheta_rad"));
         }
         if let Some(p) = &self.priors
             && !positive(p.sigma_m)

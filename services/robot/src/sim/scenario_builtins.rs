@@ -1,6 +1,6 @@
 //! The built-in scenarios.
 
-use super::scenario::{PathConfig, PriorConfig, Scenario, SensorConfig, WorldConfig};
+use super::scenario::{KidnapConfig, PathConfig, PriorConfig, Scenario, SensorConfig, WorldConfig};
 use kalmap_ekf::motion::VelocityNoise;
 
 fn base(
@@ -41,6 +41,7 @@ fn base(
         }),
         linearisation: Default::default(),
         covariance: Default::default(),
+        kidnap: None,
     }
 }
 
@@ -90,6 +91,22 @@ pub(super) fn loop_scenario() -> Scenario {
     };
     let mut s = base("loop", landmarks, path, [0.0, 0.0, 0.0]);
     s.sensor.max_range_m = 8.0;
+    s
+}
+
+/// The loop driven twice, with the robot carried 2 m and turned 90° at 190 s, on the second
+/// lap: where every mode has a map to find itself in (slam's own, from the first lap). A
+/// kidnap into unmapped ground is not detectable by slam until it sees its map again.
+pub(super) fn kidnap() -> Scenario {
+    let mut s = loop_scenario();
+    s.name = "kidnap".to_string();
+    s.path.laps = 2;
+    s.kidnap = Some(KidnapConfig {
+        at_s: 190.0,
+        dx_m: -2.0,
+        dy_m: 0.0,
+        dtheta_rad: std::f64::consts::FRAC_PI_2,
+    });
     s
 }
 

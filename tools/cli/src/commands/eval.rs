@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// The data to run on: `sim:<scenario>` (loop, open-path, figure-eight, bailey-<map>),
+    /// The data to run on: `sim:<scenario>` (loop, kidnap, open-path, figure-eight, bailey-<map>),
     /// `sim:<file.toml>`, `mrclam:<DatasetN dir>`, `victoria-park:<rfs_slam_processed dir>`,
     /// or `mcap:<FILE.mcap>`: re-estimate from a recording's inputs and compare with its
     /// estimates (world, seed, robot from its metadata; mode and association from its first

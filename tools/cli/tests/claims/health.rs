@@ -414,3 +414,52 @@ fn a_healthy_30_minute_run_is_ok_on_99_percent_of_its_scans() {
         assert!(ok >= 0.99, "{mode}: ok on {:.2} % of the scans", 100.0 * ok);
     }
 }
+
+#[test]
+fn a_kidnapped_robot_is_found_again_once_in_every_mode_and_its_map_survives() {
+    // `sim:kidnap`: the true robot is carried 2 m and turned 90° at 190 s, on its second lap;
+    // odometry does not see it. One recovery, after the jump (not a fix that straddles it),
+    // and the map of slam and prior-slam keeps the accuracy of the same run without the jump.
+    for mode in [Mode::Localization, Mode::Slam, Mode::PriorSlam] {
+        for seed in 1..=3 {
+            let scenario = Scenario::builtin("kidnap").expect("built-in");
+            let mut calm = scenario.clone();
+            calm.kidnap = None;
+            let eval = |scenario: Scenario| {
+                kalmap_cli::eval::run(&EvalOptions {
+                    association: scenario.association_config(AssociationMethod::Known),
+                    scenario,
+                    mode,
+                    seed,
+                    prior: None,
+                    map: None,
+                })
+                .expect("eval")
+            };
+            let (kidnapped, calm) = (eval(scenario), eval(calm));
+            let (k, c) = (&kidnapped.report, &calm.report);
+            eprintln!(
+                "kidnap {mode} seed {seed}: {} recoveries, lost {:.1} s, final error {:.2} m, map {:?} m (without the kidnap: {} recoveries, map {:?} m)",
+                k.recoveries,
+                k.health_time.lost_s,
+                k.final_position_error_m,
+                k.landmark_rmse_m,
+                c.recoveries,
+                c.landmark_rmse_m
+            );
+            assert_eq!(
+                c.recoveries, 0,
+                "{mode} seed {seed}: no kidnap, no recovery"
+            );
+            assert_eq!(k.recoveries, 1, "{mode} seed {seed}");
+            assert!(k.health_time.lost_s < 30.0, "{mode} seed {seed}");
+            assert!(k.final_position_error_m < 0.6, "{mode} seed {seed}");
+            if let (Some(km), Some(cm)) = (k.landmark_rmse_m, c.landmark_rmse_m) {
+                assert!(
+                    km <= 1.5 * cm + 0.1,
+                    "{mode} seed {seed}: map {km:.2} vs {cm:.2} m"
+                );
+            }
+        }
+    }
+}
