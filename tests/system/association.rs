@@ -14,7 +14,7 @@ use super::support::{Domain, GroupSpec, read, start_group, status_json, stop_all
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_protocol::{Estimate, Scan};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::time::Duration;
 
 #[test]

@@ -12,9 +12,9 @@
 
 use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
 use kalmap_cli::dataset::{self, mcap};
-use kalmap_datasets::setup::DatasetRef;
-use kalmap_datasets::setup::replay::{controls, estimate_stamps};
 use kalmap_ekf::Mode;
+use kalmap_run_setup::DatasetRef;
+use kalmap_run_setup::replay::{controls, estimate_stamps};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -42,7 +42,7 @@ pub(super) fn same_pose(e: &mcap::RecordedPose, r: &dataset::PoseRecord) -> bool
 /// The dataset's run in `mode` offline: `kalmap eval`'s run (the estimate at every record
 /// stamp), and the same run with the estimate taken wherever the group publishes one.
 pub(super) fn offline_runs(
-    loaded: &kalmap_datasets::setup::Loaded,
+    loaded: &kalmap_run_setup::Loaded,
     mode: Mode,
 ) -> (dataset::DatasetRun, dataset::DatasetRun) {
     let setup = || loaded.setup(mode, None, None).expect("setup");
@@ -242,8 +242,8 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
         .map(|d| kalmap_datasets::mrclam::parse_range_distortion(d).expect("a distortion"));
     let loaded = DatasetRef::parse(&spec, robot)
         .expect("an mrclam spec")
-        .load_with(&kalmap_datasets::setup::LoadOptions {
-            config: kalmap_datasets::setup::ConfigSource::file(replay.dataset_config),
+        .load_with(&kalmap_run_setup::LoadOptions {
+            config: kalmap_run_setup::ConfigSource::file(replay.dataset_config),
             range_distortion: distortion,
             ..Default::default()
         })

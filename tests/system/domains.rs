@@ -3,7 +3,7 @@
 
 use super::support::{Domain, GroupSpec, read, start_group, stop_all, topic};
 use kalmap_protocol::{Estimate, GroundTruth};
-use kalmap_robot::sim::{RobotSim, Scenario};
+use kalmap_sim::{RobotSim, Scenario};
 use std::time::Duration;
 
 #[test]

@@ -5,9 +5,9 @@
 
 use super::recording_group::{kalmap, record};
 use super::support::{Domain, read, topic};
-use kalmap_logger::viz::topics as viz;
 use kalmap_protocol::{Estimate, GroundTruth, Odometry, Scan};
-use kalmap_robot::sim::Scenario;
+use kalmap_recording::viz::topics as viz;
+use kalmap_sim::Scenario;
 use std::collections::{BTreeMap, HashMap};
 use std::time::Duration;
 

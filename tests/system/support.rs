@@ -2,7 +2,7 @@
 //! killed and reaped on drop, waits with deadlines, and recordings read back.
 
 use iceoryx2::prelude::PortFactory;
-use kalmap_logger::read::Recording;
+use kalmap_recording::read::Recording;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -334,7 +334,7 @@ pub fn loggers_up(domain: &Domain) -> usize {
 
 /// Reads a finished recording.
 pub fn read(path: &Path) -> Recording {
-    kalmap_logger::read::read_recording(path)
+    kalmap_recording::read::read_recording(path)
         .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()))
 }
 

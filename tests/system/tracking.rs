@@ -5,7 +5,7 @@ use super::support::{Domain, GroupSpec, read, start_group, stop_all, topic};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::Mode;
 use kalmap_protocol::{Estimate, GroundTruth};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::collections::HashMap;
 use std::time::Duration;
 

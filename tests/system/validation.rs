@@ -7,7 +7,7 @@ use super::support::{Domain, Proc, status_json, wait_until};
 use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services;
 use kalmap_protocol::{Odometry, RangeBearing, Scan, Vector, loan_default};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::time::Duration;
 
 #[test]

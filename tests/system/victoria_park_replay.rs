@@ -18,8 +18,8 @@ use super::dataset_replay::{
 };
 use super::support::Domain;
 use kalmap_cli::dataset::mcap;
-use kalmap_datasets::setup::DatasetRef;
 use kalmap_protocol::LandmarkEstimate;
+use kalmap_run_setup::DatasetRef;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -73,7 +73,7 @@ struct RecordedMaps {
 }
 
 impl RecordedMaps {
-    fn see(&mut self, m: &kalmap_logger::Recorded) {
+    fn see(&mut self, m: &kalmap_recording::Recorded) {
         if m.topic != "/kalmap/estimate" {
             return;
         }

@@ -6,12 +6,7 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    kalmap_node::logging::init("info");
     let args = process::Args::parse();
     match process::run(args) {
         Ok(()) => ExitCode::SUCCESS,

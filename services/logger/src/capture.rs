@@ -19,11 +19,11 @@ use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, ProtocolError, Scan,
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::gaps::SeqEvent;
-use crate::recorder::{RecordError, Recorder};
-use crate::state_json::StateJson;
-use crate::topics::{self, Topic};
-use crate::viz::{Visualizer, VizMessage};
+use kalmap_recording::gaps::SeqEvent;
+use kalmap_recording::recorder::{RecordError, Recorder};
+use kalmap_recording::state_json::StateJson;
+use kalmap_recording::topics::{self, Topic};
+use kalmap_recording::viz::{Visualizer, VizMessage};
 
 #[derive(Debug, Error)]
 pub enum CaptureError {
@@ -77,7 +77,7 @@ macro_rules! stamped {
 stamped!(Odometry, GroundTruth, Scan, Estimate);
 
 /// How a message goes into the file: as it is, except estimates (their landmarks only when
-/// they changed, [`crate::estimate_json`]).
+/// they changed, [`kalmap_recording::estimate_json`]).
 pub trait Recordable: Serialize + Stamped + Sized {
     fn record_into(
         &self,

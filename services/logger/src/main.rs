@@ -1,5 +1,8 @@
 //! `kalmap-logger`: record every kalmap topic of a domain into an MCAP file.
 
+mod capture;
+mod world;
+
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -8,12 +11,10 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use clap::Parser;
-use kalmap_logger::capture;
-use kalmap_logger::recorder::DATASET_CONFIG_KEY;
-use kalmap_logger::viz::{Visualizer, VizConfig};
-use kalmap_logger::{FlushPolicy, Recorder, world};
 use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, create_node};
-use tracing_subscriber::EnvFilter;
+use kalmap_recording::recorder::DATASET_CONFIG_KEY;
+use kalmap_recording::viz::{Visualizer, VizConfig};
+use kalmap_recording::{FlushPolicy, Recorder};
 
 /// Record all kalmap topics (odometry, ground truth, scans, estimates, full state) of a
 /// domain into an MCAP file: JSON messages with JSON Schemas, one channel per topic
@@ -30,7 +31,7 @@ use tracing_subscriber::EnvFilter;
 ///
 /// An estimate carries its `landmarks` only when they differ (bit for bit) from the previous
 /// recorded estimate's: one without them has the map of the estimate before it, and
-/// `kalmap_logger::read` restores it (predictions repeat the map; with hundreds of landmarks
+/// `kalmap_recording::read` restores it (predictions repeat the map; with hundreds of landmarks
 /// it is nearly all of the message).
 ///
 /// Visualization channels for Foxglove/Lichtblick (`/tf`, `/kalmap/viz/*`, Foxglove's
@@ -108,9 +109,7 @@ fn parse_key_value(s: &str) -> Result<(String, String), String> {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .with_writer(std::io::stderr)
+    kalmap_node::logging::subscriber("info")
         .with_ansi(std::io::stderr().is_terminal())
         .init();
     // One line with the whole cause chain, as the other kalmap processes report a failure.

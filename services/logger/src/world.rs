@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use kalmap_robot::sim::{Scenario, ScenarioError};
+use kalmap_sim::{Scenario, ScenarioError};
 
 /// The world of a `sim:` dataset.
 #[derive(Debug, Clone)]

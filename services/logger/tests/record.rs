@@ -7,10 +7,10 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
-use kalmap_logger::read_recording;
 use kalmap_protocol::services::{self, Events};
 use kalmap_protocol::testing::TestDomain;
 use kalmap_protocol::*;
+use kalmap_recording::read_recording;
 
 /// Kills (and reaps) the logger if a test fails midway.
 struct Logger(Option<Child>);
@@ -274,7 +274,7 @@ fn sigterm_finishes_and_kill9_keeps_flushed_data() {
         assert_eq!(rec.complete, sig == libc::SIGTERM, "{name}");
         if sig == libc::SIGKILL {
             assert!(
-                kalmap_logger::read_messages(&out).is_err(),
+                kalmap_recording::read_messages(&out).is_err(),
                 "strict reader rejects"
             );
         }

@@ -4,14 +4,14 @@
 
 use super::{Args, Outputs, linger, wait_for_peers};
 use anyhow::{Context, Result};
-use kalmap_datasets::setup::DatasetRef;
-use kalmap_datasets::setup::replay::{control_period_ns, controls};
+use kalmap_node::pacing::{Pacer, Rate};
 use kalmap_protocol::{GroundTruth, MotionModel, Odometry};
-use kalmap_robot::pacing::{Pacer, Rate};
+use kalmap_run_setup::DatasetRef;
+use kalmap_run_setup::replay::{control_period_ns, controls};
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
-    let options = kalmap_datasets::setup::LoadOptions {
-        config: kalmap_datasets::setup::ConfigSource::file(args.dataset_config.as_deref()),
+    let options = kalmap_run_setup::LoadOptions {
+        config: kalmap_run_setup::ConfigSource::file(args.dataset_config.as_deref()),
         ..Default::default()
     };
     let loaded = source

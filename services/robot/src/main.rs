@@ -3,13 +3,14 @@
 
 mod dataset_run;
 mod outputs;
+mod resume;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use kalmap_datasets::setup::DatasetRef;
+use kalmap_node::pacing::{Pacer, Rate};
 use kalmap_protocol::{GroundTruth, Odometry};
-use kalmap_robot::pacing::{Pacer, Rate};
-use kalmap_robot::sim::{RobotSim, Scenario};
+use kalmap_run_setup::DatasetRef;
+use kalmap_sim::{RobotSim, Scenario};
 use outputs::Outputs;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -63,12 +64,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    kalmap_node::logging::init("info");
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -83,7 +79,7 @@ fn run(args: Args) -> Result<()> {
         return dataset_run::run(&args, &source);
     }
     if args.dataset_config.is_some() {
-        anyhow::bail!(kalmap_datasets::setup::config_file::NOT_FOR_SIMULATION);
+        anyhow::bail!(kalmap_run_setup::config_file::NOT_FOR_SIMULATION);
     }
     let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     let node = kalmap_protocol::create_node(&args.domain, "robot")?;
@@ -98,7 +94,7 @@ fn run(args: Args) -> Result<()> {
         return Ok(()); // interrupted while waiting
     }
     let resume_after_ns = if args.restart > 0 {
-        kalmap_robot::resume::latest_estimate_ns(&node, Duration::from_secs(2))?
+        resume::latest_estimate_ns(&node, Duration::from_secs(2))?
     } else {
         None
     };

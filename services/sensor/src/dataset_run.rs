@@ -1,14 +1,14 @@
 //! The sensor replaying a recorded dataset: every odometry message is answered with the
 //! dataset's scans up to its stamp, and an empty clock scan at a record stamp without a scan
-//! (the schedule is `kalmap_datasets::setup::replay::ScanSchedule`).
+//! (the schedule is `kalmap_run_setup::replay::ScanSchedule`).
 
 use super::Args;
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
-use kalmap_datasets::setup::replay::ScanSchedule;
-use kalmap_datasets::setup::{DatasetRef, LoadOptions};
 use kalmap_ekf::UNKNOWN_ID;
 use kalmap_protocol::{RangeBearing, UNKNOWN_LANDMARK, services};
+use kalmap_run_setup::replay::ScanSchedule;
+use kalmap_run_setup::{DatasetRef, LoadOptions};
 use std::time::Duration;
 
 /// A dataset observation on the wire. Its id (an MRCLAM barcode's subject) is the truth; with

@@ -4,7 +4,7 @@
 //! is what lets it order odometry and scans exactly.
 //!
 //! With a recorded dataset it answers every odometry message instead, with the dataset's
-//! scans up to its stamp (see `kalmap_datasets::setup::replay`).
+//! scans up to its stamp (see `kalmap_run_setup::replay`).
 
 mod dataset_run;
 mod scan_out;
@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use kalmap_protocol::{RangeBearing, services};
-use kalmap_robot::sim::{Scenario, SensorSim};
+use kalmap_sim::{Scenario, SensorSim};
 use nalgebra::Vector3;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -61,12 +61,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    kalmap_node::logging::init("info");
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -77,17 +72,14 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
-    let source = kalmap_datasets::setup::DatasetRef::parse(&args.dataset, args.robot);
+    let source = kalmap_run_setup::DatasetRef::parse(&args.dataset, args.robot);
     let range_distortion = args
         .range_distortion
         .as_deref()
         .map(kalmap_datasets::mrclam::parse_range_distortion)
         .transpose()
         .context("--range-distortion")?;
-    let mrclam = matches!(
-        source,
-        Some(kalmap_datasets::setup::DatasetRef::Mrclam { .. })
-    );
+    let mrclam = matches!(source, Some(kalmap_run_setup::DatasetRef::Mrclam { .. }));
     if range_distortion.is_some() && !mrclam {
         anyhow::bail!(
             "--range-distortion corrects MRCLAM's cameras; {} has none",
@@ -101,15 +93,15 @@ fn run(args: Args) -> Result<()> {
         );
     }
     if let Some(source) = source {
-        let options = kalmap_datasets::setup::LoadOptions {
-            config: kalmap_datasets::setup::ConfigSource::file(args.dataset_config.as_deref()),
+        let options = kalmap_run_setup::LoadOptions {
+            config: kalmap_run_setup::ConfigSource::file(args.dataset_config.as_deref()),
             range_distortion,
             as_published: args.as_published,
         };
         return dataset_run::run(&args, &source, &options);
     }
     if args.dataset_config.is_some() {
-        anyhow::bail!(kalmap_datasets::setup::config_file::NOT_FOR_SIMULATION);
+        anyhow::bail!(kalmap_run_setup::config_file::NOT_FOR_SIMULATION);
     }
     let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
     scenario.sensor.hide_ids |= args.hide_ids;

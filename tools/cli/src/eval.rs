@@ -6,7 +6,7 @@ use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::map::LandmarkMap;
 use kalmap_ekf::{AssociationConfig, Estimator, HealthTime, Mode};
 use kalmap_ekf::{AssociationReport, AssociationTally};
-use kalmap_robot::sim::{Scenario, World};
+use kalmap_sim::{Scenario, World};
 use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
 
@@ -102,9 +102,9 @@ impl EvalRun {
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
     #[error(transparent)]
-    Scenario(#[from] kalmap_robot::sim::ScenarioError),
+    Scenario(#[from] kalmap_sim::ScenarioError),
     #[error(transparent)]
-    Setup(#[from] kalmap_robot::sim::SetupError),
+    Setup(#[from] kalmap_sim::SetupError),
 }
 
 /// A filter set up for the scenario and mode, before any input.

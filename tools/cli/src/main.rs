@@ -32,12 +32,7 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    kalmap_node::logging::init("warn");
     let result: Result<std::process::ExitCode> = match Cli::parse().command {
         Command::Eval(args) => {
             commands::eval::execute(args).map(|()| std::process::ExitCode::SUCCESS)

@@ -4,7 +4,7 @@
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::pipeline::Input;
-use kalmap_robot::sim::{RobotSim, Scenario, ScenarioError, SensorSim};
+use kalmap_sim::{RobotSim, Scenario, ScenarioError, SensorSim};
 use nalgebra::Vector3;
 
 /// Everything stamped at one control tick.

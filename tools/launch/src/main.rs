@@ -16,7 +16,6 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Parser;
 use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, validate_domain_name};
-use tracing_subscriber::EnvFilter;
 
 use config::{LaunchFile, Vars};
 use supervisor::{Entry, Outcome};
@@ -63,8 +62,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+    kalmap_node::logging::subscriber("warn")
         .with_writer(|| output::Sink)
         .init();
     match run(Args::parse()) {

@@ -351,7 +351,7 @@ mod tests {
     use super::*;
 
     fn body() -> Body {
-        let scenario = kalmap_robot::sim::Scenario::from_spec("sim:loop").expect("builtin");
+        let scenario = kalmap_sim::Scenario::from_spec("sim:loop").expect("builtin");
         let ekf = scenario
             .filter_for(
                 kalmap_ekf::Mode::Slam,

@@ -16,8 +16,8 @@ use kalmap_protocol::{
     Association, ModeRequest, MotionModel, Odometry, RangeBearing, Rejection, RejectionCounts,
     Scan, UNKNOWN_LANDMARK, Vector,
 };
-use kalmap_robot::filter_source::FilterSource;
-use kalmap_robot::sim::Scenario;
+use kalmap_run_setup::filter_source::FilterSource;
+use kalmap_sim::Scenario;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};

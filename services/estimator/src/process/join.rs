@@ -133,7 +133,7 @@ fn start_fresh_at(
 /// newer stamp (the queue grows until the robot is placed; a fix needs new sightings).
 fn locate_from_queue(
     core: &mut Core,
-) -> Option<(kalmap_robot::filter_source::GlobalFix, [f64; 3])> {
+) -> Option<(kalmap_run_setup::filter_source::GlobalFix, [f64; 3])> {
     let newest = core.reorder.last_stamp()?;
     if core.located_at_ns.is_some_and(|t| newest <= t) {
         return None;

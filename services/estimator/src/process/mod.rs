@@ -20,7 +20,7 @@ use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::{Estimator, Mode};
 use kalmap_protocol::services;
-use kalmap_robot::filter_source::FilterSource;
+use kalmap_run_setup::filter_source::FilterSource;
 use reorder::ReorderBuffer;
 use std::time::{Duration, Instant};
 
@@ -135,7 +135,7 @@ pub fn run(args: Args) -> Result<()> {
         args.robot,
         args.seed,
         args.linearisation,
-        kalmap_robot::filter_source::ConfigSource::file(args.dataset_config.as_deref()),
+        kalmap_run_setup::filter_source::ConfigSource::file(args.dataset_config.as_deref()),
     )?;
     if let Some(form) = args.covariance {
         source.set_covariance(form);

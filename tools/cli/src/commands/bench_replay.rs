@@ -9,9 +9,9 @@
 
 use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::PortFactory;
-use kalmap_datasets::setup::DatasetRef;
-use kalmap_datasets::setup::replay::{controls, estimate_stamps};
 use kalmap_protocol::services;
+use kalmap_run_setup::DatasetRef;
+use kalmap_run_setup::replay::{controls, estimate_stamps};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -218,9 +218,9 @@ pub fn mrclam_replay(dir: &Path, robot: u32) -> Result<ReplayFigures> {
         group.stop(index)?; // sensor, estimator, then the logger finishes the file
     }
     let mut per_topic: std::collections::HashMap<String, u64> = Default::default();
-    kalmap_logger::visit_recording(&recording, |m| {
+    kalmap_recording::visit_recording(&recording, |m| {
         *per_topic.entry(m.topic).or_default() += 1;
-        Ok::<(), kalmap_logger::ReadError>(())
+        Ok::<(), kalmap_recording::ReadError>(())
     })
     .with_context(|| format!("reading {}", recording.display()))?;
     let count = |topic: &str| per_topic.get(topic).copied().unwrap_or(0);

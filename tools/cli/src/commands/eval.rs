@@ -7,7 +7,7 @@ mod recording;
 use anyhow::{Context, Result, bail};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, LandmarkMap, Linearisation, Mode};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]

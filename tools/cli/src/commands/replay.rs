@@ -6,9 +6,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use kalmap_logger::Recorded;
+use kalmap_node::pacing::{Pacer, Rate};
 use kalmap_protocol::{GroundTruth, Odometry, Scan, services};
-use kalmap_robot::pacing::{Pacer, Rate};
+use kalmap_recording::Recorded;
 
 /// Republish the recorded odometry, scans and ground truth of FILE into a running group
 /// (start an estimator, in any mode, and optionally a logger first; not a robot or sensor).
@@ -87,7 +87,7 @@ fn control_period_ns(items: &[Item]) -> u64 {
 pub fn execute(args: ReplayArgs) -> Result<()> {
     // One message at a time: only the inputs are kept, not the recording's JSON.
     let mut items = Vec::new();
-    let info = kalmap_logger::visit_recording(&args.file, |m| -> Result<()> {
+    let info = kalmap_recording::visit_recording(&args.file, |m| -> Result<()> {
         if let Some(item) = decode(&m)? {
             items.push(item);
         }

@@ -7,19 +7,19 @@
 //! and an empty scan leaves the filter as it is, as in the process. So a recording of a run
 //! that lost nothing and switched no mode is reproduced bit for bit.
 
-use kalmap_datasets::setup::ConfigSource;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
 use kalmap_protocol::{Association, MotionModel, Odometry, Scan, estimate_flags};
-use kalmap_robot::filter_source::{FilterSource, FilterSourceError};
+use kalmap_run_setup::ConfigSource;
+use kalmap_run_setup::filter_source::{FilterSource, FilterSourceError};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum McapError {
     #[error(transparent)]
-    Read(#[from] kalmap_logger::ReadError),
+    Read(#[from] kalmap_recording::ReadError),
     #[error("decoding a {topic} message: {reason}")]
     Decode {
         topic: &'static str,
@@ -70,7 +70,7 @@ pub struct RecordedRun {
 }
 
 fn decode<T: serde::de::DeserializeOwned>(
-    m: &kalmap_logger::Recorded,
+    m: &kalmap_recording::Recorded,
     topic: &'static str,
 ) -> Result<T, McapError> {
     m.decode()
@@ -101,13 +101,13 @@ pub fn read(path: &Path) -> Result<RecordedRun, McapError> {
 /// [`read`], showing every message to `also` first (to take more from the same pass).
 pub fn read_visiting(
     path: &Path,
-    mut also: impl FnMut(&kalmap_logger::Recorded),
+    mut also: impl FnMut(&kalmap_recording::Recorded),
 ) -> Result<RecordedRun, McapError> {
     let mut odometry = Vec::new();
     let mut scans = Vec::new();
     let mut estimates = Vec::new();
     let mut truth = Vec::new();
-    let info = kalmap_logger::visit_recording(path, |m| {
+    let info = kalmap_recording::visit_recording(path, |m| {
         also(&m);
         match m.topic.as_str() {
             "/kalmap/odometry" => odometry.push(decode(&m, "/kalmap/odometry")?),
@@ -121,7 +121,7 @@ pub fn read_visiting(
         }
         Ok::<(), McapError>(())
     })?;
-    let meta = info.metadata.get(kalmap_logger::recorder::RUN_METADATA);
+    let meta = info.metadata.get(kalmap_recording::recorder::RUN_METADATA);
     let dataset = meta
         .and_then(|m| m.get("dataset"))
         .cloned()
@@ -135,7 +135,7 @@ pub fn read_visiting(
         estimates,
         truth,
         dataset_config: meta
-            .and_then(|m| m.get(kalmap_logger::recorder::DATASET_CONFIG_KEY))
+            .and_then(|m| m.get(kalmap_recording::recorder::DATASET_CONFIG_KEY))
             .cloned(),
     })
 }
@@ -233,7 +233,7 @@ pub fn config_source(run: &RecordedRun, dataset_config: Option<&Path>) -> Config
         (None, Some(text)) => ConfigSource::Recorded {
             label: format!(
                 "the recording's {}",
-                kalmap_logger::recorder::DATASET_CONFIG_KEY
+                kalmap_recording::recorder::DATASET_CONFIG_KEY
             ),
             text: text.clone(),
         },

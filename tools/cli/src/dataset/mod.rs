@@ -12,7 +12,7 @@ pub mod mcap;
 pub mod report;
 
 // The setup lives in `kalmap-datasets`, shared with the process group.
-pub use kalmap_datasets::setup::{
+pub use kalmap_run_setup::{
     DatasetSpec, RunError, RunSetup, control_in_force, global_init, initial_estimator, mrclam,
     victoria_park,
 };

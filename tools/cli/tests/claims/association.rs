@@ -4,7 +4,7 @@
 
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 
 #[test]
 fn jcbb_precision_and_recall_in_clutter() {

@@ -3,7 +3,7 @@
 
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{Mode, chi2};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 
 #[test]
 fn localization_nees_stays_in_the_95_percent_band() {

@@ -6,7 +6,7 @@ use kalmap_cli::eval::{EvalOptions, initial_estimator};
 use kalmap_cli::sim_inputs::SimInputs;
 use kalmap_ekf::map::{LandmarkMap, MapLandmark};
 use kalmap_ekf::{AssociationMethod, Estimator, Health, Input, Mode, chi2};
-use kalmap_robot::sim::{RangeBias, Scenario};
+use kalmap_sim::{RangeBias, Scenario};
 use nalgebra::Vector2;
 
 const SECOND_NS: u64 = 1_000_000_000;

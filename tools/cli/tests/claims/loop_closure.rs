@@ -3,7 +3,7 @@
 
 use kalmap_cli::eval::{EvalOptions, TickPhase, run_with};
 use kalmap_ekf::{Mode, pipeline::Input};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::collections::HashMap;
 
 /// A sighting after this long unseen counts as a re-observation.

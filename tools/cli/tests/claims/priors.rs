@@ -4,7 +4,7 @@
 
 use kalmap_cli::eval::{EvalOptions, TickPhase, run_with};
 use kalmap_ekf::{Mode, pipeline::Input};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 
 const SEEDS: u64 = 20;
 

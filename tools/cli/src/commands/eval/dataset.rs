@@ -5,8 +5,8 @@ use anyhow::{Context, Result, bail};
 use kalmap_cli::dataset::{self, DatasetReport, DatasetRun};
 use kalmap_cli::hidden_ids;
 use kalmap_datasets::mrclam::parse_range_distortion;
-use kalmap_datasets::setup::{ConfigSource, DatasetRef, LoadOptions};
 use kalmap_ekf::{AssociationMethod, LandmarkMap};
+use kalmap_run_setup::{ConfigSource, DatasetRef, LoadOptions};
 use std::path::{Path, PathBuf};
 
 fn load_map(path: &Path) -> Result<LandmarkMap> {

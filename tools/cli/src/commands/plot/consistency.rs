@@ -16,7 +16,7 @@ use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{Input, Mode, chi2};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use plotters::prelude::*;
 

@@ -95,7 +95,7 @@ struct Maps {
 }
 
 impl Maps {
-    fn of(&mut self, m: &kalmap_logger::Recorded) -> serde_json::Result<Arc<Vec<Landmark>>> {
+    fn of(&mut self, m: &kalmap_recording::Recorded) -> serde_json::Result<Arc<Vec<Landmark>>> {
         let Some(raw) = &m.landmarks else {
             return Ok(Arc::default());
         };
@@ -108,15 +108,15 @@ impl Maps {
 }
 
 pub fn load(path: &Path) -> Result<RunData> {
-    let bytes = kalmap_logger::read::read_file(path)
+    let bytes = kalmap_recording::read::read_file(path)
         .with_context(|| format!("reading {}", path.display()))?;
-    let total = kalmap_logger::read::message_count(&bytes).unwrap_or(0);
+    let total = kalmap_recording::read::message_count(&bytes).unwrap_or(0);
     let bar = progress(total, "reading");
     let mut data = RunData::default();
     let mut maps = Maps::default();
     let mut truth_scene = None;
     // One message at a time: a long recording is not held as JSON.
-    let info = kalmap_logger::visit_bytes(&bytes, |m| -> Result<()> {
+    let info = kalmap_recording::visit_bytes(&bytes, |m| -> Result<()> {
         bar.inc(1);
         let what = || format!("decoding {} at {} ns", m.topic, m.log_time);
         match m.topic.as_str() {
@@ -145,7 +145,7 @@ pub fn load(path: &Path) -> Result<RunData> {
             path.display()
         );
     }
-    let run = info.metadata.get(kalmap_logger::recorder::RUN_METADATA);
+    let run = info.metadata.get(kalmap_recording::recorder::RUN_METADATA);
     data.dataset = run.and_then(|r| r.get("dataset")).cloned();
     data.seed = run.and_then(|r| r.get("seed")).and_then(|s| s.parse().ok());
     data.true_landmarks = truth_scene
@@ -154,7 +154,7 @@ pub fn load(path: &Path) -> Result<RunData> {
         .unwrap_or_default();
     if data.true_landmarks.is_empty()
         && let Some(spec) = data.dataset.as_deref().filter(|d| d.starts_with("sim:"))
-        && let Ok(world) = kalmap_robot::sim::Scenario::from_spec(spec).and_then(|s| s.world())
+        && let Ok(world) = kalmap_sim::Scenario::from_spec(spec).and_then(|s| s.world())
     {
         data.true_landmarks = world.landmarks.iter().map(|(_, p)| [p.x, p.y]).collect();
     }

@@ -10,7 +10,7 @@
 use std::path::Path;
 
 use anyhow::{Result, anyhow};
-use kalmap_logger::ellipse::{CHI2_2DOF_95, Ellipse};
+use kalmap_recording::ellipse::{CHI2_2DOF_95, Ellipse};
 use plotters::prelude::*;
 
 use super::data::RunData;

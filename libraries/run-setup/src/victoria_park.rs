@@ -6,8 +6,8 @@
 //! (the car drives straight at the start). Nothing is fitted afterwards.
 
 use super::{DatasetSpec, RunSetup};
-use crate::DatasetError;
-use crate::victoria_park::{RangeLimits, read};
+use kalmap_datasets::DatasetError;
+use kalmap_datasets::victoria_park::{RangeLimits, read};
 use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
 use kalmap_ekf::motion::{AckermannModel, AckermannNoise};
 use kalmap_ekf::{FilterConfig, Linearisation, Mode};

@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use kalmap_logger::{FlushPolicy, Recorder, read_messages, read_recording, visit_recording};
 use kalmap_protocol::{Estimate, LandmarkEstimate, Vector};
+use kalmap_recording::{FlushPolicy, Recorder, read_messages, read_recording, visit_recording};
 
 fn estimate(seq: u64, x_m: f64, landmarks: &[(u32, f64)]) -> Box<Estimate> {
     let mut e: Box<Estimate> = serde_json::from_value(serde_json::json!({
@@ -110,7 +110,7 @@ fn repeated_maps_are_left_out_of_the_file_and_restored_on_reading() {
     let info = visit_recording(&path, |m| {
         let e: Box<Estimate> = m.decode().expect("decode");
         visited.push(bits(&e));
-        Ok::<(), kalmap_logger::ReadError>(())
+        Ok::<(), kalmap_recording::ReadError>(())
     })
     .expect("visit");
     assert!(info.complete);

@@ -1,10 +1,13 @@
-//! A recorded dataset set up for a run: its inputs, what it is scored against, and how the
-//! filter starts. One place for `kalmap eval` and the process group (`kalmap-robot`,
-//! `kalmap-sensor`, `kalmap-estimator` with `--dataset mrclam:<DIR>` or
-//! `victoria-park:<DIR>`), so the processes start and feed the filter exactly as eval does.
+//! How a run starts: a recorded dataset set up for a run (its inputs, what it is scored
+//! against, and how the filter starts), its configuration file and replay schedules, and the
+//! [`filter_source::FilterSource`] that sets a filter up for a simulated world or a dataset.
+//! One place for `kalmap eval` and the process group (`kalmap-robot`, `kalmap-sensor`,
+//! `kalmap-estimator` with `--dataset mrclam:<DIR>` or `victoria-park:<DIR>`), so the
+//! processes start and feed the filter exactly as eval does.
 
 pub mod config_check;
 pub mod config_file;
+pub mod filter_source;
 /// Global initialisation lives with the filter (it also re-localizes a lost one).
 pub use kalmap_ekf::global_fix as global_init;
 pub mod mrclam;
@@ -12,7 +15,7 @@ pub mod replay;
 pub mod source;
 pub mod victoria_park;
 
-use crate::interp::PoseTrack;
+use kalmap_datasets::interp::PoseTrack;
 use kalmap_ekf::motion::MotionModel;
 use kalmap_ekf::{Ekf, Estimator, FilterConfig, Input, LandmarkMap, Mode};
 use nalgebra::{Matrix3, Vector2, Vector3};

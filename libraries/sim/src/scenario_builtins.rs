@@ -168,20 +168,20 @@ fn parse_rows(text: &str) -> Vec<[f64; 2]> {
 pub(super) fn bailey(map: &str) -> Option<Scenario> {
     let (landmarks, waypoints) = match map {
         "smallmap" => (
-            include_str!("../../../../data/bailey/example_smallmap_landmarks.txt"),
-            include_str!("../../../../data/bailey/example_smallmap_waypoints.txt"),
+            include_str!("../../../data/bailey/example_smallmap_landmarks.txt"),
+            include_str!("../../../data/bailey/example_smallmap_waypoints.txt"),
         ),
         "webmap" => (
-            include_str!("../../../../data/bailey/example_webmap_landmarks.txt"),
-            include_str!("../../../../data/bailey/example_webmap_waypoints.txt"),
+            include_str!("../../../data/bailey/example_webmap_landmarks.txt"),
+            include_str!("../../../data/bailey/example_webmap_waypoints.txt"),
         ),
         "densemap" => (
-            include_str!("../../../../data/bailey/example_densemap_landmarks.txt"),
-            include_str!("../../../../data/bailey/example_densemap_waypoints.txt"),
+            include_str!("../../../data/bailey/example_densemap_landmarks.txt"),
+            include_str!("../../../data/bailey/example_densemap_waypoints.txt"),
         ),
         "linemap" => (
-            include_str!("../../../../data/bailey/example_linemap_landmarks.txt"),
-            include_str!("../../../../data/bailey/example_linemap_waypoints.txt"),
+            include_str!("../../../data/bailey/example_linemap_landmarks.txt"),
+            include_str!("../../../data/bailey/example_linemap_waypoints.txt"),
         ),
         _ => return None,
     };

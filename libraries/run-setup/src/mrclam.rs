@@ -3,8 +3,8 @@
 
 use super::global_init::GlobalFix;
 use super::{DatasetSpec, RunSetup};
-use crate::DatasetError;
-use crate::mrclam::{Calibration, FITTED_RANGE_DISTORTION, MrclamRun, read_robot};
+use kalmap_datasets::DatasetError;
+use kalmap_datasets::mrclam::{Calibration, FITTED_RANGE_DISTORTION, MrclamRun, read_robot};
 use kalmap_ekf::RecoveryConfig;
 use kalmap_ekf::association::RangeNoise;
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};

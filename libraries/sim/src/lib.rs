@@ -1,4 +1,7 @@
-//! Simulation: world, scenario, waypoint controller, robot and sensor.
+//! The simulated world: scenarios, a waypoint controller, the robot and the range-bearing
+//! sensor, used by `kalmap-robot`, `kalmap-sensor`, the logger and `kalmap eval`. Seeded
+//! (ChaCha8) and deterministic; the robot and the sensor draw noise from separate streams
+//! derived from one seed, so each process can reproduce its part alone.
 
 mod controller;
 mod filter_setup;

@@ -6,8 +6,8 @@ use super::global_init::GlobalFix;
 use super::mrclam::{self, MrclamConfig, MrclamData};
 use super::victoria_park::{self, VictoriaConfig, VictoriaData};
 use super::{DatasetSpec, RunSetup};
-use crate::DatasetError;
-use crate::text::read_text;
+use kalmap_datasets::DatasetError;
+use kalmap_datasets::text::read_text;
 use kalmap_ekf::{AssociationConfig, AssociationMethod, Input, LandmarkMap, Linearisation, Mode};
 use std::path::PathBuf;
 
@@ -77,10 +77,10 @@ pub struct LoadOptions {
     /// Keys overriding some of the dataset's defaults.
     pub config: ConfigSource,
     /// The cameras' range distortion to divide out instead of the configuration's (see
-    /// [`crate::mrclam::Calibration::range_distortion`]).
+    /// [`kalmap_datasets::mrclam::Calibration::range_distortion`]).
     pub range_distortion: Option<[f64; 2]>,
     /// The files exactly as published: no known erratum corrected (see
-    /// [`crate::mrclam::KNOWN_ERRATA`]).
+    /// [`kalmap_datasets::mrclam::KNOWN_ERRATA`]).
     pub as_published: bool,
 }
 

@@ -7,7 +7,7 @@
 //! ([`CheckedConfig`]).
 
 use super::config_check::CheckedConfig;
-use crate::DatasetError;
+use kalmap_datasets::DatasetError;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::path::Path;
@@ -113,8 +113,8 @@ fn first_unused_key(file: &Table, used: &Table, prefix: &str) -> Option<String> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::setup::mrclam::MrclamConfig;
-    use crate::setup::victoria_park::VictoriaConfig;
+    use crate::mrclam::MrclamConfig;
+    use crate::victoria_park::VictoriaConfig;
     use kalmap_ekf::Linearisation;
 
     fn path() -> &'static Path {

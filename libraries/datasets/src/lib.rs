@@ -11,7 +11,6 @@
 pub mod error;
 pub mod interp;
 pub mod mrclam;
-pub mod setup;
 pub mod stamp;
 pub mod text;
 pub mod victoria_park;

@@ -1,11 +1,11 @@
 //! Reading recordings back (for tests, replay and evaluation).
 //!
 //! ```no_run
-//! let rec = kalmap_logger::read_recording("runs/x.mcap")?;
+//! let rec = kalmap_recording::read_recording("runs/x.mcap")?;
 //! for m in rec.messages.iter().filter(|m| m.topic == "/kalmap/estimate") {
 //!     println!("{} {}", m.log_time, m.value["x_m"]);
 //! }
-//! # Ok::<(), kalmap_logger::ReadError>(())
+//! # Ok::<(), kalmap_recording::ReadError>(())
 //! ```
 //!
 //! Estimates come back whole: the logger leaves out a map equal to the previous estimate's

@@ -3,18 +3,16 @@
 //! `kalmap eval` sets it up: the estimator process, a restarted estimator and the offline
 //! re-estimation of a recording all start from here.
 
-use crate::sim::{Scenario, ScenarioError, SetupError};
+pub use crate::ConfigSource;
+pub use crate::global_init::GlobalFix;
+use crate::{DatasetRef, LoadOptions, Loaded, RunError, SourceError, initial_estimator};
 use kalmap_datasets::DatasetError;
-pub use kalmap_datasets::setup::ConfigSource;
-pub use kalmap_datasets::setup::global_init::GlobalFix;
-use kalmap_datasets::setup::{
-    DatasetRef, LoadOptions, Loaded, RunError, SourceError, initial_estimator,
-};
 use kalmap_ekf::filter::ModeError;
 use kalmap_ekf::{
     AssociationConfig, AssociationMethod, CovarianceForm, Ekf, Estimator, LandmarkMap,
     Linearisation, Mode,
 };
+use kalmap_sim::{Scenario, ScenarioError, SetupError};
 use nalgebra::{Matrix3, Vector3};
 
 #[derive(Debug, thiserror::Error)]
@@ -34,7 +32,7 @@ pub enum FilterSourceError {
     Mode { mode: Mode, reason: ModeError },
     #[error("this dataset has no landmark priors")]
     NoPriors,
-    #[error("{}", kalmap_datasets::setup::config_file::NOT_FOR_SIMULATION)]
+    #[error("{}", crate::config_file::NOT_FOR_SIMULATION)]
     ConfigOnSimulation,
 }
 

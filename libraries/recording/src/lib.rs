@@ -1,4 +1,5 @@
-//! kalmap logger: records every kalmap topic into an MCAP file, and reads recordings back.
+//! kalmap recordings: every kalmap topic in an MCAP file, written (`kalmap-logger`) and read
+//! back (`kalmap eval --dataset mcap:`, `kalmap plot`, `kalmap replay`, the tests).
 //!
 //! * [`topics`]: the recorded topics (iceoryx2 service ↔ MCAP channel ↔ JSON schema).
 //! * [`schema`]: JSON Schemas (draft-07) of the recorded messages.
@@ -7,12 +8,9 @@
 //! * [`gaps`]: per-publisher `seq` gap counting.
 //! * [`state_json`]: JSON form of the `[f64]` state slice.
 //! * [`read`]: reading a recording back (complete or truncated by `kill -9`).
-//! * [`capture`]: the iceoryx2 side (subscribers, listeners, WaitSet loop).
 //! * [`viz`]: Foxglove visualization channels derived from estimates and ground truth.
 //! * [`ellipse`]: 95 % ellipses of 2×2 covariances (scene and `kalmap plot`).
-//! * [`world`]: the true landmarks and run metadata from `--dataset sim:<scenario>`.
 
-pub mod capture;
 pub mod ellipse;
 pub mod estimate_json;
 pub mod gaps;
@@ -22,7 +20,6 @@ pub mod schema;
 pub mod state_json;
 pub mod topics;
 pub mod viz;
-pub mod world;
 
 pub use read::{
     ReadError, Recorded, Recording, RecordingInfo, read_messages, read_recording, visit_bytes,
