@@ -11,7 +11,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use clap::Parser;
-use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, create_node};
+use kalmap_protocol::create_node;
 use kalmap_recording::recorder::DATASET_CONFIG_KEY;
 use kalmap_recording::viz::{Visualizer, VizConfig};
 use kalmap_recording::{FlushPolicy, Recorder};
@@ -39,11 +39,24 @@ use kalmap_recording::{FlushPolicy, Recorder};
 /// come from `--dataset`, the same flag the other processes take. The map scene and the
 /// paths are sent less often as they grow (the --viz-* flags).
 #[derive(Debug, Parser)]
-#[command(version)]
+#[command(
+    version,
+    mut_arg("domain", |a| a.help(
+        "Isolation domain (iceoryx2 prefix + root path) of the process group"
+    )),
+    mut_arg("dataset", |a| a.help(
+        "The world (`sim:<scenario>`, as for the other processes) for the true landmarks \
+         and the run metadata; `none` (or recorded data) draws no true landmarks"
+    )),
+    mut_arg("dataset_config", |a| a.help(
+        "The `--dataset-config` file the group's robot, sensor and estimator run with: \
+         its text is recorded in the run metadata (`dataset_config`), so `kalmap eval \
+         --dataset mcap:` re-estimates with it"
+    ))
+)]
 struct Args {
-    /// Isolation domain (iceoryx2 prefix + root path) of the process group.
-    #[arg(long, env = DOMAIN_ENV, default_value = DEFAULT_DOMAIN)]
-    domain: String,
+    #[command(flatten)]
+    domain: kalmap_node::args::Domain,
 
     /// Output file (parent directories are created).
     #[arg(long, short)]
@@ -57,10 +70,8 @@ struct Args {
     #[arg(long, default_value_t = 1000)]
     flush_ms: u64,
 
-    /// The world (`sim:<scenario>`, as for the other processes) for the true landmarks and
-    /// the run metadata; `none` (or recorded data) draws no true landmarks.
-    #[arg(long, default_value = "sim:loop")]
-    dataset: String,
+    #[command(flatten)]
+    dataset: kalmap_node::args::Dataset,
 
     /// The group's seed, recorded in the run metadata.
     #[arg(long, default_value_t = 1)]
@@ -69,11 +80,8 @@ struct Args {
     /// Extra run metadata (`KEY=VALUE`, repeatable), e.g. the mode or launch config.
     #[arg(long = "meta", value_parser = parse_key_value)]
     meta: Vec<(String, String)>,
-    /// The `--dataset-config` file the group's robot, sensor and estimator run with: its text is
-    /// recorded in the run metadata (`dataset_config`), so `kalmap eval --dataset mcap:`
-    /// re-estimates with it.
-    #[arg(long, value_name = "FILE.toml")]
-    dataset_config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    dataset_config: kalmap_node::args::DatasetConfig,
 
     /// Sim time (ms) between two map scenes on `/kalmap/viz/map`.
     #[arg(long, default_value_t = 200)]
@@ -123,11 +131,11 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let node = create_node(&args.domain, "kalmap-logger").context("creating the node")?;
-    let world = world::load(&args.dataset, args.seed)
-        .with_context(|| format!("loading the world of {}", args.dataset))?;
+    let node = create_node(&args.domain.name, "kalmap-logger").context("creating the node")?;
+    let world = world::load(&args.dataset.spec, args.seed)
+        .with_context(|| format!("loading the world of {}", args.dataset.spec))?;
     let mut run_meta = BTreeMap::from([
-        ("domain".to_owned(), args.domain.clone()),
+        ("domain".to_owned(), args.domain.name.clone()),
         ("pid".to_owned(), std::process::id().to_string()),
         (
             "logger_version".to_owned(),
@@ -143,7 +151,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     ]);
     run_meta.extend(world.metadata);
     run_meta.extend(args.meta.iter().cloned());
-    if let Some(path) = &args.dataset_config {
+    if let Some(path) = &args.dataset_config.path {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading --dataset-config {}", path.display()))?;
         run_meta.insert(DATASET_CONFIG_KEY.to_owned(), text);
@@ -171,7 +179,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         &mut visualizer,
         Duration::from_millis(args.poll_ms),
         || {
-            tracing::info!(domain = %args.domain, out = %out, "recording");
+            tracing::info!(domain = %args.domain.name, out = %out, "recording");
         },
     );
     // Finish the file even when capture failed: everything recorded so far stays readable.

@@ -11,12 +11,12 @@ use kalmap_run_setup::replay::{control_period_ns, controls};
 
 pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     let options = kalmap_run_setup::LoadOptions {
-        config: kalmap_run_setup::ConfigSource::file(args.dataset_config.as_deref()),
+        config: kalmap_run_setup::ConfigSource::file(args.dataset_config.path.as_deref()),
         ..Default::default()
     };
     let loaded = source
         .load_with(&options)
-        .with_context(|| format!("reading {}", args.dataset))?;
+        .with_context(|| format!("reading {}", args.dataset.spec))?;
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());
     let controls = controls(spec, start_ns);
@@ -28,7 +28,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     } else {
         MotionModel::Ackermann
     };
-    let node = kalmap_protocol::create_node(&args.domain, "robot")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "robot")?;
     let outputs = Outputs::new(&node, args.rate == Rate::Max)?;
     let records: Vec<_> = controls
         .iter()
@@ -40,7 +40,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     if !pacer.wait_for_peers(&node, wait_for_peers(args))? {
         return Ok(());
     }
-    tracing::info!(dataset = %args.dataset, robot = args.robot, controls = controls.len(), rate = ?args.rate, "robot replaying");
+    tracing::info!(dataset = %args.dataset.spec, robot = args.robot, controls = controls.len(), rate = ?args.rate, "robot replaying");
     let mut truth_seq = 0u64;
     for c in &controls {
         // At --rate max only the record stamps are paced: the estimator publishes an estimate

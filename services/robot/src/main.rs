@@ -20,20 +20,21 @@ use std::time::Duration;
 /// dataset's controls as `kalmap eval` feeds them to the filter (ground truth where the
 /// dataset has it, at the odometry stamps), paced against the dataset's time.
 #[derive(Debug, Parser)]
-#[command(name = "kalmap-robot", version, about)]
+#[command(
+    name = "kalmap-robot", version, about,
+    mut_arg("dataset_config", |a| a.help(
+        "A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads \
+         it (the robot uses its calibration: control delay and scales). Give the sensor \
+         and the estimator the same file"
+    ))
+)]
 struct Args {
-    /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
-    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
-    domain: String,
-    /// The world: `sim:<scenario>`, `sim:<file.toml>`, or a recorded dataset,
-    /// `mrclam:<DatasetN dir>` (with `--robot`) or `victoria-park:<dir>`.
-    #[arg(long, default_value = "sim:loop")]
-    dataset: String,
-    /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it (the
-    /// robot uses its calibration: control delay and scales). Give the sensor and the
-    /// estimator the same file.
-    #[arg(long, value_name = "FILE.toml")]
-    dataset_config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    domain: kalmap_node::args::Domain,
+    #[command(flatten)]
+    dataset: kalmap_node::args::Dataset,
+    #[command(flatten)]
+    dataset_config: kalmap_node::args::DatasetConfig,
     /// MRCLAM: which robot (1..5).
     #[arg(long, default_value_t = 1)]
     robot: u32,
@@ -75,14 +76,14 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
-    if let Some(source) = DatasetRef::parse(&args.dataset, args.robot) {
+    if let Some(source) = DatasetRef::parse(&args.dataset.spec, args.robot) {
         return dataset_run::run(&args, &source);
     }
-    if args.dataset_config.is_some() {
+    if args.dataset_config.path.is_some() {
         anyhow::bail!(kalmap_run_setup::config_file::NOT_FOR_SIMULATION);
     }
-    let scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
-    let node = kalmap_protocol::create_node(&args.domain, "robot")?;
+    let scenario = Scenario::from_spec(&args.dataset.spec).context("loading the world")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "robot")?;
     let outputs = Outputs::new(&node, args.rate == Rate::Max)?;
     let mut pacer = Pacer::new(
         &node,
@@ -114,7 +115,7 @@ fn run(args: Args) -> Result<()> {
         }
         None => {}
     }
-    tracing::info!(dataset = %args.dataset, seed = args.seed, rate = ?args.rate, "robot driving");
+    tracing::info!(dataset = %args.dataset.spec, seed = args.seed, rate = ?args.rate, "robot driving");
     let mut ticks = 0u64;
     for tick in RobotSim::new(&scenario, args.seed) {
         if resume_after_ns.is_some_and(|s| tick.stamp_ns <= s) {

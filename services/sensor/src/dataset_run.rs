@@ -30,11 +30,11 @@ fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBea
 pub fn run(args: &Args, source: &DatasetRef, options: &LoadOptions) -> Result<()> {
     let loaded = source
         .load_with(options)
-        .with_context(|| format!("reading {}", args.dataset))?;
+        .with_context(|| format!("reading {}", args.dataset.spec))?;
     let spec = loaded.spec();
     let start_ns = spec.inputs.first().map_or(0, |i| i.stamp_ns());
     let mut schedule = ScanSchedule::new(spec, start_ns);
-    let node = kalmap_protocol::create_node(&args.domain, "sensor")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "sensor")?;
     // Subscribe before publishing: the robot waits for our publisher as the sign we listen.
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
@@ -47,7 +47,7 @@ pub fn run(args: &Args, source: &DatasetRef, options: &LoadOptions) -> Result<()
         .create()
         .context("odometry listener")?;
     let mut out = super::scan_out::ScanOut::new(&node)?;
-    tracing::info!(dataset = %args.dataset, robot = args.robot, "sensor up");
+    tracing::info!(dataset = %args.dataset.spec, robot = args.robot, "sensor up");
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()

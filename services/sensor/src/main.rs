@@ -22,16 +22,25 @@ use std::time::Duration;
 /// their true ids, seeded noise, at the scenario's scan period. With a recorded dataset: the
 /// dataset's scans, each sent once the robot's odometry has reached its stamp.
 #[derive(Debug, Parser)]
-#[command(name = "kalmap-sensor", version, about)]
+#[command(
+    name = "kalmap-sensor", version, about,
+    mut_arg("dataset", |a| a.help(
+        "The world: `sim:<scenario>`, `sim:<file.toml>`, or a recorded dataset, \
+         `mrclam:<DatasetN dir>` (with `--robot`) or `victoria-park:<dir>` (the same as \
+         the robot's)"
+    )),
+    mut_arg("dataset_config", |a| a.help(
+        "A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads \
+         it (the sensor uses its calibration: measurement delay, range distortion, \
+         errata; the flags above override it). Give the robot and the estimator the same \
+         file"
+    ))
+)]
 struct Args {
-    /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
-    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
-    domain: String,
-    /// The world: `sim:<scenario>`, `sim:<file.toml>`, or a recorded dataset,
-    /// `mrclam:<DatasetN dir>` (with `--robot`) or `victoria-park:<dir>` (the same as the
-    /// robot's).
-    #[arg(long, default_value = "sim:loop")]
-    dataset: String,
+    #[command(flatten)]
+    domain: kalmap_node::args::Domain,
+    #[command(flatten)]
+    dataset: kalmap_node::args::Dataset,
     /// MRCLAM: which robot (1..5).
     #[arg(long, default_value_t = 1)]
     robot: u32,
@@ -53,11 +62,8 @@ struct Args {
     /// 11 and 17, are corrected).
     #[arg(long)]
     as_published: bool,
-    /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it
-    /// (the sensor uses its calibration: measurement delay, range distortion, errata; the
-    /// flags above override it). Give the robot and the estimator the same file.
-    #[arg(long, value_name = "FILE.toml")]
-    dataset_config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    dataset_config: kalmap_node::args::DatasetConfig,
 }
 
 fn main() -> ExitCode {
@@ -72,7 +78,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
-    let source = kalmap_run_setup::DatasetRef::parse(&args.dataset, args.robot);
+    let source = kalmap_run_setup::DatasetRef::parse(&args.dataset.spec, args.robot);
     let range_distortion = args
         .range_distortion
         .as_deref()
@@ -83,27 +89,27 @@ fn run(args: Args) -> Result<()> {
     if range_distortion.is_some() && !mrclam {
         anyhow::bail!(
             "--range-distortion corrects MRCLAM's cameras; {} has none",
-            args.dataset
+            args.dataset.spec
         );
     }
     if args.as_published && !mrclam {
         anyhow::bail!(
             "--as-published reads MRCLAM's files; {} is not one",
-            args.dataset
+            args.dataset.spec
         );
     }
     if let Some(source) = source {
         let options = kalmap_run_setup::LoadOptions {
-            config: kalmap_run_setup::ConfigSource::file(args.dataset_config.as_deref()),
+            config: kalmap_run_setup::ConfigSource::file(args.dataset_config.path.as_deref()),
             range_distortion,
             as_published: args.as_published,
         };
         return dataset_run::run(&args, &source, &options);
     }
-    if args.dataset_config.is_some() {
+    if args.dataset_config.path.is_some() {
         anyhow::bail!(kalmap_run_setup::config_file::NOT_FOR_SIMULATION);
     }
-    let mut scenario = Scenario::from_spec(&args.dataset).context("loading the world")?;
+    let mut scenario = Scenario::from_spec(&args.dataset.spec).context("loading the world")?;
     scenario.sensor.hide_ids |= args.hide_ids;
     let mut sensor = SensorSim::new(
         scenario.world()?,
@@ -111,7 +117,7 @@ fn run(args: Args) -> Result<()> {
         scenario.epoch_ns,
         args.seed,
     );
-    let node = kalmap_protocol::create_node(&args.domain, "sensor")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "sensor")?;
     // Subscribe before publishing: the robot waits for our publisher as the sign we listen.
     let truth = services::ground_truth_service(&node)?
         .subscriber_builder()
@@ -125,7 +131,7 @@ fn run(args: Args) -> Result<()> {
         .context("truth listener")?;
     let mut out = scan_out::ScanOut::new(&node)?;
     let mut last_stamp: Option<u64> = None;
-    tracing::info!(dataset = %args.dataset, seed = args.seed, "sensor up");
+    tracing::info!(dataset = %args.dataset.spec, seed = args.seed, "sensor up");
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()

@@ -26,16 +26,26 @@ use std::time::{Duration, Instant};
 
 /// kalmap EKF estimator: localization, SLAM or prior-SLAM over the group's odometry and scans.
 #[derive(Debug, clap::Parser)]
-#[command(name = "kalmap-estimator", version, about)]
+#[command(
+    name = "kalmap-estimator", version, about,
+    mut_arg("dataset", |a| a.help(
+        "The world whose noise models, map and priors configure the filter: \
+         `sim:<scenario>`, `sim:<file.toml>`, or a recorded dataset, `mrclam:<DatasetN \
+         dir>` (with `--robot`) or `victoria-park:<dir>`, set up as `kalmap eval` sets it \
+         up"
+    )),
+    mut_arg("dataset_config", |a| a.help(
+        "A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads \
+         it (noise, update, σ of the first pose: the keys it names replace the documented \
+         defaults; `kalmap eval --print-config` prints them). Give the robot and the \
+         sensor the same file"
+    ))
+)]
 pub struct Args {
-    /// Isolation domain (iceoryx2 prefix and root path) shared by the process group.
-    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
-    pub domain: String,
-    /// The world whose noise models, map and priors configure the filter: `sim:<scenario>`,
-    /// `sim:<file.toml>`, or a recorded dataset, `mrclam:<DatasetN dir>` (with `--robot`) or
-    /// `victoria-park:<dir>`, set up as `kalmap eval` sets it up.
-    #[arg(long, default_value = "sim:loop")]
-    pub dataset: String,
+    #[command(flatten)]
+    pub domain: kalmap_node::args::Domain,
+    #[command(flatten)]
+    pub dataset: kalmap_node::args::Dataset,
     /// MRCLAM: which robot (1..5).
     #[arg(long, default_value_t = 1)]
     pub robot: u32,
@@ -54,12 +64,8 @@ pub struct Args {
     /// Park `first-estimates`, a scenario TOML's `linearisation`, else `current`).
     #[arg(long)]
     pub linearisation: Option<kalmap_ekf::Linearisation>,
-    /// A recorded dataset's configuration file, as `kalmap eval --dataset-config` reads it
-    /// (noise, update, σ of the first pose: the keys it names replace the documented
-    /// defaults; `kalmap eval --print-config` prints them). Give the robot and the sensor
-    /// the same file.
-    #[arg(long, value_name = "FILE.toml")]
-    pub dataset_config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub dataset_config: kalmap_node::args::DatasetConfig,
     /// How slam updates P: `dense`, or `compressed` (the compressed EKF: the same estimate to
     /// rounding, much cheaper on large maps), as `kalmap eval --covariance`. Default: the
     /// world's (compressed on Victoria Park, else dense).
@@ -131,11 +137,11 @@ fn instance_id() -> u64 {
 pub fn run(args: Args) -> Result<()> {
     args.limits.check()?;
     let mut source = FilterSource::open(
-        &args.dataset,
+        &args.dataset.spec,
         args.robot,
         args.seed,
         args.linearisation,
-        kalmap_run_setup::filter_source::ConfigSource::file(args.dataset_config.as_deref()),
+        kalmap_run_setup::filter_source::ConfigSource::file(args.dataset_config.path.as_deref()),
     )?;
     if let Some(form) = args.covariance {
         source.set_covariance(form);
@@ -166,7 +172,7 @@ pub fn run(args: Args) -> Result<()> {
         checkpoint::Checkpointer::new(
             path.clone(),
             args.checkpoint_every,
-            &args.dataset,
+            &args.dataset.spec,
             args.seed,
         )
     });
@@ -193,7 +199,7 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     if !core.resume.resumed {
-        tracing::info!(domain = %args.domain, dataset = %args.dataset, mode = %args.mode, instance = core.instance, "estimator started fresh");
+        tracing::info!(domain = %args.domain.name, dataset = %args.dataset.spec, mode = %args.mode, instance = core.instance, "estimator started fresh");
     }
     // A resumed estimator takes the inputs' whole history: it holds what was sent while no
     // estimator listened (what the checkpoint already has is skipped). A fresh one starts from
@@ -205,7 +211,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     // The checkpoint is read before the node exists, so the input subscribers can be the first
     // ports created: the group's producers may already be sending.
-    let node = kalmap_protocol::create_node(&args.domain, "estimator")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "estimator")?;
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
         .history_request(history)

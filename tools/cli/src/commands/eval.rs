@@ -11,14 +11,28 @@ use kalmap_sim::Scenario;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
+#[command(
+    mut_arg("dataset", |a| a.help(
+        "The data to run on: `sim:<scenario>` (loop, open-path, figure-eight, \
+         bailey-<map>), `sim:<file.toml>`, `mrclam:<DatasetN dir>`, \
+         `victoria-park:<rfs_slam_processed dir>`, or `mcap:<FILE.mcap>`: re-estimate \
+         from a recording's inputs and compare with its estimates (world, seed, robot \
+         from its metadata; mode and association from its first estimate)"
+    )),
+    mut_arg("dataset_config", |a| a.help(
+        "MRCLAM and Victoria Park: a TOML file overriding some of the dataset's \
+         documented defaults (sensor and odometry noise, calibration, update, σ of the \
+         first pose; `--print-config` prints every key, in the format this reads). A key \
+         it leaves out keeps its default; an unknown key or a value out of range is an \
+         error. `--linearisation`, `--covariance`, `--range-distortion` and \
+         `--as-published` override it. The group's processes take the same flag; with \
+         `mcap:`, a file instead of the one the logger recorded (by default a recording \
+         re-estimates with its own)"
+    ))
+)]
 pub struct EvalArgs {
-    /// The data to run on: `sim:<scenario>` (loop, open-path, figure-eight, bailey-<map>),
-    /// `sim:<file.toml>`, `mrclam:<DatasetN dir>`, `victoria-park:<rfs_slam_processed dir>`,
-    /// or `mcap:<FILE.mcap>`: re-estimate from a recording's inputs and compare with its
-    /// estimates (world, seed, robot from its metadata; mode and association from its first
-    /// estimate).
-    #[arg(long, default_value = "sim:loop")]
-    pub dataset: String,
+    #[command(flatten)]
+    pub dataset: kalmap_node::args::Dataset,
     /// localization, slam or prior-slam.
     #[arg(long, default_value = "slam")]
     pub mode: Mode,
@@ -88,15 +102,8 @@ pub struct EvalArgs {
         allow_hyphen_values = true
     )]
     pub kidnap: Option<kalmap_cli::dataset::Kidnap>,
-    /// MRCLAM and Victoria Park: a TOML file overriding some of the dataset's documented
-    /// defaults (sensor and odometry noise, calibration, update, σ of the first pose;
-    /// `--print-config` prints every key, in the format this reads). A key it leaves out keeps
-    /// its default; an unknown key or a value out of range is an error. `--linearisation`,
-    /// `--covariance`, `--range-distortion` and `--as-published` override it. The group's
-    /// processes take the same flag; with `mcap:`, a file instead of the one the logger recorded
-    /// (by default a recording re-estimates with its own).
-    #[arg(long, value_name = "FILE.toml")]
-    pub dataset_config: Option<PathBuf>,
+    #[command(flatten)]
+    pub dataset_config: kalmap_node::args::DatasetConfig,
     /// MRCLAM and Victoria Park: print the configuration this run would use (the defaults, the
     /// --dataset-config file and the flags over them) as TOML, and exit without running.
     #[arg(long)]
@@ -124,7 +131,7 @@ pub struct EvalArgs {
 /// Refuses `--map`, `--prior` and `--prior-subset` where nothing would read them, instead of
 /// ignoring them (a recording is re-estimated in its recorded mode with its world's maps).
 fn check_mode_files(args: &EvalArgs) -> Result<()> {
-    let recording = args.dataset.starts_with("mcap:");
+    let recording = args.dataset.spec.starts_with("mcap:");
     let priors = args.prior.is_some() || args.prior_subset.is_some();
     if priors && (recording || args.mode != Mode::PriorSlam) {
         bail!(
@@ -152,7 +159,7 @@ fn check_mode_files(args: &EvalArgs) -> Result<()> {
 
 pub fn execute(args: EvalArgs) -> Result<()> {
     check_mode_files(&args)?;
-    if args.dataset.strip_prefix("sim:").is_none() {
+    if args.dataset.spec.strip_prefix("sim:").is_none() {
         return dataset::execute(&args);
     }
     if args.range_distortion.is_some() {
@@ -161,13 +168,13 @@ pub fn execute(args: EvalArgs) -> Result<()> {
     if args.as_published {
         bail!("--as-published reads MRCLAM's files; a simulation has none");
     }
-    if args.dataset_config.is_some() || args.print_config {
+    if args.dataset_config.path.is_some() || args.print_config {
         bail!(
             "--dataset-config and --print-config configure a recorded dataset; a simulation is \
              configured by its scenario (sim:<file.toml>, see the README's simulated worlds)"
         );
     }
-    let mut scenario = Scenario::from_spec(&args.dataset)?;
+    let mut scenario = Scenario::from_spec(&args.dataset.spec)?;
     if let Some(c) = args.clutter {
         scenario.sensor.clutter_per_scan = c;
     }
@@ -208,7 +215,7 @@ pub fn execute(args: EvalArgs) -> Result<()> {
     } else {
         println!(
             "dataset {} mode {} seed {}",
-            args.dataset, args.mode, args.seed
+            args.dataset.spec, args.mode, args.seed
         );
         println!("  position RMSE      {:.4} m", r.position_rmse_m);
         println!("  heading RMSE       {:.4} rad", r.heading_rmse_rad);

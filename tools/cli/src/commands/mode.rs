@@ -6,6 +6,11 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
+#[command(
+    mut_arg("domain", |a| a.help(
+        "Isolation domain of the process group"
+    ))
+)]
 pub struct ModeArgs {
     /// The mode to switch to: localization, slam or prior-slam.
     pub mode: Mode,
@@ -19,9 +24,8 @@ pub struct ModeArgs {
     /// Data association to use from now on (keep, known, nn, jcbb).
     #[arg(long, default_value = "keep")]
     pub association: Association,
-    /// Isolation domain of the process group.
-    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
-    pub domain: String,
+    #[command(flatten)]
+    pub domain: kalmap_node::args::Domain,
     /// Seconds to wait for the estimator's answer.
     #[arg(long, default_value_t = 5.0)]
     pub timeout_s: f64,
@@ -54,7 +58,7 @@ fn mode_name(code: u32) -> String {
 
 /// Returns the process exit code: 0 accepted, 1 refused or no answer.
 pub fn execute(args: ModeArgs) -> Result<std::process::ExitCode> {
-    let node = kalmap_protocol::create_node(&args.domain, "kalmap-mode")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "kalmap-mode")?;
     let client = services::mode_service(&node)?
         .client_builder()
         .create()
@@ -80,7 +84,7 @@ pub fn execute(args: ModeArgs) -> Result<std::process::ExitCode> {
         .send_copy(request)
         .context("sending the mode request")?;
     if pending.number_of_server_connections() == 0 {
-        bail!("no estimator is running in domain {:?}", args.domain);
+        bail!("no estimator is running in domain {:?}", args.domain.name);
     }
     let _ = request_notifier.notify();
     let deadline = started + Duration::from_secs_f64(args.timeout_s.max(0.0));

@@ -15,6 +15,11 @@ use kalmap_recording::Recorded;
 /// Messages go out in stamp order, at each stamp ground truth, then odometry, then the scan,
 /// as the live group sends them, with their recorded `seq`.
 #[derive(Debug, Args)]
+#[command(
+    mut_arg("domain", |a| a.help(
+        "Isolation domain of the group"
+    ))
+)]
 pub struct ReplayArgs {
     /// The recording (a file truncated by `kill -9` replays up to its last chunk).
     pub file: PathBuf,
@@ -25,9 +30,8 @@ pub struct ReplayArgs {
     /// At `--rate max`, how many control ticks replay may run ahead of the consumers.
     #[arg(long, default_value_t = 10)]
     pub lead_ticks: u64,
-    /// Isolation domain of the group.
-    #[arg(long, env = kalmap_protocol::DOMAIN_ENV, default_value = kalmap_protocol::DEFAULT_DOMAIN)]
-    pub domain: String,
+    #[command(flatten)]
+    pub domain: kalmap_node::args::Domain,
     /// Seconds to wait for an estimator to be up.
     #[arg(long, default_value_t = 10.0)]
     pub wait_for_peers_s: f64,
@@ -109,7 +113,7 @@ pub fn execute(args: ReplayArgs) -> Result<()> {
     // Stable: within a topic, file order is publish order.
     items.sort_by_key(|i| (i.stamp_ns(), i.rank()));
 
-    let node = kalmap_protocol::create_node(&args.domain, "replay")?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "replay")?;
     let odometry = services::odometry_service(&node)?
         .publisher_builder()
         .create()

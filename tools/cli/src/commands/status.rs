@@ -12,10 +12,14 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
+#[command(
+    mut_arg("domain", |a| a.help(
+        "Isolation domain of the process group"
+    ))
+)]
 pub struct StatusArgs {
-    /// Isolation domain of the process group.
-    #[arg(long, env = "KALMAP_DOMAIN", default_value = kalmap_protocol::DEFAULT_DOMAIN)]
-    pub domain: String,
+    #[command(flatten)]
+    pub domain: kalmap_node::args::Domain,
     /// Seconds to listen to the topics to measure their rates.
     #[arg(long, default_value_t = 1.0)]
     pub window_s: f64,
@@ -217,8 +221,8 @@ fn nodes(domain: &str) -> Result<NodeCounts> {
 }
 
 pub fn execute(args: StatusArgs) -> Result<()> {
-    let node_counts = nodes(&args.domain)?;
-    let node = kalmap_protocol::create_node(&args.domain, "kalmap-status")?;
+    let node_counts = nodes(&args.domain.name)?;
+    let node = kalmap_protocol::create_node(&args.domain.name, "kalmap-status")?;
     // Rates count from now: the newest input only, not the inputs' history.
     let odometry = services::odometry_service(&node)?
         .subscriber_builder()
@@ -310,7 +314,7 @@ pub fn execute(args: StatusArgs) -> Result<()> {
             .collect()
     });
     let status = Status {
-        domain: args.domain,
+        domain: args.domain.name,
         nodes: node_counts,
         topic_rates_hz,
         estimator,

@@ -14,13 +14,13 @@ fn load_map(path: &Path) -> Result<LandmarkMap> {
 }
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
-    if let Some(file) = args.dataset.strip_prefix("mcap:") {
+    if let Some(file) = args.dataset.spec.strip_prefix("mcap:") {
         return super::recording::execute(args, Path::new(file));
     }
-    let Some(source) = DatasetRef::parse(&args.dataset, args.robot) else {
+    let Some(source) = DatasetRef::parse(&args.dataset.spec, args.robot) else {
         bail!(
             "unsupported dataset {:?}: expected sim:<scenario|file.toml>, mrclam:<DIR>, victoria-park:<DIR> or mcap:<FILE.mcap>",
-            args.dataset
+            args.dataset.spec
         );
     };
     let method: AssociationMethod = args.association.parse()?;
@@ -42,7 +42,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         bail!("--as-published reads MRCLAM's files; victoria-park is always read as published");
     }
     let options = LoadOptions {
-        config: ConfigSource::file(args.dataset_config.as_deref()),
+        config: ConfigSource::file(args.dataset_config.path.as_deref()),
         range_distortion,
         as_published: args.as_published,
     };
@@ -62,7 +62,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         println!(
             "# The configuration of {}: every key. A --dataset-config file needs only the keys \
              it changes.",
-            args.dataset
+            args.dataset.spec
         );
         print!("{}", loaded.config_toml());
         return Ok(());
@@ -107,7 +107,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         };
         let title = format!(
             "{}{robot} ({}, {})",
-            args.dataset, args.mode, args.association
+            args.dataset.spec, args.mode, args.association
         );
         super::figure::draw(&spec, &run, out, &title)?;
     }
@@ -135,7 +135,7 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
     let c = &r.core;
     println!(
         "dataset {} robot {} mode {}",
-        args.dataset, args.robot, args.mode
+        args.dataset.spec, args.robot, args.mode
     );
     println!(
         "  position RMSE      {:.4} m over {} scored steps",
@@ -169,7 +169,7 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
         let counts: Vec<String> = r.reader.iter().map(|(k, n)| format!("{k} {n}")).collect();
         println!("  read               {}", counts.join(", "));
     }
-    if let Some(path) = &args.dataset_config {
+    if let Some(path) = &args.dataset_config.path {
         println!(
             "  configuration      {} (over the defaults)",
             path.display()

@@ -42,7 +42,7 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
         &run,
         args.linearisation,
         args.covariance,
-        args.dataset_config.as_deref(),
+        args.dataset_config.path.as_deref(),
     )?;
     let bit_exact = estimates
         .iter()
@@ -84,7 +84,7 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
         bit_exact,
         max_position_difference_m,
         position_rmse_m,
-        dataset_config: mcap::config_source(&run, args.dataset_config.as_deref()).name(),
+        dataset_config: mcap::config_source(&run, args.dataset_config.path.as_deref()).name(),
         wall_s: started.elapsed().as_secs_f64(),
     };
     if args.json {
