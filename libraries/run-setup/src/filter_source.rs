@@ -216,12 +216,7 @@ impl FilterSource {
         let result = match mode {
             Mode::Slam => ekf.switch_mode(Mode::Slam, map, None),
             Mode::Localization => {
-                let keeps_its_map = if ekf.mode() == Mode::Localization {
-                    !ekf.fixed_map().is_empty()
-                } else {
-                    ekf.state().landmark_count() > 0
-                };
-                let map = map.or(if keeps_its_map { None } else { known });
+                let map = map.or(if ekf.keeps_its_map() { None } else { known });
                 ekf.switch_mode(Mode::Localization, map, None)
             }
             Mode::PriorSlam => {

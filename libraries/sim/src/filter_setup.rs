@@ -79,12 +79,7 @@ impl Scenario {
                 let fallback;
                 let map = match map {
                     Some(m) => Some(m),
-                    None if ekf.mode() != Mode::Localization
-                        && ekf.state().landmark_count() > 0 =>
-                    {
-                        None
-                    }
-                    None if ekf.mode() == Mode::Localization && !ekf.fixed_map().is_empty() => None,
+                    None if ekf.keeps_its_map() => None,
                     None => {
                         fallback = self.known_map(seed)?;
                         Some(&fallback)

@@ -1,7 +1,6 @@
 //! `kalmap eval`: run the filter in-process over a scenario and score it against the truth.
 
 use crate::sim_inputs::{SimInputs, TickInputs};
-use crate::tum::tum_line;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::map::LandmarkMap;
 use kalmap_ekf::{AssociationConfig, Estimator, HealthTime, Mode};
@@ -44,15 +43,7 @@ impl StepRecord {
 
     /// Pose NEES `eᵀ P⁻¹ e` (3 degrees of freedom).
     pub fn nees(&self) -> f64 {
-        let e = Vector3::new(
-            self.pose[0] - self.truth[0],
-            self.pose[1] - self.truth[1],
-            self.heading_error_rad(),
-        );
-        match self.pose_cov.cholesky() {
-            Some(c) => e.dot(&c.solve(&e)),
-            None => f64::INFINITY,
-        }
+        crate::nees::pose_nees(&self.pose, &self.truth, &self.pose_cov).unwrap_or(f64::INFINITY)
     }
 }
 
@@ -90,12 +81,7 @@ pub struct EvalRun {
 impl EvalRun {
     /// The trajectory in TUM format, one pose per tick.
     pub fn trajectory_tum(&self) -> String {
-        let mut out = String::from("# timestamp x y z qx qy qz qw\n");
-        for s in &self.steps {
-            out.push_str(&tum_line(s.stamp_ns, &s.pose));
-            out.push('\n');
-        }
-        out
+        crate::tum::trajectory(self.steps.iter().map(|s| (s.stamp_ns, &s.pose)))
     }
 }
 

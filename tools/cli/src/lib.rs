@@ -4,5 +4,6 @@
 pub mod dataset;
 pub mod eval;
 pub mod hidden_ids;
+pub mod nees;
 pub mod sim_inputs;
 pub mod tum;

@@ -20,6 +20,16 @@ pub fn tum_line(stamp_ns: u64, pose: &Vector3<f64>) -> String {
     line
 }
 
+/// A trajectory: the header line, then one line per pose, in the order given.
+pub fn trajectory<'a>(poses: impl IntoIterator<Item = (u64, &'a Vector3<f64>)>) -> String {
+    let mut out = String::from("# timestamp x y z qx qy qz qw\n");
+    for (stamp_ns, pose) in poses {
+        out.push_str(&tum_line(stamp_ns, pose));
+        out.push('\n');
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -69,6 +69,18 @@ pub(crate) fn map_from_state(
 }
 
 impl Ekf {
+    /// Whether a switch to localization given no map keeps the filter's own: the fixed map
+    /// it already localizes against, or (from a SLAM mode) its state's landmarks, frozen.
+    /// Otherwise the caller supplies the world's known map. The one rule every caller of
+    /// [`Ekf::switch_mode`] (`kalmap eval`, the estimator's mode server) follows.
+    pub fn keeps_its_map(&self) -> bool {
+        if self.mode() == Mode::Localization {
+            !self.fixed_map().is_empty()
+        } else {
+            self.state().landmark_count() > 0
+        }
+    }
+
     /// Installs the fixed map used in localization (and as the source of landmarks when
     /// switching from localization to a SLAM mode).
     pub fn set_fixed_map(&mut self, map: LandmarkMap) {

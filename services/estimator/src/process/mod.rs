@@ -14,7 +14,7 @@ mod publish;
 mod rejections;
 mod reorder;
 mod scoring;
-mod wire;
+use kalmap_wire as wire;
 
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;

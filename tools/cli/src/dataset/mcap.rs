@@ -210,18 +210,13 @@ fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapEr
             "is from an estimator that joined late (its start is not in the recording)".into(),
         ));
     }
-    let mode = match kalmap_protocol::Mode::try_from(first.mode) {
-        Ok(kalmap_protocol::Mode::Localization) => Mode::Localization,
-        Ok(kalmap_protocol::Mode::Slam) => Mode::Slam,
-        Ok(kalmap_protocol::Mode::PriorSlam) => Mode::PriorSlam,
-        Err(e) => return Err(McapError::Unsupported(e.to_string())),
-    };
-    let association = match Association::try_from(first.association) {
-        Ok(Association::NearestNeighbor) => AssociationMethod::NearestNeighbor,
-        Ok(Association::Jcbb) => AssociationMethod::Jcbb,
-        Ok(Association::Known | Association::Keep) => AssociationMethod::Known,
-        Err(e) => return Err(McapError::Unsupported(e.to_string())),
-    };
+    let mode = kalmap_protocol::Mode::try_from(first.mode)
+        .map(kalmap_wire::ekf_mode)
+        .map_err(|e| McapError::Unsupported(e.to_string()))?;
+    // An estimate names a method, never `keep`; a `keep` reads as `known`.
+    let association = Association::try_from(first.association)
+        .map(|a| kalmap_wire::ekf_association(a).unwrap_or(AssociationMethod::Known))
+        .map_err(|e| McapError::Unsupported(e.to_string()))?;
     Ok((mode, association))
 }
 

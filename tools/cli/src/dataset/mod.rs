@@ -41,12 +41,7 @@ pub struct DatasetRun {
 impl DatasetRun {
     /// TUM trajectory, one pose per record stamp.
     pub fn trajectory_tum(&self) -> String {
-        let mut out = String::from("# timestamp x y z qx qy qz qw\n");
-        for r in &self.records {
-            out.push_str(&crate::tum::tum_line(r.stamp_ns, &r.pose));
-            out.push('\n');
-        }
-        out
+        crate::tum::trajectory(self.records.iter().map(|r| (r.stamp_ns, &r.pose)))
     }
 
     /// The largest distance between this run's positions and `other`'s, record by record (two

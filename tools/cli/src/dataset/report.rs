@@ -105,15 +105,7 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         (r.pose.fixed_rows::<2>(0) - t.fixed_rows::<2>(0)).norm()
     };
     let nees = |(t, r): &(Vector3<f64>, &super::PoseRecord)| {
-        let e = Vector3::new(
-            r.pose[0] - t[0],
-            r.pose[1] - t[1],
-            wrap_angle(r.pose[2] - t[2]),
-        );
-        match r.pose_cov.cholesky() {
-            Some(ch) => e.dot(&ch.solve(&e)),
-            None => f64::INFINITY,
-        }
+        crate::nees::pose_nees(&r.pose, t, &r.pose_cov).unwrap_or(f64::INFINITY)
     };
     let map = ekf.current_map();
     let map_errors = match (&spec.landmark_truth, slam) {

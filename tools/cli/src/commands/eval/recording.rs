@@ -67,11 +67,7 @@ pub fn execute(args: &EvalArgs, file: &Path) -> Result<()> {
     let position_rmse_m = (!errors.is_empty())
         .then(|| (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt());
     if let Some(path) = &args.trajectory_out {
-        let mut out = String::from("# timestamp x y z qx qy qz qw\n");
-        for e in &estimates {
-            out.push_str(&kalmap_cli::tum::tum_line(e.stamp_ns, &e.pose));
-            out.push('\n');
-        }
+        let out = kalmap_cli::tum::trajectory(estimates.iter().map(|e| (e.stamp_ns, &e.pose)));
         std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(path) = &args.map_out {

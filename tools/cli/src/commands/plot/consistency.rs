@@ -12,7 +12,6 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow};
 use kalmap_cli::eval::{EvalOptions, initial_estimator};
 use kalmap_ekf::Fate;
-use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{Input, Mode, chi2};
@@ -34,24 +33,20 @@ fn nees(data: &RunData) -> Vec<(f64, f64)> {
         .iter()
         .filter_map(|e| {
             let t = truth.get(&e.stamp_ns)?;
-            let err = Vector3::new(
-                e.x_m - t.x_m,
-                e.y_m - t.y_m,
-                wrap_angle(e.theta_rad - t.theta_rad),
-            );
-            let p = Matrix3::from_row_slice(&e.pose_cov);
-            let v = err.dot(&p.cholesky()?.solve(&err));
+            let v = kalmap_cli::nees::pose_nees(
+                &Vector3::new(e.x_m, e.y_m, e.theta_rad),
+                &Vector3::new(t.x_m, t.y_m, t.theta_rad),
+                &Matrix3::from_row_slice(&e.pose_cov),
+            )?;
             Some(((e.stamp_ns - t0) as f64 * 1e-9, v))
         })
         .collect()
 }
 
 fn mode_of(code: u32) -> Option<Mode> {
-    Some(match kalmap_protocol::Mode::try_from(code).ok()? {
-        kalmap_protocol::Mode::Localization => Mode::Localization,
-        kalmap_protocol::Mode::Slam => Mode::Slam,
-        kalmap_protocol::Mode::PriorSlam => Mode::PriorSlam,
-    })
+    kalmap_protocol::Mode::try_from(code)
+        .ok()
+        .map(kalmap_wire::ekf_mode)
 }
 
 /// `(t_s, NIS)` of every fused or gated observation, by re-running the filter.

@@ -3,6 +3,7 @@
 //! stationary robot), then times scan → estimate with `--observations` known landmarks per scan,
 //! and reports the estimator's resident memory and the domain's shared-memory files.
 
+use super::median;
 use anyhow::{Context, Result, bail};
 use kalmap_protocol::RangeBearing;
 use std::os::unix::fs::MetadataExt;
@@ -136,7 +137,7 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
     }
     let state_every = args.state_every.to_string();
     let covariance = args.covariance.to_string();
-    let group = super::bench_estimator::BenchEstimator::start(
+    let group = super::estimator::BenchEstimator::start(
         "benchmap",
         &["--state-every", &state_every, "--covariance", &covariance],
     )?;
@@ -184,14 +185,10 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
     }
     let [rss, peak, anon, shmem] = memory_of(group.pid())?;
     let (files, apparent, used, largest, largest_used) = shm_of(&domain, !args.json)?;
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-    };
     let latency_with_state_p50_us = median(with_state);
     let latency_without_state_p50_us = median(without_state);
     latencies.sort_by(f64::total_cmp);
-    let pct = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];
+    let pct = |p: f64| super::percentile(&latencies, p);
     let report = MapReport {
         map_landmarks: args.map_landmarks,
         observations: args.observations,

@@ -4,7 +4,13 @@
 //! and sensor: a stationary robot seeing the same `--landmarks` landmarks in every scan. It
 //! measures the time from publishing a scan to receiving the estimate computed from it, and the
 //! round trip of mode switches. Then the throughput of a recorded dataset replayed through all
-//! processes at `--rate max` (see `bench_replay`).
+//! processes at `--rate max` (see [`replay`]).
+
+mod ekf;
+mod estimator;
+mod map;
+mod replay;
+mod victoria;
 
 use anyhow::{Context, Result, bail};
 use kalmap_protocol::{Association, Mode, ModeRequest, RangeBearing, services};
@@ -21,13 +27,13 @@ pub enum BenchWhat {
     /// Observation → estimate latency through a running estimator process, and mode switches.
     Pipeline(PipelineArgs),
     /// Filter operations at growing map sizes, against the memory floor and the dense update.
-    Ekf(super::bench_ekf::EkfBenchArgs),
+    Ekf(ekf::EkfBenchArgs),
     /// Per-scan association time (nn, jcbb) at growing map sizes.
-    Association(super::bench_ekf::AssociationBenchArgs),
+    Association(ekf::AssociationBenchArgs),
     /// Scan → estimate latency and memory of an estimator process holding a large map.
-    Map(super::bench_map::MapBenchArgs),
+    Map(map::MapBenchArgs),
     /// The whole Victoria Park run offline, dense and compressed filter in turns.
-    VictoriaPark(super::bench_victoria::VictoriaBenchArgs),
+    VictoriaPark(victoria::VictoriaBenchArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -83,8 +89,9 @@ struct ReplayCpu {
     robot: f64,
 }
 
-/// Kills and reaps the estimator and removes the domain, whatever happens.
-fn percentile(sorted: &[f64], p: f64) -> f64 {
+/// The sample at fraction `p` (0..=1) of `sorted`, the nearest rank (NaN if empty); every
+/// percentile and median a bench prints.
+pub(crate) fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
     }
@@ -92,13 +99,19 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[index.min(sorted.len() - 1)]
 }
 
+/// The median of `samples`: [`percentile`] 0.5 of them sorted.
+pub(crate) fn median(mut samples: Vec<f64>) -> f64 {
+    samples.sort_by(f64::total_cmp);
+    percentile(&samples, 0.5)
+}
+
 pub fn execute(args: BenchArgs) -> Result<()> {
     match args.what {
         BenchWhat::Pipeline(a) => pipeline(a),
-        BenchWhat::Ekf(a) => super::bench_ekf::ekf(a),
-        BenchWhat::Association(a) => super::bench_ekf::association(a),
-        BenchWhat::Map(a) => super::bench_map::map(a),
-        BenchWhat::VictoriaPark(a) => super::bench_victoria::victoria_park(a),
+        BenchWhat::Ekf(a) => ekf::ekf(a),
+        BenchWhat::Association(a) => ekf::association(a),
+        BenchWhat::Map(a) => map::map(a),
+        BenchWhat::VictoriaPark(a) => victoria::victoria_park(a),
     }
 }
 
@@ -114,7 +127,7 @@ fn pipeline(args: PipelineArgs) -> Result<()> {
         );
         None
     } else {
-        Some(super::bench_replay::mrclam_replay(
+        Some(replay::mrclam_replay(
             &args.replay_dataset,
             args.replay_robot,
         )?)
@@ -139,7 +152,7 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
             kalmap_protocol::MAX_OBSERVATIONS
         );
     }
-    let group = super::bench_estimator::BenchEstimator::start("bench", &[])?;
+    let group = estimator::BenchEstimator::start("bench", &[])?;
     let node = &group.ports().node;
     let mut latencies = Vec::with_capacity(args.samples);
     let warmup = 20;

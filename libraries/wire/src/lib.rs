@@ -1,4 +1,6 @@
-//! Conversions between the filter's enums and their protocol codes, in one place.
+//! The filter's enums as the protocol codes them: one conversion each way between
+//! `kalmap-ekf` and `kalmap-protocol`, for the estimator and for the tools that read its
+//! messages back (`kalmap eval --dataset mcap:`, `kalmap plot --consistency`).
 
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_protocol::Association;

@@ -32,7 +32,7 @@ impl WallSeconds {
         runs.sort_by(f64::total_cmp);
         Self {
             min: runs[0],
-            median: runs[runs.len() / 2],
+            median: super::percentile(&runs, 0.5),
             max: runs[runs.len() - 1],
         }
     }

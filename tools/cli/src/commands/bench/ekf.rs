@@ -7,6 +7,7 @@
 //! memory bandwidth. Every repetition times each operation once, interleaved, so load from
 //! other processes hits the update and the floor alike.
 
+use super::median;
 use anyhow::Result;
 use kalmap_ekf::bench_world::{filter_with, grid};
 use kalmap_ekf::filter::Observation;
@@ -53,11 +54,6 @@ struct EkfFigures {
     update_over_floor: f64,
     dense_us: Option<f64>,
     dense_over_update: Option<f64>,
-}
-
-fn median(mut samples: Vec<f64>) -> f64 {
-    samples.sort_by(f64::total_cmp);
-    samples.get(samples.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 fn time_us(mut f: impl FnMut()) -> f64 {
