@@ -6,6 +6,7 @@
 2. No crate under `services/` depends on a crate under `tools/`.
 3. A crate under `libraries/` or `protocol/` depends only on crates under `libraries/` or
    `protocol/`.
+4. `kalmap-test-support` is only ever a dev-dependency.
 
 Every kind of dependency counts (normal, dev, build). Prints the graph, exits 1 on a breach.
 """
@@ -43,6 +44,9 @@ breaches = []
 for p in sorted(meta["packages"], key=lambda p: str(folder[p["name"]])):
     name, here = p["name"], folder[p["name"]]
     deps = sorted({d["name"] for d in p["dependencies"] if d["name"] in folder})
+    for d in p["dependencies"]:
+        if d["name"] == "kalmap-test-support" and d["kind"] != "dev":
+            breaches.append(f"{name} ({here}) links kalmap-test-support outside its tests")
     print(f"{name:18} {str(here):22} -> {', '.join(deps) or '-'}")
     for dep in deps:
         there = folder[dep]

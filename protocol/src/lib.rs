@@ -19,7 +19,6 @@ pub mod loan;
 pub mod messages;
 pub mod mode;
 pub mod services;
-pub mod testing;
 
 #[cfg(test)]
 mod tests;

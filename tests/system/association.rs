@@ -10,7 +10,7 @@
 //! compared exactly, the tentative landmarks' too (`landmarks_created`, `ambiguous` and the
 //! confirmation votes).
 
-use super::support::{Domain, GroupSpec, read, start_group, status_json, stop_all, topic};
+use super::support::{GroupSpec, TestDomain, read, start_group, status_json, stop_all, topic};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_protocol::{Estimate, Scan};
@@ -20,7 +20,7 @@ use std::time::Duration;
 #[test]
 fn group_association_figures_equal_eval_with_hidden_ids_and_clutter() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("asc");
+    let domain = TestDomain::new("asc");
     let mut scenario = Scenario::builtin("loop").expect("built-in");
     scenario.sensor.clutter_per_scan = 2.0;
     scenario.sensor.miss_probability = 0.1;

@@ -2,8 +2,8 @@
 //! new logger records, a new estimator starts fresh (and says so) and tracks again.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, status_json, stop_all,
-    topic, wait_until,
+    EstimateProbe, GroupSpec, Proc, TestDomain, loggers_up, read, start_group, status_json,
+    stop_all, topic, wait_until,
 };
 use kalmap_protocol::{Estimate, GroundTruth, estimate_flags};
 use std::collections::HashMap;
@@ -12,7 +12,7 @@ use std::time::Duration;
 #[test]
 fn peers_survive_kill_9_of_the_logger_and_the_estimator() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("crash");
+    let domain = TestDomain::new("crash");
     let mut group = start_group(
         &domain,
         &GroupSpec {

@@ -10,7 +10,7 @@
 //! 23 s in the debug profile on 2 cores at load ~3 (most of it reading the 65 MB recording
 //! back).
 
-use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
+use super::support::{EstimateProbe, Proc, TestDomain, logger_is_up, stop_all, wait_until};
 use kalmap_cli::dataset::{self, mcap};
 use kalmap_ekf::Mode;
 use kalmap_run_setup::DatasetRef;
@@ -116,7 +116,7 @@ pub(super) struct GroupFlags<'a> {
 /// (which ends by itself); waits for the `expected` estimates, stops everything and returns
 /// the recording and the seconds from the robot's start to the last estimate.
 pub(super) fn replay_through_group(
-    domain: &Domain,
+    domain: &TestDomain,
     flags: &GroupFlags<'_>,
     expected: u64,
 ) -> (PathBuf, f64) {
@@ -305,7 +305,7 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
         sensor: &sensor,
         robot: &robot_flags,
     };
-    let domain = Domain::new("mrc");
+    let domain = TestDomain::new("mrc");
     let (recording, _) = replay_through_group(&domain, &flags, offline.records.len() as u64);
 
     let run = mcap::read(&recording).expect("the recording reads");
@@ -341,7 +341,7 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
 #[test]
 fn a_simulated_run_re_estimates_from_its_recording_bit_for_bit() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("mcs");
+    let domain = TestDomain::new("mcs");
     let recording = super::recording_group::record(&domain, "sim:loop", "slam");
     let run = mcap::read(&recording).expect("the recording reads");
     assert!(!run.estimates.is_empty());

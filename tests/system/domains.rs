@@ -1,7 +1,7 @@
 //! Two groups in different domains with identical service names run in parallel without
 //! seeing each other's messages.
 
-use super::support::{Domain, GroupSpec, read, start_group, stop_all, topic};
+use super::support::{GroupSpec, TestDomain, read, start_group, stop_all, topic};
 use kalmap_protocol::{Estimate, GroundTruth};
 use kalmap_sim::{RobotSim, Scenario};
 use std::time::Duration;
@@ -9,7 +9,7 @@ use std::time::Duration;
 #[test]
 fn two_domains_do_not_cross_talk() {
     let _serial = super::support::exclusive();
-    let (a, b) = (Domain::new("doma"), Domain::new("domb"));
+    let (a, b) = (TestDomain::new("doma"), TestDomain::new("domb"));
     let mut group_a = start_group(
         &a,
         &GroupSpec {

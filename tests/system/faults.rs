@@ -9,7 +9,7 @@
 //! what its predecessor did after the last checkpoint and reproduces those estimates bit for
 //! bit, then goes on with the inputs sent while no estimator ran; no estimate tick is skipped.
 
-use super::support::{Domain, Proc, read, status_json, topic, wait_until};
+use super::support::{Proc, TestDomain, read, status_json, topic, wait_until};
 use kalmap_protocol::{Estimate, GroundTruth, Ipc, Odometry, Supervision, estimate_flags};
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
@@ -47,7 +47,7 @@ struct Watch {
 }
 
 impl Watch {
-    fn new(domain: &Domain) -> Self {
+    fn new(domain: &TestDomain) -> Self {
         let node = kalmap_protocol::create_node(&domain.name, "faults-watch").expect("node");
         let s = kalmap_protocol::services::supervision_service(&node).expect("service");
         let e = kalmap_protocol::services::estimate_service(&node).expect("service");
@@ -108,7 +108,7 @@ const NAMES: [&str; 4] = ["logger", "estimator", "sensor", "robot"];
 #[test]
 fn the_launcher_restarts_each_process_after_kill_9_and_nothing_is_lost() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("flt");
+    let domain = TestDomain::new("flt");
     let record = domain.path("faults{restart}.mcap");
     let checkpoint = domain.path("estimator.ckpt");
     let config = domain.path("group.toml");

@@ -4,7 +4,7 @@
 //! in the map from the sightings since it joined (global initialisation), and agrees with the
 //! offline run, which starts from the file's first sightings.
 
-use super::support::{Domain, Proc, Tap, wait_until};
+use super::support::{Proc, Tap, TestDomain, wait_until};
 use kalmap_protocol::{Estimate, Odometry, estimate_flags, services};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -17,7 +17,7 @@ fn dataset9() -> String {
 }
 
 /// `kalmap eval`'s localization trajectory of robot 1: position by stamp.
-fn offline_localization(spec: &str, domain: &Domain) -> HashMap<u64, (f64, f64)> {
+fn offline_localization(spec: &str, domain: &TestDomain) -> HashMap<u64, (f64, f64)> {
     let path = domain.path("offline.tum");
     let out = Command::new(super::support::bin("kalmap"))
         .args([
@@ -54,7 +54,7 @@ fn offline_localization(spec: &str, domain: &Domain) -> HashMap<u64, (f64, f64)>
         .collect()
 }
 
-fn estimator(domain: &Domain, spec: &str, mode: &str) -> Proc {
+fn estimator(domain: &TestDomain, spec: &str, mode: &str) -> Proc {
     Proc::spawn(
         domain,
         &format!("estimator-{mode}"),
@@ -67,7 +67,7 @@ fn estimator(domain: &Domain, spec: &str, mode: &str) -> Proc {
 fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_places_itself_in_the_map() {
     let _serial = super::support::exclusive();
     let spec = dataset9();
-    let domain = Domain::new("join");
+    let domain = TestDomain::new("join");
     let mut sensor = Proc::spawn(
         &domain,
         "sensor",

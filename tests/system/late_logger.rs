@@ -2,7 +2,7 @@
 //! at the same time.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, loggers_up, read, start_group, topic, wait_until,
+    EstimateProbe, GroupSpec, Proc, TestDomain, loggers_up, read, start_group, topic, wait_until,
 };
 use kalmap_protocol::Estimate;
 use std::time::Duration;
@@ -10,7 +10,7 @@ use std::time::Duration;
 #[test]
 fn late_logger_gets_the_current_estimate_and_two_loggers_record() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("late");
+    let domain = TestDomain::new("late");
     let mut group = start_group(
         &domain,
         &GroupSpec {

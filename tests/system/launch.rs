@@ -1,14 +1,14 @@
 //! The launcher: a clean Ctrl-C stops the group in order, exits 130, leaves a finished
 //! recording and removes the domain's shared-memory and root files.
 
-use super::support::{Domain, Proc, read, topic, wait_until};
+use super::support::{Proc, TestDomain, read, topic, wait_until};
 use kalmap_protocol::Estimate;
 use std::time::Duration;
 
 #[test]
 fn ctrl_c_stops_the_group_and_leaves_no_files() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("lch");
+    let domain = TestDomain::new("lch");
     let recording = domain.path("launch.mcap");
     let config = domain.path("group.toml");
     let toml = format!(

@@ -6,7 +6,7 @@
 //! how many; the robot is paused first so that number is final when the logger dies).
 
 use super::recording_group::start;
-use super::support::{Domain, Tap, read, wait_until};
+use super::support::{Tap, TestDomain, read, wait_until};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -15,7 +15,7 @@ const FLUSH_MESSAGES: usize = 300;
 #[test]
 fn kill_9_keeps_every_message_up_to_the_last_closed_chunk() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("k9");
+    let domain = TestDomain::new("k9");
     let every = FLUSH_MESSAGES.to_string();
     let (mut logger, _estimator, _sensor, robot, path) = start(
         &domain,
@@ -87,7 +87,7 @@ struct ProgressProbe {
 }
 
 impl ProgressProbe {
-    fn new(domain: &Domain) -> Self {
+    fn new(domain: &TestDomain) -> Self {
         Self {
             tap: Tap::new(
                 domain,

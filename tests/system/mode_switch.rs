@@ -3,13 +3,13 @@
 //! `seq` is missing on any topic.
 
 use super::support::{
-    Domain, EstimateProbe, GroupSpec, Proc, read, start_group, topic, wait_until,
+    EstimateProbe, GroupSpec, Proc, TestDomain, read, start_group, topic, wait_until,
 };
 use kalmap_protocol::{Estimate, Mode};
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-fn switch(domain: &Domain, mode: &str) -> serde_json::Value {
+fn switch(domain: &TestDomain, mode: &str) -> serde_json::Value {
     let mut p = Proc::spawn(
         domain,
         &format!("mode-{mode}"),
@@ -29,7 +29,7 @@ fn switch(domain: &Domain, mode: &str) -> serde_json::Value {
 #[test]
 fn switches_land_exactly_at_the_acknowledged_estimate() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("mod");
+    let domain = TestDomain::new("mod");
     let mut group = start_group(
         &domain,
         &GroupSpec {

@@ -3,7 +3,7 @@
 //! (TCP, UDP or raw, IPv4 or IPv6); iceoryx2's event sockets are Unix-domain ones in the
 //! domain's root directory, also private.
 
-use super::support::{Domain, GroupSpec, Proc, start_group, wait_until};
+use super::support::{GroupSpec, Proc, TestDomain, start_group, wait_until};
 use std::collections::BTreeSet;
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::time::Duration;
@@ -47,7 +47,7 @@ fn socket_inodes(pid: i32) -> BTreeSet<u64> {
 #[test]
 fn shared_memory_is_private_and_no_process_holds_a_network_socket() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("priv");
+    let domain = TestDomain::new("priv");
     let mut group = start_group(
         &domain,
         &GroupSpec {

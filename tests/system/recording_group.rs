@@ -1,13 +1,13 @@
 //! A group whose logger and world the recording tests choose (`--dataset` for every process,
 //! extra logger flags), run at `--rate max` to the end and stopped in order.
 
-use super::support::{Domain, Proc, logger_is_up, stop_all, wait_until};
+use super::support::{Proc, TestDomain, logger_is_up, stop_all, wait_until};
 use std::path::PathBuf;
 use std::time::Duration;
 
 /// Starts logger, estimator and sensor (`dataset`, `seed`, `mode`), then the robot.
 pub fn start(
-    domain: &Domain,
+    domain: &TestDomain,
     dataset: &str,
     mode: &str,
     logger_args: &[&str],
@@ -51,7 +51,7 @@ pub fn start(
 }
 
 /// A whole run of `dataset` in `mode`, every process stopped with SIGINT (logger last).
-pub fn record(domain: &Domain, dataset: &str, mode: &str) -> PathBuf {
+pub fn record(domain: &TestDomain, dataset: &str, mode: &str) -> PathBuf {
     let (mut logger, mut estimator, mut sensor, mut robot, recording) =
         start(domain, dataset, mode, &[]);
     assert!(
@@ -68,7 +68,7 @@ pub fn record(domain: &Domain, dataset: &str, mode: &str) -> PathBuf {
 
 /// Runs `kalmap ARGS…` in `domain` to completion (bounded); returns its output (stdout and
 /// stderr together).
-pub fn kalmap(domain: &Domain, args: &[&str], timeout: Duration) -> String {
+pub fn kalmap(domain: &TestDomain, args: &[&str], timeout: Duration) -> String {
     let mut p = Proc::spawn(domain, "kalmap", "kalmap", args);
     let status = p.wait(timeout);
     let log = p.log();

@@ -4,7 +4,7 @@
 //! ellipse per landmark and both trajectories.
 
 use super::recording_group::{kalmap, record};
-use super::support::{Domain, read, topic};
+use super::support::{TestDomain, read, topic};
 use kalmap_protocol::{Estimate, GroundTruth, Odometry, Scan};
 use kalmap_recording::viz::topics as viz;
 use kalmap_sim::Scenario;
@@ -20,7 +20,7 @@ fn vendored_schema(file_topic: &viz::VizTopic) -> jsonschema::Validator {
 #[test]
 fn viz_channels_validate_raw_channels_decode_and_plot_counts() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("rec");
+    let domain = TestDomain::new("rec");
     let path = record(&domain, "sim:loop", "slam");
     let bytes = std::fs::read(&path).expect("recording");
 

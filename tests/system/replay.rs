@@ -2,7 +2,7 @@
 //! world, seed and mode) gives the recorded run's estimates bit for bit, none lost.
 
 use super::recording_group::{kalmap, record};
-use super::support::{Domain, Proc, logger_is_up, read, stop_all, topic, wait_until};
+use super::support::{Proc, TestDomain, logger_is_up, read, stop_all, topic, wait_until};
 use kalmap_protocol::Estimate;
 use std::time::Duration;
 
@@ -24,11 +24,11 @@ fn bits(e: &Estimate) -> Vec<u64> {
 #[test]
 fn replay_into_a_live_estimator_reproduces_the_recorded_estimates() {
     let _serial = super::support::exclusive();
-    let recorded_domain = Domain::new("rpa");
+    let recorded_domain = TestDomain::new("rpa");
     let original = record(&recorded_domain, "sim:loop", "slam");
     let expected: Vec<Estimate> = topic(&read(&original), "/kalmap/estimate");
 
-    let domain = Domain::new("rpb");
+    let domain = TestDomain::new("rpb");
     let replayed = domain.path("replayed.mcap");
     let mut logger = Proc::spawn(
         &domain,

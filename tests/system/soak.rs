@@ -7,7 +7,7 @@
 //! `KALMAP_SOAK_SIM_S` (default 3600) sets the simulated duration, `KALMAP_SOAK_LANDMARKS`
 //! (default 500) the landmark count. Figures are printed as `soak: ...` lines.
 
-use super::support::{Domain, Proc, logger_is_up, stop_all, wait_until};
+use super::support::{Proc, TestDomain, logger_is_up, stop_all, wait_until};
 use kalmap_protocol::StateHeader;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -157,7 +157,7 @@ fn seq_completeness(path: &std::path::Path) -> (BTreeMap<String, (u64, u64)>, u6
 fn soak_at_rate_max_with_many_landmarks() {
     let sim_s = env_or("KALMAP_SOAK_SIM_S", 3600.0);
     let n = env_or("KALMAP_SOAK_LANDMARKS", 500.0) as usize;
-    let domain = Domain::new("soak");
+    let domain = TestDomain::new("soak");
     let scenario = domain.path("soak.toml");
     std::fs::write(&scenario, world(sim_s, n)).expect("scenario");
     let dataset = format!("sim:{}", scenario.display());

@@ -1,7 +1,7 @@
 //! The launched group tracks ground truth, and its estimates at `--rate max` equal
 //! `kalmap eval`'s bit for bit.
 
-use super::support::{Domain, GroupSpec, read, start_group, stop_all, topic};
+use super::support::{GroupSpec, TestDomain, read, start_group, stop_all, topic};
 use kalmap_cli::eval::{EvalOptions, run};
 use kalmap_ekf::Mode;
 use kalmap_protocol::{Estimate, GroundTruth};
@@ -16,7 +16,7 @@ const POSITION_BOUND_M: f64 = 2.5;
 #[test]
 fn group_tracks_truth_and_equals_eval_bit_for_bit() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("trk");
+    let domain = TestDomain::new("trk");
     let mut group = start_group(&domain, &GroupSpec::default());
     assert!(
         group.robot.wait(Duration::from_secs(60)).success(),

@@ -3,7 +3,7 @@
 //! refusal under its reason, the good part of every scan is still used, health stays `ok`, and
 //! a mode request naming a malformed map is refused with the reason.
 
-use super::support::{Domain, Proc, status_json, wait_until};
+use super::support::{Proc, TestDomain, status_json, wait_until};
 use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services;
 use kalmap_protocol::{Odometry, RangeBearing, Scan, Vector, loan_default};
@@ -13,7 +13,7 @@ use std::time::Duration;
 #[test]
 fn malformed_inputs_are_counted_per_reason_in_status() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("valid");
+    let domain = TestDomain::new("valid");
     let mut estimator = Proc::spawn(
         &domain,
         "estimator",

@@ -16,7 +16,7 @@ use super::dataset_replay::{
     GroupFlags, assert_recording_equals_offline, assert_reestimates_bit_for_bit, offline_runs,
     replay_through_group,
 };
-use super::support::Domain;
+use super::support::TestDomain;
 use kalmap_cli::dataset::mcap;
 use kalmap_protocol::LandmarkEstimate;
 use kalmap_run_setup::DatasetRef;
@@ -135,7 +135,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
             "1",
         ],
     };
-    let domain = Domain::new("vp");
+    let domain = TestDomain::new("vp");
     let (recording, group_s) = replay_through_group(&domain, &flags, offline.records.len() as u64);
     let file_mb = std::fs::metadata(&recording).map_or(0, |m| m.len()) as f64 / 1e6;
 

@@ -5,8 +5,8 @@ use std::time::Duration;
 use iceoryx2::prelude::{AllocationStrategy, PortFactory};
 
 use crate::services::{self, qos};
-use crate::testing::TestDomain;
 use crate::*;
+use kalmap_test_support::TestDomain;
 
 #[test]
 fn pubsub_roundtrip_between_two_nodes() {

@@ -4,8 +4,8 @@
 use iceoryx2::prelude::*;
 
 use crate::services::{self, names, qos};
-use crate::testing::TestDomain;
 use crate::*;
+use kalmap_test_support::TestDomain;
 
 /// `Odometry` as an older build might have had it: same type name, no `steer_rad`.
 #[derive(Debug, Default, Clone, Copy, ZeroCopySend)]

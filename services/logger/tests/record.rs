@@ -2,63 +2,28 @@
 //! `kalmap-logger` binary, stop it with a signal, read the file back.
 
 use std::path::Path;
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services::{self, Events};
-use kalmap_protocol::testing::TestDomain;
 use kalmap_protocol::*;
 use kalmap_recording::read_recording;
+use kalmap_test_support::{Proc, TestDomain, bin};
 
-/// Kills (and reaps) the logger if a test fails midway.
-struct Logger(Option<Child>);
-
-impl Logger {
-    fn start(domain: &str, out: &Path) -> Self {
-        let child = Command::new(env!("CARGO_BIN_EXE_kalmap-logger"))
+/// The real logger in `domain`, recording into `out`; killed and reaped if a test fails
+/// midway.
+fn start_logger(domain: &str, out: &Path) -> Proc {
+    Proc::start(
+        "logger",
+        Command::new(bin("kalmap-logger"))
             .args(["--domain", domain, "--poll-ms", "20", "--flush-ms", "100"])
             .arg("--out")
             .arg(out)
             .env("RUST_LOG", "warn")
-            .stdin(Stdio::null())
-            .spawn()
-            .expect("spawn logger");
-        Self(Some(child))
-    }
-
-    fn signal(&self, sig: i32) {
-        if let Some(c) = &self.0 {
-            // SAFETY: plain kill(2) on our own child's pid.
-            unsafe { libc::kill(c.id() as i32, sig) };
-        }
-    }
-
-    fn wait(mut self, timeout: Duration) -> ExitStatus {
-        let mut child = self.0.take().expect("running");
-        let t0 = Instant::now();
-        loop {
-            if let Some(st) = child.try_wait().expect("try_wait") {
-                return st;
-            }
-            if t0.elapsed() > timeout {
-                let _ = child.kill();
-                let _ = child.wait();
-                panic!("logger did not stop within {timeout:?}");
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-}
-
-impl Drop for Logger {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+            .stdin(Stdio::null()),
+    )
 }
 
 /// Waits until the logger's subscriber of a service is there (messages sent before it
@@ -117,7 +82,7 @@ fn records_all_topics_and_finishes_on_sigint() {
         assert!(e.payload_mut().landmarks.push(lm).is_ok());
         e.send().expect("send estimate");
 
-        let logger = Logger::start(dom.name(), &out);
+        let mut logger = start_logger(dom.name(), &out);
         wait_for_subscriber("odometry", || odo.dynamic_config().number_of_subscribers());
         wait_for_subscriber("ground truth", || {
             gt.dynamic_config().number_of_subscribers()
@@ -244,7 +209,7 @@ fn sigterm_finishes_and_kill9_keeps_flushed_data() {
             let odo = services::odometry_service(&node).expect("odometry");
             let odo_pub = odo.publisher_builder().create().expect("pub");
             let odo_ev = notifier(services::odometry_events(&node).expect("ev"));
-            let logger = Logger::start(dom.name(), &out);
+            let mut logger = start_logger(dom.name(), &out);
             wait_for_subscriber("odometry", || odo.dynamic_config().number_of_subscribers());
             for seq in 0..10u64 {
                 odo_pub

@@ -1,11 +1,13 @@
 //! The launcher against `sh` children: ordering, escalation, restarts, exit codes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use kalmap_test_support::{Proc, bin};
+
 struct Launcher {
-    child: Option<Child>,
+    process: Proc,
     _dir: tempfile::TempDir,
     log: PathBuf,
     // One launcher at a time: the tests time signals against children's shells, which a
@@ -13,28 +15,25 @@ struct Launcher {
     _serial: std::sync::MutexGuard<'static, ()>,
 }
 
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 impl Launcher {
     /// Write `toml` (with `@LOG@` replaced by a log file path) and start the launcher.
     fn start(toml: &str, extra: &[&str]) -> Self {
-        let serial = SERIAL
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        let serial = kalmap_test_support::exclusive();
         let dir = tempfile::tempdir().expect("tempdir");
         let log = dir.path().join("events.log");
         let cfg = dir.path().join("launch.toml");
         std::fs::write(&cfg, toml.replace("@LOG@", &log.display().to_string()))
             .expect("write config");
-        let child = Command::new(env!("CARGO_BIN_EXE_kalmap-launch"))
-            .arg(&cfg)
-            .args(extra)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("spawn launcher");
+        let process = Proc::start(
+            "launcher",
+            Command::new(bin("kalmap-launch"))
+                .arg(&cfg)
+                .args(extra)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null()),
+        );
         Self {
-            child: Some(child),
+            process,
             _dir: dir,
             log,
             _serial: serial,
@@ -42,26 +41,11 @@ impl Launcher {
     }
 
     fn signal(&self, sig: i32) {
-        if let Some(c) = &self.child {
-            // SAFETY: kill(2) on our own child.
-            unsafe { libc::kill(c.id() as i32, sig) };
-        }
+        self.process.signal(sig);
     }
 
     fn wait(&mut self, timeout: Duration) -> ExitStatus {
-        let child = self.child.as_mut().expect("running");
-        let t0 = Instant::now();
-        loop {
-            if let Some(st) = child.try_wait().expect("try_wait") {
-                self.child = None;
-                return st;
-            }
-            assert!(
-                t0.elapsed() < timeout,
-                "launcher still running after {timeout:?}"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.process.wait(timeout)
     }
 
     fn events(&self) -> Vec<String> {
@@ -78,15 +62,6 @@ impl Launcher {
                 self.events()
             );
             std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Launcher {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
         }
     }
 }
@@ -186,6 +161,7 @@ env = { LOG = "@LOG@" }
 }
 
 #[test]
+#[allow(unsafe_code)] // kill(pid, 0)
 fn second_signal_kills_everything_at_once() {
     let deaf = r#"
 [launch]
@@ -337,7 +313,7 @@ restart = "never"
 #[test]
 fn kalmap_domain_from_the_environment_reaches_every_process() {
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/sim.toml");
-    let out = Command::new(env!("CARGO_BIN_EXE_kalmap-launch"))
+    let out = Command::new(bin("kalmap-launch"))
         .arg(config)
         .arg("--dry-run")
         .env("KALMAP_DOMAIN", "envdomain")
@@ -352,7 +328,7 @@ fn kalmap_domain_from_the_environment_reaches_every_process() {
         assert!(line.contains("--domain envdomain"), "{line}");
     }
     // The flag still wins over the environment.
-    let out = Command::new(env!("CARGO_BIN_EXE_kalmap-launch"))
+    let out = Command::new(bin("kalmap-launch"))
         .args([config, "--dry-run", "--domain", "flagdomain"])
         .env("KALMAP_DOMAIN", "envdomain")
         .stdin(Stdio::null())

@@ -271,7 +271,7 @@ mod tests {
     /// covariance in every element (P row-major, both triangles).
     #[test]
     fn the_state_message_equals_the_filter_element_by_element() {
-        let domain = kalmap_protocol::testing::TestDomain::new("pubstate");
+        let domain = kalmap_test_support::TestDomain::new("pubstate");
         let node = kalmap_protocol::create_node(domain.name(), "test").expect("node");
         let mut core = super::super::fuzz::core(Mode::Slam, AssociationMethod::Known);
         // 45 landmarks ahead of the robot: P is 93 × 93, across the copy's 32-row tiles.

@@ -52,7 +52,7 @@ fn the_covariance_flag_picks_the_filter_and_both_give_the_same_figures() {
         );
     }
 
-    let unknown = Command::new(env!("CARGO_BIN_EXE_kalmap"))
+    let unknown = Command::new(kalmap_test_support::bin("kalmap"))
         .args(["eval", "--covariance", "sparse"])
         .output()
         .expect("run kalmap eval");

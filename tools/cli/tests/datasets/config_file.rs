@@ -3,14 +3,14 @@
 //! files refused with the file and the key.
 
 use crate::common::{mrclam_dir, run_mrclam};
-use crate::eval_json::eval_json;
 use kalmap_cli::dataset::mrclam::MrclamConfig;
 use kalmap_ekf::{Linearisation, Mode};
+use kalmap_test_support::eval_json;
 use std::path::Path;
 use std::process::{Command, Output};
 
 fn kalmap_eval(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_kalmap"))
+    Command::new(kalmap_test_support::bin("kalmap"))
         .arg("eval")
         .args(args)
         .output()

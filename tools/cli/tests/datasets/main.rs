@@ -4,10 +4,6 @@
 mod ablation;
 mod common;
 mod config_file;
-// Shared with the claims tests, which use all of it.
-#[allow(dead_code)]
-#[path = "../claims/eval_json.rs"]
-mod eval_json;
 mod hidden_barcodes;
 mod perturbation;
 mod range_distortion;

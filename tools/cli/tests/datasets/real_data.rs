@@ -2,11 +2,11 @@
 //! margin (measured values in the comments; bounds are not the targets, they guard regressions).
 
 use crate::common::{mrclam_dir, run_mrclam};
-use crate::eval_json::eval_json;
 use kalmap_cli::dataset;
 use kalmap_cli::dataset::mrclam::{self, MrclamConfig};
 use kalmap_datasets::mrclam::{Calibration, read_robot};
 use kalmap_ekf::{Fate, Input, Mode};
+use kalmap_test_support::eval_json;
 use nalgebra::{Matrix3, Vector3};
 
 #[test]
@@ -613,7 +613,7 @@ fn eval_refuses_map_and_prior_flags_that_its_mode_would_not_read() {
             "--map is the known map",
         ),
     ] {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
+        let out = std::process::Command::new(kalmap_test_support::bin("kalmap"))
             .args(["eval", "--dataset", &dataset6])
             .args(args)
             .output()
@@ -632,7 +632,7 @@ fn as_published_is_an_mrclam_flag_of_eval_and_reaches_the_json() {
         let errata = report["errata_fixed"].as_array().expect("errata_fixed");
         assert_eq!(errata.len(), fixed, "{flags:?}: {errata:?}");
     }
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kalmap"))
+    let out = std::process::Command::new(kalmap_test_support::bin("kalmap"))
         .args(["eval", "--dataset", "sim:loop", "--as-published"])
         .output()
         .expect("run kalmap eval");
