@@ -15,6 +15,7 @@
 pub mod domain;
 pub mod error;
 pub mod event_loop;
+#[allow(unsafe_code)] // a sample written in place in its iceoryx2 loan
 pub mod loan;
 pub mod messages;
 pub mod mode;

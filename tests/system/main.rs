@@ -9,6 +9,7 @@ mod association;
 mod crashes;
 mod dataset_replay;
 mod domains;
+#[allow(unsafe_code)] // kill(2) on a child the launcher reports
 mod faults;
 mod late_join;
 mod late_logger;

@@ -1,7 +1,7 @@
 //! ACFR Victoria Park (J. Guivant, E. Nebot), as processed by K. Leung and F. Inostroza for
-//! RFS-SLAM (`rfs_slam_processed/`): `inputs.dat` (time, encoder speed v_e [m/s], steering
-//! α [rad], every 25 ms), `measurements.dat` (time, range [m], angle β [rad] with π/2 straight
-//! ahead, tree diameter [m]) and `gps.dat` (time, x [m], y [m]). One clock: seconds since the
+//! RFS-SLAM (`rfs_slam_processed/`): `inputs.dat` (time, encoder speed v_e \[m/s\], steering
+//! α \[rad\], every 25 ms), `measurements.dat` (time, range \[m\], angle β \[rad\] with π/2 straight
+//! ahead, tree diameter \[m\]) and `gps.dat` (time, x \[m\], y \[m\]). One clock: seconds since the
 //! first GPS fix. Detections carry no landmark id: they reach the filter as
 //! [`kalmap_ekf::filter::UNKNOWN_ID`] for data association.
 

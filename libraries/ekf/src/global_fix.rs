@@ -3,11 +3,11 @@
 //! and 9) and re-localizes a filter that lost its pose ([`crate::recovery`]).
 //!
 //! Take the inputs from the first sighting of a map landmark until the sightings cover
-//! `min_landmarks` distinct landmarks and [`MIN_SIGHTINGS`] sightings (within `max_window_s`).
+//! `min_landmarks` distinct landmarks and `MIN_SIGHTINGS` sightings (within `max_window_s`).
 //! Dead-reckon the controls from that first sighting, giving each sighting `i` a relative pose
 //! `(d_i, δθ_i)`. For a heading θ at the first sighting each sighting then implies a position `p_i(θ) = l_i − R(θ) d_i − r_i u(θ + δθ_i + β_i)`; the heading is the one (searched on a
 //! 0.5° grid, then refined) minimising the spread of the `p_i`, the position is their mean.
-//! The sighted landmarks must also span [`MIN_EXTENT_M`] (one cluster is ambiguous).
+//! The sighted landmarks must also span `MIN_EXTENT_M` (one cluster is ambiguous).
 //! Outlier sightings are trimmed once (residual > 3× the median) before the final fit.
 
 use crate::angle::wrap_angle;
@@ -130,7 +130,7 @@ fn trimmed_fit<'a>(all: &[&'a Sighting], theta: f64) -> (f64, Vec<&'a Sighting>)
 }
 
 /// The pose at the first sighting of a map landmark from which the sightings of the following
-/// `max_window_s` cover `min_landmarks` (and [`MIN_EXTENT_M`]); `None` if no sighting does.
+/// `max_window_s` cover `min_landmarks` (and `MIN_EXTENT_M`); `None` if no sighting does.
 /// Dead reckoning starts at that sighting, so time spent seeing nothing costs nothing, and a
 /// window that fails moves on to the next sighting at least a second later.
 pub fn locate(

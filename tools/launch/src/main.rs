@@ -1,5 +1,8 @@
 //! `kalmap-launch`: run the kalmap process group from a TOML launch file.
+// The doc comments of `Args` are the `--help` text, written for a terminal, not rustdoc.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
+#[allow(unsafe_code)] // prctl between fork and exec, kill(2) on a process group
 mod child;
 mod config;
 mod output;

@@ -12,12 +12,15 @@
 
 mod batch;
 mod compressed;
+#[allow(unsafe_code)] // AVX2 / AVX-512 kernels behind runtime feature checks
 mod downdate;
 mod first_estimates;
 pub mod iterated;
 mod mode;
+#[allow(unsafe_code)] // AVX2 / AVX-512 kernels behind runtime feature checks
 mod pending;
 mod predict;
+#[allow(unsafe_code)] // AVX2 / AVX-512 kernels behind runtime feature checks
 mod update;
 
 pub use first_estimates::Linearisation;
@@ -56,7 +59,7 @@ pub struct FilterConfig {
     /// Gauss–Newton iterations of a known-association update (1: the plain EKF; see
     /// [`iterated`]).
     pub update_iterations: u32,
-    /// Where Jacobians are evaluated in slam and prior-slam (see [`first_estimates`]; the
+    /// Where Jacobians are evaluated in slam and prior-slam (see `first_estimates`; the
     /// iterated update always relinearises at its iterates).
     #[serde(default)]
     pub linearisation: Linearisation,
@@ -144,7 +147,7 @@ pub enum CovarianceForm {
     /// All of P at every scan.
     #[default]
     Dense,
-    /// The compressed EKF ([`compressed`]): the same estimate to rounding, much cheaper on
+    /// The compressed EKF (`compressed`): the same estimate to rounding, much cheaper on
     /// large maps.
     Compressed,
 }

@@ -10,6 +10,7 @@ mod fuzz;
 mod join;
 mod limits;
 mod mode_server;
+#[allow(unsafe_code)] // the state is written in place in its iceoryx2 loan
 mod publish;
 mod rejections;
 mod reorder;

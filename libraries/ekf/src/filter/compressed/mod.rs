@@ -24,6 +24,7 @@
 
 mod ekf;
 mod global;
+#[allow(unsafe_code)] // AVX2 / AVX-512 kernels behind runtime feature checks
 mod update;
 
 use crate::covariance::SymmetricCov;

@@ -47,7 +47,7 @@ struct MapReport {
     /// what one state publication costs the pipeline.
     latency_with_state_p50_us: f64,
     latency_without_state_p50_us: f64,
-    /// From /proc/<estimator>/status after the timed scans.
+    /// From `/proc/<estimator>/status` after the timed scans.
     estimator_rss_mib: f64,
     estimator_rss_peak_mib: f64,
     estimator_rss_anon_mib: f64,

@@ -9,6 +9,7 @@
 mod ekf;
 mod estimator;
 mod map;
+#[allow(unsafe_code)] // sysconf, kill(2) on its own children
 mod replay;
 mod victoria;
 
