@@ -10,11 +10,11 @@
 //! 23 s in the debug profile on 2 cores at load ~3 (most of it reading the 65 MB recording
 //! back).
 
-use super::support::{Domain, EstimateProbe, Proc, logger_is_up, stop_all, wait_until};
+use super::support::{EstimateProbe, Proc, TestDomain, logger_is_up, stop_all, wait_until};
 use kalmap_cli::dataset::{self, mcap};
-use kalmap_datasets::setup::DatasetRef;
-use kalmap_datasets::setup::replay::{controls, estimate_stamps};
 use kalmap_ekf::Mode;
+use kalmap_run_setup::DatasetRef;
+use kalmap_run_setup::replay::{controls, estimate_stamps};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -42,7 +42,7 @@ pub(super) fn same_pose(e: &mcap::RecordedPose, r: &dataset::PoseRecord) -> bool
 /// The dataset's run in `mode` offline: `kalmap eval`'s run (the estimate at every record
 /// stamp), and the same run with the estimate taken wherever the group publishes one.
 pub(super) fn offline_runs(
-    loaded: &kalmap_datasets::setup::Loaded,
+    loaded: &kalmap_run_setup::Loaded,
     mode: Mode,
 ) -> (dataset::DatasetRun, dataset::DatasetRun) {
     let setup = || loaded.setup(mode, None, None).expect("setup");
@@ -116,7 +116,7 @@ pub(super) struct GroupFlags<'a> {
 /// (which ends by itself); waits for the `expected` estimates, stops everything and returns
 /// the recording and the seconds from the robot's start to the last estimate.
 pub(super) fn replay_through_group(
-    domain: &Domain,
+    domain: &TestDomain,
     flags: &GroupFlags<'_>,
     expected: u64,
 ) -> (PathBuf, f64) {
@@ -242,8 +242,8 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
         .map(|d| kalmap_datasets::mrclam::parse_range_distortion(d).expect("a distortion"));
     let loaded = DatasetRef::parse(&spec, robot)
         .expect("an mrclam spec")
-        .load_with(&kalmap_datasets::setup::LoadOptions {
-            config: kalmap_datasets::setup::ConfigSource::file(replay.dataset_config),
+        .load_with(&kalmap_run_setup::LoadOptions {
+            config: kalmap_run_setup::ConfigSource::file(replay.dataset_config),
             range_distortion: distortion,
             ..Default::default()
         })
@@ -305,7 +305,7 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
         sensor: &sensor,
         robot: &robot_flags,
     };
-    let domain = Domain::new("mrc");
+    let domain = TestDomain::new("mrc");
     let (recording, _) = replay_through_group(&domain, &flags, offline.records.len() as u64);
 
     let run = mcap::read(&recording).expect("the recording reads");
@@ -341,7 +341,7 @@ fn replay_mrclam(spec: String, robot: u32, mode: Mode, replay: Replay<'_>) {
 #[test]
 fn a_simulated_run_re_estimates_from_its_recording_bit_for_bit() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("mcs");
+    let domain = TestDomain::new("mcs");
     let recording = super::recording_group::record(&domain, "sim:loop", "slam");
     let run = mcap::read(&recording).expect("the recording reads");
     assert!(!run.estimates.is_empty());

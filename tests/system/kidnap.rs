@@ -4,9 +4,9 @@
 //! recovery and says `ok` at the end, one estimate carries `RECOVERED`, and the position error
 //! is back under the unkidnapped bound within 30 s of the kidnap and stays there.
 
-use super::support::{Domain, GroupSpec, read, start_group, status_json, stop_all, topic};
+use super::support::{GroupSpec, TestDomain, read, start_group, status_json, stop_all, topic};
 use kalmap_protocol::{Estimate, GroundTruth, estimate_flags};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::collections::HashMap;
 use std::time::Duration;
 
@@ -15,7 +15,7 @@ const POSITION_BOUND_M: f64 = 2.5;
 const RECOVERED_WITHIN_S: f64 = 30.0;
 
 fn kidnapped_group_recovers(mode: &str) {
-    let domain = Domain::new(&format!("kid-{mode}"));
+    let domain = TestDomain::new(&format!("kid-{mode}"));
     let mut group = start_group(
         &domain,
         &GroupSpec {

@@ -3,17 +3,17 @@
 //! refusal under its reason, the good part of every scan is still used, health stays `ok`, and
 //! a mode request naming a malformed map is refused with the reason.
 
-use super::support::{Domain, Proc, status_json, wait_until};
+use super::support::{Proc, TestDomain, status_json, wait_until};
 use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services;
 use kalmap_protocol::{Odometry, RangeBearing, Scan, Vector, loan_default};
-use kalmap_robot::sim::Scenario;
+use kalmap_sim::Scenario;
 use std::time::Duration;
 
 #[test]
 fn malformed_inputs_are_counted_per_reason_in_status() {
     let _serial = super::support::exclusive();
-    let domain = Domain::new("valid");
+    let domain = TestDomain::new("valid");
     let mut estimator = Proc::spawn(
         &domain,
         "estimator",

@@ -1,5 +1,8 @@
 //! `kalmap-launch`: run the kalmap process group from a TOML launch file.
+// The doc comments of `Args` are the `--help` text, written for a terminal, not rustdoc.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
+#[allow(unsafe_code)] // prctl between fork and exec, kill(2) on a process group
 mod child;
 mod config;
 mod output;
@@ -16,7 +19,6 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Parser;
 use kalmap_protocol::{DEFAULT_DOMAIN, DOMAIN_ENV, validate_domain_name};
-use tracing_subscriber::EnvFilter;
 
 use config::{LaunchFile, Vars};
 use supervisor::{Entry, Outcome};
@@ -63,8 +65,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+    kalmap_node::logging::subscriber("warn")
         .with_writer(|| output::Sink)
         .init();
     match run(Args::parse()) {

@@ -1,0 +1,146 @@
+//! Victoria Park runs: Ackermann model, nn association (detections carry no ids), initial pose
+//! from the first GPS fixes, scored against GPS.
+//!
+//! Initial pose: the position is the GPS fix interpolated at the first control stamp; the heading
+//! is the direction from the first fix to the first fix at least `heading_baseline_m` away
+//! (the car drives straight at the start). Nothing is fitted afterwards.
+
+use super::{DatasetSpec, RunSetup};
+use kalmap_datasets::DatasetError;
+use kalmap_datasets::victoria_park::{RangeLimits, read};
+use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
+use kalmap_ekf::motion::{AckermannModel, AckermannNoise};
+use kalmap_ekf::{FilterConfig, Linearisation, Mode};
+use nalgebra::{Matrix3, Vector2, Vector3};
+use std::path::Path;
+
+/// Everything configurable about a Victoria Park run (a `--dataset-config` file sets any of it
+/// but `end_s`; see [`super::config_file`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VictoriaConfig {
+    pub filter: FilterConfig,
+    pub noise: AckermannNoise,
+    pub association: AssociationConfig,
+    pub limits: RangeLimits,
+    pub initial_pose_sigma: [f64; 3],
+    pub heading_baseline_m: f64,
+    /// Use only the inputs up to this many seconds (tuning runs); `None`: the whole run.
+    #[serde(skip)]
+    pub end_s: Option<f64>,
+    /// Run the compressed EKF (the same estimate in exact arithmetic, several times faster on
+    /// this map; see `kalmap_ekf::Ekf::set_compressed`).
+    pub compressed: bool,
+}
+
+impl Default for VictoriaConfig {
+    /// Leung's RFS-SLAM range limits (5–70 m). Noise chosen on the first 100–200 s against GPS
+    /// (see the report): σ_range 0.5 m, σ_bearing 0.02 rad (Leung's 0.158 m / 0.005 rad made
+    /// SLAM worse than dead reckoning), control densities 5e-4 (m/s)²·s and 6.25e-5 rad²·s
+    /// (σ 0.14 m/s and 0.05 rad over a 25 ms step).
+    fn default() -> Self {
+        Self {
+            filter: FilterConfig {
+                range_sigma_m: 0.5,
+                bearing_sigma_rad: 0.02,
+                gate_probability: 0.999,
+                // First-estimate Jacobians: the plain EKF's spurious heading information rotates
+                // the map as it grows (gps_rmse_m 15.9 m against 8.0; README).
+                linearisation: Linearisation::FirstEstimates,
+                ..FilterConfig::default()
+            },
+            noise: AckermannNoise {
+                speed_density: 5e-4,
+                steering_density: 6.25e-5,
+                additive: [0.0; 3],
+            },
+            association: AssociationConfig::with_method(AssociationMethod::NearestNeighbor),
+            limits: RangeLimits {
+                min_m: 5.0,
+                max_m: 70.0,
+            },
+            initial_pose_sigma: [1.0, 1.0, 0.05],
+            heading_baseline_m: 5.0,
+            end_s: None,
+            compressed: true,
+        }
+    }
+}
+
+pub struct VictoriaData {
+    pub spec: DatasetSpec,
+    pub detections: usize,
+}
+
+pub fn load(dir: &Path, config: &VictoriaConfig) -> Result<VictoriaData, DatasetError> {
+    let mut run = read(dir, config.limits)?;
+    if let Some(end_s) = config.end_s {
+        let end_ns = (end_s * 1e9) as u64;
+        run.inputs.retain(|i| i.stamp_ns() <= end_ns);
+        run.control_stamps_ns.retain(|&t| t <= end_ns);
+        run.gps.retain(|g| g.0 <= end_ns);
+    }
+    Ok(VictoriaData {
+        detections: run.detections,
+        spec: DatasetSpec {
+            inputs: run.inputs,
+            record_stamps_ns: run.control_stamps_ns,
+            truth: None,
+            gps: run.gps,
+            landmark_truth: None,
+            errata_fixed: Vec::new(),
+            read_counts: vec![
+                ("detections", run.detections),
+                (
+                    "detections_out_of_range_dropped",
+                    run.detections_out_of_range,
+                ),
+            ],
+        },
+    })
+}
+
+/// The initial pose from the first GPS fixes (see the module doc).
+pub fn initial_pose(gps: &[(u64, Vector2<f64>)], at_ns: u64, baseline_m: f64) -> Vector3<f64> {
+    let Some(&(_, first)) = gps.first() else {
+        return Vector3::zeros();
+    };
+    let position = match gps.windows(2).find(|w| w[1].0 >= at_ns) {
+        Some(w) if w[0].0 <= at_ns => {
+            let u = (at_ns - w[0].0) as f64 / (w[1].0 - w[0].0) as f64;
+            w[0].1 + (w[1].1 - w[0].1) * u
+        }
+        _ => first,
+    };
+    let heading = gps
+        .iter()
+        .find(|(_, p)| (p - first).norm() >= baseline_m)
+        .map_or(0.0, |(_, p)| (p[1] - first[1]).atan2(p[0] - first[0]));
+    Vector3::new(position[0], position[1], heading)
+}
+
+pub fn setup(data: &VictoriaData, config: &VictoriaConfig) -> RunSetup {
+    let start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
+    let s = config.initial_pose_sigma;
+    RunSetup {
+        mode: Mode::Slam,
+        filter: config.filter,
+        motion: Box::new(AckermannModel::victoria_park(config.noise)),
+        initial_pose: initial_pose(&data.spec.gps, start_stamp_ns, config.heading_baseline_m),
+        initial_pose_cov: Matrix3::from_diagonal(&Vector3::new(
+            s[0] * s[0],
+            s[1] * s[1],
+            s[2] * s[2],
+        )),
+        start_stamp_ns,
+        map: None,
+        prior: None,
+        association: Some(config.association),
+        compressed: config.compressed,
+        // Detections carry no ids: the search has nothing to match.
+        recovery: kalmap_ekf::RecoveryConfig {
+            enabled: false,
+            ..Default::default()
+        },
+    }
+}
