@@ -23,6 +23,12 @@ pub struct DatasetReport {
     pub map_offset_m: Option<f64>,
     /// Position RMSE against the GPS fixes inside the estimate's span.
     pub gps_rmse_m: Option<f64>,
+    /// The same without the GPS glitches ([`gps_glitches`]), and the median error over every
+    /// fix: figures a few gross fixes cannot move.
+    pub gps_rmse_clean_m: Option<f64>,
+    pub gps_median_m: Option<f64>,
+    /// GPS fixes taken for glitches.
+    pub gps_glitches: usize,
     /// Record stamps inside the ground-truth span (the ones scored).
     pub scored_steps: usize,
     /// Landmarks in the final map that are not in the landmark truth.
@@ -52,6 +58,47 @@ impl DatasetReport {
         self.aligned_landmark_rmse_m = alignment.map(|a| a.aligned_rmse_m);
         self.map_rotation_rad = alignment.map(|a| a.rotation_rad);
         self.map_offset_m = alignment.map(|a| a.offset_m.norm());
+    }
+}
+
+/// A GPS fix implying, to its fixes before and after, a speed the vehicle cannot reach: 1.5×
+/// the fastest its odometry reports. The fix jumped, not the vehicle (a glitch). Fixes without
+/// both neighbours are kept.
+pub(crate) fn gps_glitches(gps: &[(u64, nalgebra::Vector2<f64>)], max_speed_mps: f64) -> Vec<bool> {
+    let limit = 1.5 * max_speed_mps;
+    let speed = |a: &(u64, nalgebra::Vector2<f64>), b: &(u64, nalgebra::Vector2<f64>)| {
+        let dt_s = a.0.abs_diff(b.0) as f64 * 1e-9;
+        (a.1 - b.1).norm() / dt_s.max(1e-9)
+    };
+    (0..gps.len())
+        .map(|i| {
+            i > 0
+                && i + 1 < gps.len()
+                && speed(&gps[i], &gps[i - 1]) > limit
+                && speed(&gps[i], &gps[i + 1]) > limit
+        })
+        .collect()
+}
+
+/// The fastest forward speed any control input reports, m/s.
+fn max_control_speed_mps(inputs: &[kalmap_ekf::Input]) -> f64 {
+    inputs
+        .iter()
+        .filter_map(|i| match i {
+            kalmap_ekf::Input::Control { control, .. } => Some(control[0].abs()),
+            kalmap_ekf::Input::Scan { .. } => None,
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The median; `None` for no values.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(values[n / 2]),
+        _ => Some(0.5 * (values[n / 2 - 1] + values[n / 2])),
     }
 }
 
@@ -112,15 +159,20 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         (Some(truth), true) => map_errors(&map, truth),
         _ => MapErrors::default(),
     };
-    let gps_rmse = if spec.gps.is_empty() || run.records.len() < 2 {
-        None
+    let gps_errors: Vec<(f64, bool)> = if spec.gps.is_empty() || run.records.len() < 2 {
+        Vec::new()
     } else {
         let track = PoseTrack::new(run.records.iter().map(|r| (r.stamp_ns, r.pose)).collect());
-        rms(spec
-            .gps
+        let glitch = gps_glitches(&spec.gps, max_control_speed_mps(&spec.inputs));
+        spec.gps
             .iter()
-            .filter_map(|(t, p)| track.at(*t).map(|e| (e.fixed_rows::<2>(0) - p).norm())))
+            .zip(glitch)
+            .filter_map(|((t, p), g)| track.at(*t).map(|e| ((e.fixed_rows::<2>(0) - p).norm(), g)))
+            .collect()
     };
+    let gps_rmse = rms(gps_errors.iter().map(|e| e.0));
+    let gps_rmse_clean = rms(gps_errors.iter().filter(|e| !e.1).map(|e| e.0));
+    let gps_median = median(gps_errors.iter().map(|e| e.0).collect());
     let nan_if_none = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let core = EvalReport {
         association: None,
@@ -158,6 +210,9 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
         map_rotation_rad: None,
         map_offset_m: None,
         gps_rmse_m: gps_rmse,
+        gps_rmse_clean_m: gps_rmse_clean,
+        gps_median_m: gps_median,
+        gps_glitches: gps_errors.iter().filter(|e| e.1).count(),
         scored_steps: scored.len(),
         landmarks_unmatched: map_errors.unmatched,
         covariance: if ekf.compressed() {
@@ -180,4 +235,39 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
     };
     report.set_map_alignment(map_errors.alignment);
     report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{gps_glitches, median};
+    use nalgebra::Vector2;
+
+    /// A drive along x at 2 m/s with a fix every 0.2 s.
+    fn drive(n: usize) -> Vec<(u64, Vector2<f64>)> {
+        (0..n)
+            .map(|k| (k as u64 * 200_000_000, Vector2::new(0.4 * k as f64, 0.0)))
+            .collect()
+    }
+
+    #[test]
+    fn a_fix_that_jumps_is_a_glitch_and_a_gap_or_an_end_is_not() {
+        let mut gps = drive(20);
+        gps[7].1.y += 30.0; // 150 m/s to both neighbours
+        gps[0].1.y += 30.0; // an end: one neighbour only
+        for fix in &mut gps[12..] {
+            fix.0 += 30_000_000_000; // 30 s without a fix, and the vehicle 4 m on: not a jump
+        }
+        let glitch = gps_glitches(&gps, 2.0);
+        let flagged: Vec<usize> = (0..gps.len()).filter(|&i| glitch[i]).collect();
+        assert_eq!(flagged, vec![7]);
+        // The vehicle's own top speed is not a glitch.
+        assert!(!gps_glitches(&drive(20), 2.0).iter().any(|g| *g));
+    }
+
+    #[test]
+    fn the_median_of_an_even_count_is_the_mean_of_the_middle_two() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(Vec::new()), None);
+    }
 }

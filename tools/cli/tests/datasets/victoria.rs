@@ -115,9 +115,18 @@ fn first_estimate_jacobians_halve_the_gps_error_on_victoria_park() {
     let gps_rmse = |config: &victoria_park::VictoriaConfig| {
         let data = victoria_park::load(&dir(), config).expect("reads");
         let run = dataset::run(&data.spec, victoria_park::setup(&data, config)).expect("runs");
-        dataset::report::score(&data.spec, &run)
-            .gps_rmse_m
-            .expect("GPS to score against")
+        let r = dataset::report::score(&data.spec, &run);
+        let rmse = r.gps_rmse_m.expect("GPS to score against");
+        let clean = r.gps_rmse_clean_m.expect("GPS to score against");
+        eprintln!(
+            "gps_rmse_m {rmse:.2}, without {} glitches {clean:.2}, median {:.2}",
+            r.gps_glitches,
+            r.gps_median_m.unwrap_or(f64::NAN)
+        );
+        // A glitch is a fix the vehicle cannot have made: a handful of the 4 466 fixes.
+        assert!((1..=10).contains(&r.gps_glitches), "{}", r.gps_glitches);
+        assert!(clean <= rmse);
+        rmse
     };
     let defaults = victoria_park::VictoriaConfig::default();
     assert_eq!(defaults.filter.linearisation, Linearisation::FirstEstimates);

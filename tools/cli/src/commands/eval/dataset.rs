@@ -161,6 +161,12 @@ fn print_report(args: &EvalArgs, r: &DatasetReport) -> Result<()> {
     if let Some(v) = r.gps_rmse_m {
         println!("  GPS RMSE           {v:.4} m");
     }
+    if let (Some(clean), Some(median)) = (r.gps_rmse_clean_m, r.gps_median_m) {
+        println!(
+            "  GPS RMSE clean     {clean:.4} m without {} glitches; median error {median:.4} m",
+            r.gps_glitches
+        );
+    }
     println!(
         "  NEES mean {:.3}  NIS mean {:.3}  used {} rejected {}  steps {}  {:.3} s",
         c.nees_mean, c.nis_mean, c.observations_used, c.observations_rejected, c.steps, c.wall_s
