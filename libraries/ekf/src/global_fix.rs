@@ -232,14 +232,7 @@ pub fn locate_latest(
             }
         }
         if seen_ids.len() >= min_landmarks && count >= MIN_SIGHTINGS && extent_m >= MIN_EXTENT_M {
-            let control = inputs[..k]
-                .iter()
-                .rev()
-                .find_map(|i| match i {
-                    Input::Control { control, .. } => Some(*control),
-                    Input::Scan { .. } => None,
-                })
-                .unwrap_or_else(Vector2::zeros);
+            let control = control_in_force(&inputs[..k]);
             return locate_from(
                 model,
                 &inputs[k..],
@@ -251,6 +244,18 @@ pub fn locate_latest(
         }
     }
     None
+}
+
+/// The control the last control input of `inputs` set (zero if none).
+pub(crate) fn control_in_force(inputs: &[Input]) -> Vector2<f64> {
+    inputs
+        .iter()
+        .rev()
+        .find_map(|i| match i {
+            Input::Control { control, .. } => Some(*control),
+            Input::Scan { .. } => None,
+        })
+        .unwrap_or_else(Vector2::zeros)
 }
 
 /// [`locate`] with the window anchored at the first sighting of `inputs`; `control` is the one

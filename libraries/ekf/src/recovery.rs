@@ -11,7 +11,7 @@
 //! The search needs identified sightings (known association); with nn or jcbb the filter's
 //! own landmark ids are not the sensor's, so it never finds a fix there.
 
-use crate::global_fix::{GlobalFix, locate_latest};
+use crate::global_fix::{GlobalFix, control_in_force, locate_latest};
 use crate::map::LandmarkMap;
 use crate::motion::MotionModel;
 use crate::pipeline::Input;
@@ -262,18 +262,6 @@ pub(crate) fn agrees(pose: &Vector3<f64>, cov: &Matrix3<f64>, fix: &Vector3<f64>
 
 fn span_s(from_ns: u64, to_ns: u64) -> f64 {
     to_ns.saturating_sub(from_ns) as f64 * 1e-9
-}
-
-/// The control the last control input of `inputs` set (zero if none).
-fn control_in_force(inputs: &[Input]) -> Vector2<f64> {
-    inputs
-        .iter()
-        .rev()
-        .find_map(|i| match i {
-            Input::Control { control, .. } => Some(*control),
-            Input::Scan { .. } => None,
-        })
-        .unwrap_or_else(Vector2::zeros)
 }
 
 /// Calls `visit` with each input from the fix's stamp on, the fix's pose carried forward to
