@@ -191,7 +191,7 @@ pub fn locate_with(
 }
 
 /// The pose at the latest sighting from which the sightings up to the end of `inputs` cover
-/// `min_landmarks` (and [`MIN_SIGHTINGS`], [`MIN_EXTENT_M`]) within `max_window_s`: the fix
+/// `min_landmarks` (and 20 sightings spanning 1 m, as [`locate`]) within `max_window_s`: the fix
 /// a lost filter needs, from the newest evidence only, so that a jump in the true pose
 /// (a kidnap) a few seconds ago is not averaged into it. `None` if the whole window does not
 /// cover them.

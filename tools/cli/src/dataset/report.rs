@@ -23,8 +23,8 @@ pub struct DatasetReport {
     pub map_offset_m: Option<f64>,
     /// Position RMSE against the GPS fixes inside the estimate's span.
     pub gps_rmse_m: Option<f64>,
-    /// The same without the GPS glitches ([`gps_glitches`]), and the median error over every
-    /// fix: figures a few gross fixes cannot move.
+    /// The same without the GPS glitches (fixes implying a speed the vehicle cannot reach),
+    /// and the median error over every fix: figures a few gross fixes cannot move.
     pub gps_rmse_clean_m: Option<f64>,
     pub gps_median_m: Option<f64>,
     /// GPS fixes taken for glitches.
