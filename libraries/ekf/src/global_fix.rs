@@ -37,6 +37,37 @@ const MIN_EXTENT_M: f64 = 1.0;
 /// Enough sightings that a few outliers are trimmed rather than fitted.
 const MIN_SIGHTINGS: usize = 20;
 
+/// What a window's sightings of map landmarks cover: the distinct landmarks, their extent
+/// (largest pairwise distance) and the number of sightings.
+#[derive(Default)]
+struct Coverage {
+    seen: Vec<(u32, Vector2<f64>)>,
+    extent_m: f64,
+    sightings: usize,
+}
+
+impl Coverage {
+    fn add(&mut self, id: u32, position_m: Vector2<f64>) {
+        self.sightings += 1;
+        if self.seen.iter().all(|(seen_id, _)| *seen_id != id) {
+            for (_, p) in &self.seen {
+                self.extent_m = self.extent_m.max((p - position_m).norm());
+            }
+            self.seen.push((id, position_m));
+        }
+    }
+
+    /// Enough landmarks, far enough apart, to fix a pose.
+    fn spans(&self, min_landmarks: usize) -> bool {
+        self.seen.len() >= min_landmarks && self.extent_m >= MIN_EXTENT_M
+    }
+
+    /// That, and enough sightings to trim outliers.
+    fn suffices(&self, min_landmarks: usize) -> bool {
+        self.spans(min_landmarks) && self.sightings >= MIN_SIGHTINGS
+    }
+}
+
 struct Sighting {
     landmark: Vector2<f64>,
     rel: Vector3<f64>,
@@ -203,10 +234,7 @@ pub fn locate_latest(
     max_window_s: f64,
 ) -> Option<GlobalFix> {
     let end_ns = inputs.last()?.stamp_ns();
-    let mut seen: Vec<Vector2<f64>> = Vec::new();
-    let mut seen_ids: Vec<u32> = Vec::new();
-    let mut extent_m: f64 = 0.0;
-    let mut count = 0;
+    let mut coverage = Coverage::default();
     for k in (0..inputs.len()).rev() {
         let Input::Scan {
             stamp_ns,
@@ -219,19 +247,11 @@ pub fn locate_latest(
             return None;
         }
         for o in observations {
-            let Some(l) = map.get(o.landmark_id) else {
-                continue;
-            };
-            count += 1;
-            if !seen_ids.contains(&o.landmark_id) {
-                for p in &seen {
-                    extent_m = extent_m.max((p - l.position_m).norm());
-                }
-                seen.push(l.position_m);
-                seen_ids.push(o.landmark_id);
+            if let Some(l) = map.get(o.landmark_id) {
+                coverage.add(o.landmark_id, l.position_m);
             }
         }
-        if seen_ids.len() >= min_landmarks && count >= MIN_SIGHTINGS && extent_m >= MIN_EXTENT_M {
+        if coverage.suffices(min_landmarks) {
             let control = control_in_force(&inputs[..k]);
             return locate_from(
                 model,
@@ -272,9 +292,7 @@ fn locate_from(
     // Stamp of the first sighting (the fix's stamp) and of the last dead-reckoning step.
     let mut anchor: Option<(u64, u64)> = None;
     let mut sightings = Vec::new();
-    // Distinct landmarks seen, and their extent (largest pairwise distance).
-    let mut seen: Vec<(u32, Vector2<f64>)> = Vec::new();
-    let mut extent_m: f64 = 0.0;
+    let mut coverage = Coverage::default();
     for input in inputs {
         let t = input.stamp_ns();
         if let Some((start_ns, last_ns)) = anchor.as_mut() {
@@ -292,12 +310,7 @@ fn locate_from(
                 for o in observations {
                     if let Some(l) = map.get(o.landmark_id) {
                         anchor.get_or_insert((t, t));
-                        if seen.iter().all(|(id, _)| *id != o.landmark_id) {
-                            for (_, p) in &seen {
-                                extent_m = extent_m.max((p - l.position_m).norm());
-                            }
-                            seen.push((o.landmark_id, l.position_m));
-                        }
+                        coverage.add(o.landmark_id, l.position_m);
                         sightings.push(Sighting {
                             landmark: l.position_m,
                             rel,
@@ -308,14 +321,11 @@ fn locate_from(
                 }
             }
         }
-        if seen.len() >= min_landmarks
-            && sightings.len() >= MIN_SIGHTINGS
-            && extent_m >= MIN_EXTENT_M
-        {
+        if coverage.suffices(min_landmarks) {
             break;
         }
     }
-    if seen.len() < min_landmarks || extent_m < MIN_EXTENT_M {
+    if !coverage.spans(min_landmarks) {
         return None;
     }
     let all: Vec<&Sighting> = sightings.iter().collect();

@@ -98,23 +98,24 @@ impl RecentInputs {
     /// Notes which sightings of a scan at `stamp_ns` (its `fates`, as fused) were gated out.
     pub(crate) fn observe(&mut self, stamp_ns: u64, fates: &[crate::association::Fate]) {
         use crate::association::Fate;
-        let rejected = fates.iter().any(|f| matches!(f, Fate::Rejected { .. }));
-        let matched = fates.iter().any(|f| matches!(f, Fate::Matched { .. }));
-        if rejected {
-            self.trouble_since_ns.get_or_insert(stamp_ns);
-        } else if matched {
-            self.trouble_since_ns = None;
-        }
+        let (mut any_rejected, mut any_matched) = (false, false);
         for fate in fates {
             let rejected = match fate {
                 Fate::Rejected { .. } => true,
                 Fate::Matched { .. } => false,
                 _ => continue,
             };
+            any_rejected |= rejected;
+            any_matched |= !rejected;
             if self.rejected.len() == RECENT_SIGHTINGS {
                 self.rejected.pop_front();
             }
             self.rejected.push_back(rejected);
+        }
+        if any_rejected {
+            self.trouble_since_ns.get_or_insert(stamp_ns);
+        } else if any_matched {
+            self.trouble_since_ns = None;
         }
     }
 
