@@ -17,6 +17,7 @@ pub mod map;
 pub mod motion;
 mod names;
 pub mod observation;
+pub mod odometry_scale;
 pub mod pipeline;
 pub mod recovery;
 pub mod snapshot;
@@ -31,6 +32,7 @@ pub use filter::{
 };
 pub use health::{Health, HealthConfig, HealthMonitor, HealthStatus};
 pub use map::{LandmarkMap, MapLandmark};
+pub use odometry_scale::{OdometryScale, OdometryScaleConfig};
 pub use pipeline::{Estimator, HealthTime, Input};
 pub use recovery::RecoveryConfig;
 pub use snapshot::{EstimatorSnapshot, SnapshotError};

@@ -11,6 +11,7 @@ use crate::association::Fate;
 use crate::filter::Mode;
 use crate::filter::{Ekf, Observation};
 use crate::health::{Health, HealthConfig, HealthMonitor, HealthStatus};
+use crate::odometry_scale::{OdometryScale, OdometryScaleConfig, ScanPrior};
 use crate::recovery::{RecentInputs, RecoveryConfig};
 use nalgebra::Vector2;
 
@@ -67,6 +68,8 @@ pub struct Estimator {
     /// The health verdict after the last scan (it changes only when a scan is observed or the
     /// window is reset), kept so the per-input bookkeeping does not re-sum the window.
     pub(crate) health_now: Health,
+    /// The odometry's scales, estimated beside the filter.
+    pub(crate) odometry_scale: OdometryScale,
 }
 
 /// Sim time spent in each health state, seconds.
@@ -112,7 +115,19 @@ impl Estimator {
             recoveries: 0,
             health_time_s: HealthTime::default(),
             health_now: Health::Ok,
+            odometry_scale: OdometryScale::default(),
         }
+    }
+
+    /// Turns the online estimate of the odometry's scales on or off (and starts it afresh).
+    pub fn set_odometry_scale_config(&mut self, config: OdometryScaleConfig) {
+        self.odometry_scale = OdometryScale::new(config);
+    }
+
+    /// The odometry's scales as estimated so far (factors of 1 with σ from the prior when
+    /// the estimate is off).
+    pub fn odometry_scale(&self) -> &OdometryScale {
+        &self.odometry_scale
     }
 
     /// Re-localizations after a loss (see [`crate::recovery`]).
@@ -202,7 +217,25 @@ impl Estimator {
                 return Err(OutOfOrder { stamp_ns, last_ns });
             }
             let dt_s = (stamp_ns - last_ns) as f64 * 1e-9;
-            self.ekf.predict(&self.control, dt_s);
+            let scale = &mut self.odometry_scale;
+            let (raw, control) = (self.control, scale.apply(&self.control));
+            if scale.active_for(&self.ekf) {
+                scale.follow_mode(self.ekf.mode());
+                let mut g = None;
+                self.ekf.predict_with(&control, dt_s, |f, v| {
+                    let (extra, jac_scale) = scale.predict(f, v, &raw, dt_s);
+                    g = Some(jac_scale);
+                    extra
+                });
+                if let Some(g) = g {
+                    let terms = scale.landmark_cross_terms(&g);
+                    self.ekf.add_to_pose_cross_covariance(&terms);
+                }
+            } else {
+                // Held: the state goes on without its correlation with the scales.
+                scale.forget_correlation();
+                self.ekf.predict(&control, dt_s);
+            }
             self.health_time_s.add(self.health_now, dt_s);
         }
         self.last_stamp_ns = Some(stamp_ns);
@@ -295,6 +328,7 @@ impl Estimator {
             let agrees = crate::recovery::agrees(&state.pose(), &(config.pose_cov() * 2.0), &pose);
             if !agrees {
                 self.ekf.reset_pose(pose, config.pose_cov());
+                self.odometry_scale.forget_pose_correlation();
                 self.recoveries += 1;
             }
             // Either way the pose is vouched for: the test judges what follows.
@@ -315,9 +349,19 @@ impl Estimator {
                 stamp_ns,
                 observations,
             } => {
+                let prior = self
+                    .odometry_scale
+                    .active_for(&self.ekf)
+                    .then(|| ScanPrior::of(self.ekf.state()));
                 let fates = self.ekf.update_scan(observations);
                 self.health.observe_scan(*stamp_ns, &fates);
                 self.health_now = self.health.status().health;
+                if let Some(prior) = prior.filter(|_| self.odometry_scale.active_for(&self.ekf)) {
+                    let trusted = self.health_now == Health::Ok;
+                    self.odometry_scale
+                        .condition(&prior, self.ekf.state(), trusted);
+                }
+
                 let health = self.health.config();
                 let inflation = health.lost_pose_inflation;
                 let all_gated =

@@ -68,6 +68,9 @@ pub struct EstimatorSnapshot {
     pub control: [f64; 2],
     pub inputs_processed: u64,
     pub inputs_refused: u64,
+    /// The odometry's scales (absent in snapshots made before they were estimated: off).
+    #[serde(default)]
+    pub odometry_scale: crate::odometry_scale::OdometryScale,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -142,6 +145,7 @@ impl Estimator {
             control: [self.control[0], self.control[1]],
             inputs_processed: self.inputs_processed,
             inputs_refused: self.inputs_refused,
+            odometry_scale: self.odometry_scale.clone(),
         }
     }
 
@@ -225,6 +229,7 @@ impl Estimator {
             recoveries: 0,
             health_time_s: Default::default(),
             health_now: crate::health::Health::Ok,
+            odometry_scale: snapshot.odometry_scale.clone(),
         })
     }
 }

@@ -128,8 +128,19 @@ impl CheckedConfig for MrclamConfig {
         finite("calibration.range_distortion", &c.range_distortion)?;
         non_negative("initial_pose_sigma", &self.initial_pose_sigma)?;
         non_negative("global_init_sigma", &self.global_init_sigma)?;
+        check_odometry_scale(&self.odometry_scale)?;
         check_recovery(&self.recovery)
     }
+}
+
+fn check_odometry_scale(s: &kalmap_ekf::OdometryScaleConfig) -> Result<(), String> {
+    for sigma in s.prior_sigma {
+        positive("odometry_scale.prior_sigma", sigma)?;
+    }
+    non_negative(
+        "odometry_scale.drift_sigma_per_sqrt_s",
+        &s.drift_sigma_per_sqrt_s,
+    )
 }
 
 fn check_recovery(r: &kalmap_ekf::RecoveryConfig) -> Result<(), String> {
@@ -180,6 +191,7 @@ impl CheckedConfig for VictoriaConfig {
             ));
         }
         non_negative("initial_pose_sigma", &self.initial_pose_sigma)?;
+        check_odometry_scale(&self.odometry_scale)?;
         positive("heading_baseline_m", self.heading_baseline_m)
     }
 }
@@ -213,6 +225,14 @@ mod tests {
             "recovery.min_explained",
         );
         refused(|c| c.recovery.pose_sigma[2] = 0.0, "recovery.pose_sigma");
+        refused(
+            |c| c.odometry_scale.prior_sigma[1] = 0.0,
+            "odometry_scale.prior_sigma",
+        );
+        refused(
+            |c| c.odometry_scale.drift_sigma_per_sqrt_s[0] = -1e-3,
+            "odometry_scale.drift_sigma_per_sqrt_s",
+        );
         refused(
             |c| c.filter.bearing_sigma_rad = f64::NAN,
             "filter.bearing_sigma_rad",

@@ -61,6 +61,8 @@ pub struct RunSetup {
     pub compressed: bool,
     /// When and how a lost filter re-localizes.
     pub recovery: kalmap_ekf::RecoveryConfig,
+    /// Whether the odometry's scales are estimated online.
+    pub odometry_scale: kalmap_ekf::OdometryScaleConfig,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -112,6 +114,7 @@ pub fn initial_estimator(setup: RunSetup) -> Result<Estimator, RunError> {
     }
     let mut estimator = Estimator::new(ekf);
     estimator.set_recovery_config(setup.recovery);
+    estimator.set_odometry_scale_config(setup.odometry_scale);
     estimator.start_clock_at(setup.start_stamp_ns);
     Ok(estimator)
 }

@@ -5,12 +5,12 @@ use super::global_init::GlobalFix;
 use super::{DatasetSpec, RunSetup};
 use kalmap_datasets::DatasetError;
 use kalmap_datasets::mrclam::{Calibration, FITTED_RANGE_DISTORTION, MrclamRun, read_robot};
-use kalmap_ekf::RecoveryConfig;
 use kalmap_ekf::association::RangeNoise;
 use kalmap_ekf::motion::{VelocityModel, VelocityNoise};
 use kalmap_ekf::{
     AssociationConfig, AssociationMethod, FilterConfig, LandmarkMap, Linearisation, Mode,
 };
+use kalmap_ekf::{OdometryScaleConfig, RecoveryConfig};
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
@@ -31,6 +31,10 @@ pub struct MrclamConfig {
     /// Re-localization of a lost filter against its map (see `kalmap_ekf::recovery`).
     #[serde(default)]
     pub recovery: RecoveryConfig,
+    /// The odometry's scales estimated online, on top of `calibration`'s (see
+    /// `kalmap_ekf::odometry_scale`).
+    #[serde(default)]
+    pub odometry_scale: OdometryScaleConfig,
 }
 
 impl Default for MrclamConfig {
@@ -76,6 +80,7 @@ impl Default for MrclamConfig {
             global_init_sigma: [0.3, 0.3, 0.1],
             compressed: false,
             recovery: RecoveryConfig::default(),
+            odometry_scale: OdometryScaleConfig::default(),
         }
     }
 }
@@ -179,6 +184,7 @@ pub fn setup(
         association: None,
         compressed: config.compressed,
         recovery: config.recovery,
+        odometry_scale: config.odometry_scale,
     }
 }
 

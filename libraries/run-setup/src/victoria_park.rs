@@ -31,6 +31,10 @@ pub struct VictoriaConfig {
     /// Run the compressed EKF (the same estimate in exact arithmetic, several times faster on
     /// this map; see `kalmap_ekf::Ekf::set_compressed`).
     pub compressed: bool,
+    /// The odometry's scales (speed, steering) estimated online (see
+    /// `kalmap_ekf::odometry_scale`).
+    #[serde(default)]
+    pub odometry_scale: kalmap_ekf::OdometryScaleConfig,
 }
 
 impl Default for VictoriaConfig {
@@ -63,6 +67,7 @@ impl Default for VictoriaConfig {
             heading_baseline_m: 5.0,
             end_s: None,
             compressed: true,
+            odometry_scale: kalmap_ekf::OdometryScaleConfig::default(),
         }
     }
 }
@@ -142,5 +147,6 @@ pub fn setup(data: &VictoriaData, config: &VictoriaConfig) -> RunSetup {
             enabled: false,
             ..Default::default()
         },
+        odometry_scale: config.odometry_scale,
     }
 }

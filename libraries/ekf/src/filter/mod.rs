@@ -504,6 +504,24 @@ impl Ekf {
         self.first_estimates.predicted_pose = None;
     }
 
+    /// Adds `terms` (landmark id, 2 × 3) to the landmarks' cross-covariance with the pose
+    /// (what a state outside the filter, the odometry's scales, adds to a prediction). Dense
+    /// P only; ids not in the state are skipped.
+    pub fn add_to_pose_cross_covariance(&mut self, terms: &[(u32, nalgebra::Matrix2x3<f64>)]) {
+        debug_assert!(!self.compressed.is_on() && self.pending.is_empty());
+        for (id, m) in terms {
+            let Some(i) = self.state.landmark_index(*id) else {
+                continue;
+            };
+            for r in 0..2 {
+                for c in 0..3 {
+                    let value = self.state.cov.get(i + r, c) + m[(r, c)];
+                    self.state.cov.set(i + r, c, value);
+                }
+            }
+        }
+    }
+
     /// The motion model the filter predicts with.
     pub fn motion(&self) -> &dyn MotionModel {
         self.motion.as_ref()

@@ -2,7 +2,7 @@
 
 use super::Ekf;
 use crate::state::POSE_DIM;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Matrix3x2, Vector2, Vector3};
 
 impl Ekf {
     /// Moves the pose over `dt_s` seconds under `control`.
@@ -10,24 +10,37 @@ impl Ekf {
     /// `P_rr ← F P_rr Fᵀ + Q`, `P_mr ← P_mr Fᵀ`; landmark blocks are untouched. `P_mr` is the
     /// stored part of the three robot columns, so this streams three contiguous columns.
     pub fn predict(&mut self, control: &Vector2<f64>, dt_s: f64) {
+        self.predict_with(control, dt_s, |_, _| Matrix3::zeros());
+    }
+
+    /// [`Self::predict`] with process noise `extra(F, V)` added to the pose block, given the
+    /// pose Jacobian F the covariance is propagated with and the control Jacobian V (the
+    /// odometry scales' share, [`crate::odometry_scale`]). Returns whether it predicted
+    /// (`dt_s` positive).
+    pub fn predict_with(
+        &mut self,
+        control: &Vector2<f64>,
+        dt_s: f64,
+        extra: impl FnOnce(&Matrix3<f64>, &Matrix3x2<f64>) -> Matrix3<f64>,
+    ) -> bool {
         if dt_s.is_nan() || dt_s <= 0.0 {
-            return;
+            return false;
         }
         let pose = self.state.pose();
         let step = self.motion.step(&pose, control, dt_s);
-        let q = self.motion.process_noise(&step, control, dt_s);
         let f = if self.uses_first_estimates() {
             self.first_estimates
                 .propagation_jacobian(&step.jac_pose, &pose)
         } else {
             step.jac_pose
         };
+        let q = self.motion.process_noise(&step, control, dt_s) + extra(&f, &step.jac_control);
 
         if self.compressed.is_on() {
             self.compressed.predict(&f, &q);
             self.store_compressed_pose_block();
             self.finish_prediction(&pose, &step.pose, dt_s);
-            return;
+            return true;
         }
         let cov = &mut self.state.cov;
         let p_rr = cov.block::<3, 3>(0, 0);
@@ -44,6 +57,7 @@ impl Ekf {
             (*p0, *p1, *p2) = (moved[0], moved[1], moved[2]);
         }
         self.finish_prediction(&pose, &step.pose, dt_s);
+        true
     }
 
     fn finish_prediction(&mut self, pose: &Vector3<f64>, predicted: &Vector3<f64>, dt_s: f64) {

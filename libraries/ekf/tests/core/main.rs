@@ -10,6 +10,7 @@ mod iterated;
 mod jacobians;
 mod long_run;
 mod modes;
+mod odometry_scale;
 mod reacquire;
 mod recovery;
 mod robust_loss;

@@ -27,21 +27,33 @@ fn fej_ekf() -> kalmap_ekf::Ekf {
 
 #[test]
 fn a_restored_estimator_continues_bit_for_bit() {
-    continues_bit_for_bit(nn_ekf);
+    continues_bit_for_bit(nn_ekf, |_| {});
+}
+
+/// The odometry scales' estimate and its correlation with the state travel too.
+#[test]
+fn a_restored_estimator_estimating_odometry_scales_continues_bit_for_bit() {
+    continues_bit_for_bit(new_ekf, |e| {
+        e.set_odometry_scale_config(kalmap_ekf::OdometryScaleConfig {
+            enabled: true,
+            ..Default::default()
+        })
+    });
 }
 
 /// The first-estimates linearisation points travel in the snapshot: without them the
 /// restored filter would linearise elsewhere.
 #[test]
 fn a_restored_estimator_with_first_estimate_jacobians_continues_bit_for_bit() {
-    continues_bit_for_bit(fej_ekf);
+    continues_bit_for_bit(fej_ekf, |_| {});
 }
 
-fn continues_bit_for_bit(make: fn() -> kalmap_ekf::Ekf) {
+fn continues_bit_for_bit(make: fn() -> kalmap_ekf::Ekf, configure: fn(&mut Estimator)) {
     let landmarks = ring_landmarks(24);
     let inputs = circle_inputs(3_000, &landmarks, 8, 5);
     let split = inputs.len() / 2;
     let mut reference = Estimator::new(make());
+    configure(&mut reference);
     for input in &inputs[..split] {
         reference.process(input).expect("in order");
     }

@@ -50,6 +50,10 @@ pub struct DatasetReport {
     /// The configuration file the run read (`--dataset-config`), or `defaults` (the caller
     /// says; [`score`] does not know).
     pub dataset_config: String,
+    /// The odometry's scales estimated online (speed, turn rate or steering), and their σ;
+    /// `null` when they are not estimated.
+    pub odometry_scale: Option<[f64; 2]>,
+    pub odometry_scale_sigma: Option<[f64; 2]>,
 }
 
 impl DatasetReport {
@@ -232,7 +236,14 @@ pub fn score(spec: &DatasetSpec, run: &DatasetRun) -> DatasetReport {
             .map(|&(name, n)| (name.to_string(), n))
             .collect(),
         dataset_config: "defaults".into(),
+        odometry_scale: None,
+        odometry_scale_sigma: None,
     };
+    let scale = run.estimator.odometry_scale();
+    if scale.enabled() {
+        report.odometry_scale = Some(scale.scale().into());
+        report.odometry_scale_sigma = Some(scale.sigma().into());
+    }
     report.set_map_alignment(map_errors.alignment);
     report
 }
