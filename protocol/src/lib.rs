@@ -31,7 +31,7 @@ pub use domain::{
 pub use error::ProtocolError;
 pub use loan::loan_default;
 pub use messages::*;
-pub use mode::{Association, Mode, MotionModel};
+pub use mode::{Association, ControlKind, EstimatorMode};
 
 /// The iceoryx2 service variant used by every kalmap process (ports are `!Send`).
 pub type Ipc = iceoryx2::prelude::ipc::Service;

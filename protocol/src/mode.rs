@@ -8,7 +8,7 @@ use crate::ProtocolError;
 /// Estimator operating mode (`Estimate::mode`, `StateHeader::mode`, `ModeRequest::mode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u32)]
-pub enum Mode {
+pub enum EstimatorMode {
     /// Known map, estimate the pose only.
     Localization = 0,
     /// Full EKF-SLAM from an empty map.
@@ -31,10 +31,10 @@ pub enum Association {
     Jcbb = 3,
 }
 
-/// Motion model of an `Odometry` control (`Odometry::model`).
+/// The kind of control an `Odometry` message carries (`Odometry::model`): which fields hold it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u32)]
-pub enum MotionModel {
+pub enum ControlKind {
     /// `v_mps` + `omega_radps`.
     Unicycle = 0,
     /// `v_mps` + `steer_rad` (front-wheel steering angle).
@@ -100,7 +100,7 @@ macro_rules! wire_enum {
     };
 }
 
-wire_enum!(Mode, "mode", "localization, slam, prior-slam", {
+wire_enum!(EstimatorMode, "mode", "localization, slam, prior-slam", {
     Localization = "localization",
     Slam = "slam",
     PriorSlam = "prior-slam",
@@ -113,7 +113,7 @@ wire_enum!(Association, "association", "keep, known, nn, jcbb", {
     Jcbb = "jcbb",
 });
 
-wire_enum!(MotionModel, "motion model", "unicycle, ackermann", {
+wire_enum!(ControlKind, "motion model", "unicycle, ackermann", {
     Unicycle = "unicycle",
     Ackermann = "ackermann",
 });
@@ -124,17 +124,23 @@ mod tests {
 
     #[test]
     fn mode_parses_and_displays() {
-        for m in Mode::ALL {
-            assert_eq!(m.to_string().parse::<Mode>().ok(), Some(*m));
-            assert_eq!(Mode::try_from(m.as_u32()).ok(), Some(*m));
+        for m in EstimatorMode::ALL {
+            assert_eq!(m.to_string().parse::<EstimatorMode>().ok(), Some(*m));
+            assert_eq!(EstimatorMode::try_from(m.as_u32()).ok(), Some(*m));
         }
-        assert_eq!("prior-slam".parse::<Mode>().ok(), Some(Mode::PriorSlam));
-        assert_eq!(" SLAM ".parse::<Mode>().ok(), Some(Mode::Slam));
-        assert_eq!(Mode::Localization.as_u32(), 0);
-        assert_eq!(Mode::Slam.as_u32(), 1);
-        assert_eq!(Mode::PriorSlam.as_u32(), 2);
-        assert!("mapping".parse::<Mode>().is_err());
-        assert!(Mode::try_from(3).is_err());
+        assert_eq!(
+            "prior-slam".parse::<EstimatorMode>().ok(),
+            Some(EstimatorMode::PriorSlam)
+        );
+        assert_eq!(
+            " SLAM ".parse::<EstimatorMode>().ok(),
+            Some(EstimatorMode::Slam)
+        );
+        assert_eq!(EstimatorMode::Localization.as_u32(), 0);
+        assert_eq!(EstimatorMode::Slam.as_u32(), 1);
+        assert_eq!(EstimatorMode::PriorSlam.as_u32(), 2);
+        assert!("mapping".parse::<EstimatorMode>().is_err());
+        assert!(EstimatorMode::try_from(3).is_err());
     }
 
     #[test]
@@ -151,11 +157,11 @@ mod tests {
     }
 
     #[test]
-    fn motion_model_values() {
-        assert_eq!(MotionModel::try_from(1).ok(), Some(MotionModel::Ackermann));
+    fn control_kind_values() {
+        assert_eq!(ControlKind::try_from(1).ok(), Some(ControlKind::Ackermann));
         assert_eq!(
-            "unicycle".parse::<MotionModel>().ok(),
-            Some(MotionModel::Unicycle)
+            "unicycle".parse::<ControlKind>().ok(),
+            Some(ControlKind::Unicycle)
         );
     }
 }

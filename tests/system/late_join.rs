@@ -145,7 +145,7 @@ fn a_late_estimator_without_ground_truth_starts_a_new_slam_map_or_places_itself_
         Duration::from_secs(90),
         || {
             estimates.drain(|e| {
-                if e.mode == kalmap_protocol::Mode::Localization as u32 {
+                if e.mode == kalmap_protocol::EstimatorMode::Localization as u32 {
                     located.push((e.stamp_ns, e.flags, e.x_m, e.y_m));
                 }
             });

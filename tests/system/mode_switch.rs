@@ -5,7 +5,7 @@
 use super::support::{
     EstimateProbe, GroupSpec, Proc, TestDomain, read, start_group, topic, wait_until,
 };
-use kalmap_protocol::{Estimate, Mode};
+use kalmap_protocol::{Estimate, EstimatorMode};
 use std::collections::BTreeMap;
 use std::time::Duration;
 
@@ -64,7 +64,7 @@ fn switches_land_exactly_at_the_acknowledged_estimate() {
             .rev()
             .find(|(seq, _)| e.seq >= *seq)
             .map_or("slam", |(_, m)| *m);
-        let mode = Mode::try_from(e.mode).expect("valid mode");
+        let mode = EstimatorMode::try_from(e.mode).expect("valid mode");
         assert_eq!(
             mode.as_str(),
             expected,

@@ -6,7 +6,7 @@
 use super::support::{Proc, TestDomain, status_json, wait_until};
 use iceoryx2::prelude::PortFactory;
 use kalmap_protocol::services;
-use kalmap_protocol::{Odometry, RangeBearing, Scan, Vector, loan_default};
+use kalmap_protocol::{Odometry, Scan, Sighting, Vector, loan_default};
 use kalmap_sim::Scenario;
 use std::time::Duration;
 
@@ -50,7 +50,7 @@ fn malformed_inputs_are_counted_per_reason_in_status() {
         .map(|(id, p)| (*id, p[0] - x, p[1] - y))
         .min_by(|a, b| a.1.hypot(a.2).total_cmp(&b.1.hypot(b.2)))
         .expect("landmarks");
-    let good = RangeBearing {
+    let good = Sighting {
         landmark_id: id,
         truth_id: kalmap_protocol::UNKNOWN_LANDMARK,
         range_m: dx.hypot(dy),
@@ -74,11 +74,11 @@ fn malformed_inputs_are_counted_per_reason_in_status() {
         scan.stamp_ns = stamp_ns;
         scan.seq = k;
         let _ = scan.observations.push(good);
-        let _ = scan.observations.push(RangeBearing {
+        let _ = scan.observations.push(Sighting {
             range_m: -2.0, // 100 dropped: range_negative
             ..good
         });
-        let _ = scan.observations.push(RangeBearing {
+        let _ = scan.observations.push(Sighting {
             bearing_rad: 4.0, // 100 dropped: bearing_out_of_range
             ..good
         });

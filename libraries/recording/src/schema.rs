@@ -291,7 +291,7 @@ mod tests {
             v(serde_json::to_value(GroundTruth::default())),
         );
         let mut scan = Scan::default();
-        assert!(scan.observations.push(RangeBearing::default()).is_ok());
+        assert!(scan.observations.push(Sighting::default()).is_ok());
         check(super::scan(), v(serde_json::to_value(&scan)));
         let obs = v(serde_json::to_value(scan.observations[0]));
         check(

@@ -3,21 +3,21 @@
 //! messages back (`kalmap eval --dataset mcap:`, `kalmap plot --consistency`).
 
 use kalmap_ekf::{AssociationMethod, Mode};
-use kalmap_protocol::Association;
+use kalmap_protocol::{Association, EstimatorMode};
 
-pub fn ekf_mode(mode: kalmap_protocol::Mode) -> Mode {
+pub fn ekf_mode(mode: EstimatorMode) -> Mode {
     match mode {
-        kalmap_protocol::Mode::Localization => Mode::Localization,
-        kalmap_protocol::Mode::Slam => Mode::Slam,
-        kalmap_protocol::Mode::PriorSlam => Mode::PriorSlam,
+        EstimatorMode::Localization => Mode::Localization,
+        EstimatorMode::Slam => Mode::Slam,
+        EstimatorMode::PriorSlam => Mode::PriorSlam,
     }
 }
 
 pub fn mode_code(mode: Mode) -> u32 {
     match mode {
-        Mode::Localization => kalmap_protocol::Mode::Localization,
-        Mode::Slam => kalmap_protocol::Mode::Slam,
-        Mode::PriorSlam => kalmap_protocol::Mode::PriorSlam,
+        Mode::Localization => EstimatorMode::Localization,
+        Mode::Slam => EstimatorMode::Slam,
+        Mode::PriorSlam => EstimatorMode::PriorSlam,
     }
     .as_u32()
 }

@@ -1,5 +1,5 @@
 //! The estimator's running association statistics against the truth its scans carry
-//! (`RangeBearing::truth_id`): the same figures as `kalmap eval --json`'s `association`.
+//! (`Sighting::truth_id`): the same figures as `kalmap eval --json`'s `association`.
 
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use serde::{Deserialize, Serialize};

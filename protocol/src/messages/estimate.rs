@@ -4,7 +4,9 @@ use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use iceoryx2_bb_container::vector::StaticVec;
 use serde::{Deserialize, Serialize};
 
-use crate::{Association, AssociationStats, HealthReport, Mode, ProtocolError, RejectionCounts};
+use crate::{
+    Association, AssociationStats, EstimatorMode, HealthReport, ProtocolError, RejectionCounts,
+};
 
 /// Capacity of [`Estimate::landmarks`]. A bigger map sets
 /// [`estimate_flags::LANDMARKS_TRUNCATED`]; `landmarks_total` still counts all of them.
@@ -62,7 +64,7 @@ const _: () = assert!(size_of::<LandmarkEstimate>() == 56);
 pub struct Estimate {
     pub stamp_ns: u64,
     pub seq: u64,
-    /// [`Mode`] as u32.
+    /// [`EstimatorMode`] as u32.
     pub mode: u32,
     /// Bit set of [`estimate_flags`].
     pub flags: u32,
@@ -115,8 +117,8 @@ const _: () = assert!(size_of::<Estimate>() == 114_880 + 144 + 64 + 96);
 
 impl Estimate {
     /// The decoded mode.
-    pub fn mode(&self) -> Result<Mode, ProtocolError> {
-        Mode::try_from(self.mode)
+    pub fn mode(&self) -> Result<EstimatorMode, ProtocolError> {
+        EstimatorMode::try_from(self.mode)
     }
 
     /// The decoded association.

@@ -34,7 +34,7 @@ pub use mode_service::{ModeReply, ModeRequest, PATH_CAPACITY, REASON_CAPACITY, s
 pub use odometry::Odometry;
 pub use progress::Progress;
 pub use rejection::{Rejection, RejectionCounts};
-pub use scan::{FALSE_DETECTION, MAX_OBSERVATIONS, RangeBearing, Scan, UNKNOWN_LANDMARK};
+pub use scan::{FALSE_DETECTION, MAX_OBSERVATIONS, Scan, Sighting, UNKNOWN_LANDMARK};
 pub use state::{StateHeader, state_dim, state_len, state_n_landmarks};
 pub use supervision::{MAX_SUPERVISED, SupervisedProcess, Supervision, process_state};
 

@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2_bb_container::string::StaticString;
 use serde::{Deserialize, Serialize};
 
-use crate::{Association, Mode, ProtocolError};
+use crate::{Association, EstimatorMode, ProtocolError};
 
 /// Capacity (bytes) of file paths in [`ModeRequest`].
 pub const PATH_CAPACITY: usize = 255;
@@ -18,7 +18,7 @@ pub const REASON_CAPACITY: usize = 255;
 pub struct ModeRequest {
     /// Chosen by the client, echoed in [`ModeReply::request_seq`].
     pub seq: u64,
-    /// Requested [`Mode`] as u32.
+    /// Requested [`EstimatorMode`] as u32.
     pub mode: u32,
     /// Requested [`Association`] as u32 (`0` = keep current).
     pub association: u32,
@@ -32,7 +32,7 @@ const _: () = assert!(size_of::<ModeRequest>() == 16 + 2 * 264);
 
 impl ModeRequest {
     /// A request without file paths.
-    pub fn new(seq: u64, mode: Mode, association: Association) -> Self {
+    pub fn new(seq: u64, mode: EstimatorMode, association: Association) -> Self {
         Self {
             seq,
             mode: mode.as_u32(),
@@ -54,8 +54,8 @@ impl ModeRequest {
         Ok(self)
     }
 
-    pub fn mode(&self) -> Result<Mode, ProtocolError> {
-        Mode::try_from(self.mode)
+    pub fn mode(&self) -> Result<EstimatorMode, ProtocolError> {
+        EstimatorMode::try_from(self.mode)
     }
 
     pub fn association(&self) -> Result<Association, ProtocolError> {
@@ -69,9 +69,9 @@ impl ModeRequest {
 #[type_name("kalmap::ModeReply")]
 pub struct ModeReply {
     pub request_seq: u64,
-    /// [`Mode`] before the request, as u32.
+    /// [`EstimatorMode`] before the request, as u32.
     pub previous_mode: u32,
-    /// [`Mode`] after the request (= previous when rejected), as u32.
+    /// [`EstimatorMode`] after the request (= previous when rejected), as u32.
     pub new_mode: u32,
     /// Active [`Association`] after the request, as u32.
     pub association: u32,

@@ -3,12 +3,12 @@
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
-use crate::{MotionModel, ProtocolError};
+use crate::{ControlKind, ProtocolError};
 
 /// A control command, held from `stamp_ns` until the next `Odometry` message.
 ///
-/// `model` selects which fields are meaningful: [`MotionModel::Unicycle`] uses `v_mps` and
-/// `omega_radps`; [`MotionModel::Ackermann`] uses `v_mps` and `steer_rad`. Unused fields are 0.
+/// `model` selects which fields are meaningful: [`ControlKind::Unicycle`] uses `v_mps` and
+/// `omega_radps`; [`ControlKind::Ackermann`] uses `v_mps` and `steer_rad`. Unused fields are 0.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("kalmap::Odometry")]
@@ -21,7 +21,7 @@ pub struct Odometry {
     pub omega_radps: f64,
     /// Steering angle (rad), Ackermann model.
     pub steer_rad: f64,
-    /// [`MotionModel`] as u32.
+    /// [`ControlKind`] as u32.
     pub model: u32,
     #[serde(skip)]
     pub _pad: u32,
@@ -30,8 +30,8 @@ pub struct Odometry {
 const _: () = assert!(size_of::<Odometry>() == 48);
 
 impl Odometry {
-    /// The decoded motion model.
-    pub fn motion_model(&self) -> Result<MotionModel, ProtocolError> {
-        MotionModel::try_from(self.model)
+    /// The decoded kind of control.
+    pub fn control_kind(&self) -> Result<ControlKind, ProtocolError> {
+        ControlKind::try_from(self.model)
     }
 }

@@ -14,11 +14,13 @@ pub const FALSE_DETECTION: u32 = u32::MAX - 1;
 /// Capacity of [`Scan::observations`]; a sensor must drop (and count) anything beyond.
 pub const MAX_OBSERVATIONS: usize = 64;
 
-/// One observation in the sensor (= `base_link`) frame.
+/// One sighting of a landmark (or clutter) in the sensor (= `base_link`) frame: range,
+/// bearing, the id the sensor reports and, for scoring, the true cause.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
+#[serde(rename = "RangeBearing")]
 #[type_name("kalmap::RangeBearing")]
-pub struct RangeBearing {
+pub struct Sighting {
     /// The id the sensor reports, or [`UNKNOWN_LANDMARK`] (ids hidden, clutter).
     pub landmark_id: u32,
     /// For scoring only, never for estimation: the landmark that really caused the
@@ -33,13 +35,13 @@ pub struct RangeBearing {
     pub bearing_rad: f64,
 }
 
-const _: () = assert!(size_of::<RangeBearing>() == 24);
+const _: () = assert!(size_of::<Sighting>() == 24);
 
 fn unknown_landmark() -> u32 {
     UNKNOWN_LANDMARK
 }
 
-impl Default for RangeBearing {
+impl Default for Sighting {
     /// Landmark 0 seen at zero range, cause unknown.
     fn default() -> Self {
         Self {
@@ -51,7 +53,7 @@ impl Default for RangeBearing {
     }
 }
 
-impl RangeBearing {
+impl Sighting {
     /// Whether the sensor reported an identity.
     pub fn has_id(&self) -> bool {
         self.landmark_id != UNKNOWN_LANDMARK
@@ -82,7 +84,7 @@ impl RangeBearing {
 pub struct Scan {
     pub stamp_ns: u64,
     pub seq: u64,
-    pub observations: StaticVec<RangeBearing, MAX_OBSERVATIONS>,
+    pub observations: StaticVec<Sighting, MAX_OBSERVATIONS>,
 }
 
 // 16 B header + 64 * 24 B + 8 B vector length.

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 pub struct StateHeader {
     pub stamp_ns: u64,
     pub seq: u64,
-    /// [`crate::Mode`] as u32.
+    /// [`crate::EstimatorMode`] as u32.
     pub mode: u32,
     /// Number of landmarks `n` described by the payload.
     pub n_landmarks: u32,

@@ -82,7 +82,7 @@ fn estimate_is_loaned_in_place_and_state_slices_grow() {
             "placement default must zero the length"
         );
         e.seq = 3;
-        e.mode = Mode::Slam.as_u32();
+        e.mode = EstimatorMode::Slam.as_u32();
         for id in 0..MAX_LANDMARKS as u32 {
             let lm = LandmarkEstimate {
                 landmark_id: id,
@@ -148,16 +148,23 @@ fn mode_request_response() {
             .create()
             .expect("client");
         let pending = client
-            .send_copy(ModeRequest::new(1, Mode::Localization, Association::Keep))
+            .send_copy(ModeRequest::new(
+                1,
+                EstimatorMode::Localization,
+                Association::Keep,
+            ))
             .expect("request");
         assert_eq!(pending.number_of_server_connections(), 1);
 
         let active = server.receive().expect("receive").expect("a request");
-        assert_eq!(active.payload().mode().ok(), Some(Mode::Localization));
+        assert_eq!(
+            active.payload().mode().ok(),
+            Some(EstimatorMode::Localization)
+        );
         let mut reply = ModeReply {
             request_seq: active.payload().seq,
-            previous_mode: Mode::Slam.as_u32(),
-            new_mode: Mode::Localization.as_u32(),
+            previous_mode: EstimatorMode::Slam.as_u32(),
+            new_mode: EstimatorMode::Localization.as_u32(),
             accepted: 1,
             ..ModeReply::default()
         };

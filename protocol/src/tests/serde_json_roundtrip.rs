@@ -35,7 +35,7 @@ fn odometry() {
         v_mps: F[0],
         omega_radps: F[1],
         steer_rad: F[2],
-        model: MotionModel::Ackermann.as_u32(),
+        model: ControlKind::Ackermann.as_u32(),
         _pad: 0,
     };
     let back = roundtrip(&o);
@@ -64,7 +64,7 @@ fn scan() {
     for (i, f) in F.iter().enumerate() {
         assert!(
             s.observations
-                .push(RangeBearing {
+                .push(Sighting {
                     landmark_id: if i == 0 { UNKNOWN_LANDMARK } else { i as u32 },
                     truth_id: match i {
                         0 => 7,
@@ -111,7 +111,7 @@ fn estimate() {
     let mut e = Box::new(Estimate {
         stamp_ns: 10,
         seq: 11,
-        mode: Mode::PriorSlam.as_u32(),
+        mode: EstimatorMode::PriorSlam.as_u32(),
         flags: estimate_flags::INITIALIZED | estimate_flags::SCAN_STALE,
         association: Association::Jcbb.as_u32(),
         _pad: 0,
@@ -174,7 +174,7 @@ fn estimate() {
         );
     }
     let back = roundtrip(&*e);
-    assert_eq!(back.mode().ok(), Some(Mode::PriorSlam));
+    assert_eq!(back.mode().ok(), Some(EstimatorMode::PriorSlam));
     assert!(back.has_flag(estimate_flags::SCAN_STALE));
     assert!(!back.has_flag(estimate_flags::ODOMETRY_STALE));
 }
@@ -195,7 +195,7 @@ fn state_header() {
 
 #[test]
 fn mode_request_and_reply() {
-    let req = ModeRequest::new(3, Mode::Localization, Association::Known)
+    let req = ModeRequest::new(3, EstimatorMode::Localization, Association::Known)
         .with_map_path("/maps/map-1.json")
         .and_then(|r| r.with_prior_path(""))
         .expect("fits");

@@ -117,7 +117,7 @@ fn records_all_topics_and_finishes_on_sigint() {
             let mut s = loan_default(&scan_pub).expect("loan");
             s.payload_mut().seq = seq;
             s.payload_mut().stamp_ns = 3_000 + seq;
-            let rb = RangeBearing {
+            let rb = Sighting {
                 landmark_id: UNKNOWN_LANDMARK,
                 range_m: 2.5,
                 bearing_rad: -0.5,

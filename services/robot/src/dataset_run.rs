@@ -5,7 +5,7 @@
 use super::{Args, Outputs, linger, wait_for_peers};
 use anyhow::{Context, Result};
 use kalmap_node::pacing::{Pacer, Rate};
-use kalmap_protocol::{GroundTruth, MotionModel, Odometry};
+use kalmap_protocol::{ControlKind, GroundTruth, Odometry};
 use kalmap_run_setup::DatasetRef;
 use kalmap_run_setup::replay::{control_period_ns, controls};
 
@@ -24,9 +24,9 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     // at --rate max those ticks are not paced (nothing would ever show them consumed).
     let run_start_ns = loaded.run_start_ns();
     let model = if loaded.is_unicycle() {
-        MotionModel::Unicycle
+        ControlKind::Unicycle
     } else {
-        MotionModel::Ackermann
+        ControlKind::Ackermann
     };
     let node = kalmap_protocol::create_node(&args.domain.name, "robot")?;
     let outputs = Outputs::new(&node, args.rate == Rate::Max)?;
@@ -75,8 +75,8 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
             ..Odometry::default()
         };
         match model {
-            MotionModel::Unicycle => odometry.omega_radps = c.control[1],
-            MotionModel::Ackermann => odometry.steer_rad = c.control[1],
+            ControlKind::Unicycle => odometry.omega_radps = c.control[1],
+            ControlKind::Ackermann => odometry.steer_rad = c.control[1],
         }
         outputs.odometry(odometry)?;
     }

@@ -140,7 +140,7 @@ fn run(args: Args) -> Result<()> {
             seq: tick.index,
             v_mps: tick.odometry[0],
             omega_radps: tick.odometry[1],
-            model: kalmap_protocol::MotionModel::Unicycle.as_u32(),
+            model: kalmap_protocol::ControlKind::Unicycle.as_u32(),
             ..Odometry::default()
         })?;
         ticks += 1;

@@ -6,20 +6,20 @@ use super::Args;
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use kalmap_ekf::UNKNOWN_ID;
-use kalmap_protocol::{RangeBearing, UNKNOWN_LANDMARK, services};
+use kalmap_protocol::{Sighting, UNKNOWN_LANDMARK, services};
 use kalmap_run_setup::replay::ScanSchedule;
 use kalmap_run_setup::{DatasetRef, LoadOptions};
 use std::time::Duration;
 
 /// A dataset observation on the wire. Its id (an MRCLAM barcode's subject) is the truth; with
 /// `hide_ids` it travels only as the truth. A dataset without ids (Victoria Park) has no truth.
-fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> RangeBearing {
+fn observation(ob: &kalmap_ekf::filter::Observation, hide_ids: bool) -> Sighting {
     let truth_id = if ob.landmark_id == UNKNOWN_ID {
         UNKNOWN_LANDMARK
     } else {
         ob.landmark_id
     };
-    RangeBearing {
+    Sighting {
         landmark_id: if hide_ids { UNKNOWN_LANDMARK } else { truth_id },
         truth_id,
         range_m: ob.z.range_m,
@@ -65,7 +65,7 @@ pub fn run(args: &Args, source: &DatasetRef, options: &LoadOptions) -> Result<()
         let mut sent = false;
         while let Some(o) = odometry.receive().context("receiving odometry")? {
             for (stamp_ns, observations) in schedule.answer(o.stamp_ns) {
-                let observations: Vec<RangeBearing> = observations
+                let observations: Vec<Sighting> = observations
                     .iter()
                     .map(|ob| observation(ob, args.hide_ids))
                     .collect();

@@ -12,7 +12,7 @@ mod scan_out;
 use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
-use kalmap_protocol::{RangeBearing, services};
+use kalmap_protocol::{Sighting, services};
 use kalmap_sim::{Scenario, SensorSim};
 use nalgebra::Vector3;
 use std::process::ExitCode;
@@ -157,11 +157,11 @@ fn run(args: Args) -> Result<()> {
             }
             last_stamp = Some(gt.stamp_ns);
             let observations = sensor.observe(gt.stamp_ns, &pose).unwrap_or_default();
-            let observations: Vec<RangeBearing> = observations
+            let observations: Vec<Sighting> = observations
                 .iter()
-                .map(|o| RangeBearing {
+                .map(|o| Sighting {
                     landmark_id: o.landmark_id,
-                    truth_id: RangeBearing::truth_code(o.true_id),
+                    truth_id: Sighting::truth_code(o.true_id),
                     range_m: o.range_m,
                     bearing_rad: o.bearing_rad,
                 })

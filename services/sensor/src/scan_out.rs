@@ -7,7 +7,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::Node;
 use iceoryx2_bb_container::vector::Vector;
-use kalmap_protocol::{Ipc, MAX_OBSERVATIONS, RangeBearing, Scan, services};
+use kalmap_protocol::{Ipc, MAX_OBSERVATIONS, Scan, Sighting, services};
 
 pub struct ScanOut {
     scans: Publisher<Ipc, Scan, ()>,
@@ -32,8 +32,8 @@ impl ScanOut {
     }
 
     /// Sends `observations` at `stamp_ns` (without notifying: see [`Self::notify`]).
-    pub fn send(&mut self, stamp_ns: u64, observations: &[RangeBearing]) -> Result<()> {
-        let mut chunks: Vec<&[RangeBearing]> = observations.chunks(MAX_OBSERVATIONS).collect();
+    pub fn send(&mut self, stamp_ns: u64, observations: &[Sighting]) -> Result<()> {
+        let mut chunks: Vec<&[Sighting]> = observations.chunks(MAX_OBSERVATIONS).collect();
         if chunks.is_empty() {
             chunks.push(&[]);
         }

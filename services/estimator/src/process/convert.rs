@@ -11,7 +11,7 @@ use super::reorder::{DropReason, Stream};
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Ekf, Input, Mode, UNKNOWN_ID};
-use kalmap_protocol::{MotionModel, Odometry, Rejection, Scan};
+use kalmap_protocol::{ControlKind, Odometry, Rejection, Scan};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -31,11 +31,11 @@ pub fn validate_odometry(
         return Err(Rejection::NonFinite);
     }
     let expected = if unicycle {
-        MotionModel::Unicycle
+        ControlKind::Unicycle
     } else {
-        MotionModel::Ackermann
+        ControlKind::Ackermann
     };
-    if !o.motion_model().is_ok_and(|m| m == expected) {
+    if !o.control_kind().is_ok_and(|m| m == expected) {
         return Err(Rejection::MotionModelMismatch);
     }
     let second = if unicycle { o.omega_radps } else { o.steer_rad };
@@ -56,7 +56,7 @@ pub fn validate_odometry(
 /// One observation as the filter takes it, or why not. With known association an
 /// observation needs an id, and in localization one the fixed map has.
 pub fn validate_observation(
-    o: &kalmap_protocol::RangeBearing,
+    o: &kalmap_protocol::Sighting,
     limits: &InputLimits,
     ekf: &Ekf,
 ) -> Result<Observation, Rejection> {

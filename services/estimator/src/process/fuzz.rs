@@ -13,8 +13,8 @@ use super::reorder::ReorderBuffer;
 use super::{Core, wire};
 use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
 use kalmap_protocol::{
-    Association, ModeRequest, MotionModel, Odometry, RangeBearing, Rejection, RejectionCounts,
-    Scan, UNKNOWN_LANDMARK, Vector,
+    Association, ControlKind, ModeRequest, Odometry, Rejection, RejectionCounts, Scan, Sighting,
+    UNKNOWN_LANDMARK, Vector,
 };
 use kalmap_run_setup::filter_source::FilterSource;
 use kalmap_sim::Scenario;
@@ -95,11 +95,11 @@ fn limits() -> InputLimits {
     }
 }
 
-fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (RangeBearing, Expect) {
+fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (Sighting, Expect) {
     let ekf = core.estimator.ekf();
     let known = ekf.association().method == AssociationMethod::Known;
     let localization = ekf.mode() == Mode::Localization;
-    let mut o = RangeBearing {
+    let mut o = Sighting {
         landmark_id: rng.below(u64::from(IDS)) as u32,
         // Truth is only scored, never estimated with: any value must be harmless.
         truth_id: rng.below(u64::from(u32::MAX) + 1) as u32,
@@ -378,7 +378,7 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
                 v_mps: rng.range(-l.max_speed_mps, l.max_speed_mps),
                 omega_radps: rng.range(-l.max_yaw_rate_radps, l.max_yaw_rate_radps),
                 steer_rad: 0.0,
-                model: MotionModel::Unicycle.as_u32(),
+                model: ControlKind::Unicycle.as_u32(),
                 _pad: 0,
             };
             let expect: Expect = match rng.below(10) {
@@ -391,7 +391,7 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
                     Some(Some(Rejection::NonFinite))
                 }
                 1 => {
-                    o.model = rng.pick(&[MotionModel::Ackermann.as_u32(), 2, u32::MAX]);
+                    o.model = rng.pick(&[ControlKind::Ackermann.as_u32(), 2, u32::MAX]);
                     Some(Some(Rejection::MotionModelMismatch))
                 }
                 2 => {
@@ -642,7 +642,7 @@ fn refusals_of_mode_requests_say_why() {
     let files = Files::new(&core);
     let cases = [
         (
-            ModeRequest::new(1, kalmap_protocol::Mode::Slam, Association::Known),
+            ModeRequest::new(1, kalmap_protocol::EstimatorMode::Slam, Association::Known),
             None,
         ),
         (
@@ -653,21 +653,33 @@ fn refusals_of_mode_requests_say_why() {
             Some((Rejection::UnknownMode, "invalid mode value 7")),
         ),
         (
-            ModeRequest::new(2, kalmap_protocol::Mode::Localization, Association::Keep)
-                .with_map_path(&files.path("missing.txt"))
-                .expect("path"),
+            ModeRequest::new(
+                2,
+                kalmap_protocol::EstimatorMode::Localization,
+                Association::Keep,
+            )
+            .with_map_path(&files.path("missing.txt"))
+            .expect("path"),
             Some((Rejection::UnreadableFile, "cannot read map file")),
         ),
         (
-            ModeRequest::new(3, kalmap_protocol::Mode::PriorSlam, Association::Keep)
-                .with_prior_path(&files.path("npsd.txt"))
-                .expect("path"),
+            ModeRequest::new(
+                3,
+                kalmap_protocol::EstimatorMode::PriorSlam,
+                Association::Keep,
+            )
+            .with_prior_path(&files.path("npsd.txt"))
+            .expect("path"),
             Some((Rejection::NonPsdCovariance, "npsd.txt:1: landmark 3")),
         ),
         (
-            ModeRequest::new(4, kalmap_protocol::Mode::Localization, Association::Keep)
-                .with_map_path(&files.path("malformed.txt"))
-                .expect("path"),
+            ModeRequest::new(
+                4,
+                kalmap_protocol::EstimatorMode::Localization,
+                Association::Keep,
+            )
+            .with_map_path(&files.path("malformed.txt"))
+            .expect("path"),
             Some((
                 Rejection::MalformedFile,
                 "malformed.txt:2: \"zero\" is not a number",
@@ -691,7 +703,7 @@ fn observations_are_dropped_one_by_one_and_the_rest_of_the_scan_is_used() {
     let mut core = core(Mode::Localization, AssociationMethod::Known);
     let now = Instant::now();
     let mut scan = Scan::default();
-    let good = |id| RangeBearing {
+    let good = |id| Sighting {
         landmark_id: id,
         truth_id: id,
         range_m: 5.0,
@@ -699,15 +711,15 @@ fn observations_are_dropped_one_by_one_and_the_rest_of_the_scan_is_used() {
     };
     for o in [
         good(1),
-        RangeBearing {
+        Sighting {
             range_m: f64::NAN,
             ..good(2)
         },
-        RangeBearing {
+        Sighting {
             range_m: -1.0,
             ..good(3)
         },
-        RangeBearing {
+        Sighting {
             bearing_rad: -PI,
             ..good(4)
         },

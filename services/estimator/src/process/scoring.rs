@@ -1,5 +1,5 @@
 //! The estimator's running association statistics: every scan's fates scored against the
-//! truth ids its observations carry (`RangeBearing::truth_id`), with the tally `kalmap eval`
+//! truth ids its observations carry (`Sighting::truth_id`), with the tally `kalmap eval`
 //! uses, so a group and `kalmap eval` over the same seed report the same figures.
 
 use kalmap_ekf::{AssociationTally, Ekf, Fate};

@@ -1,7 +1,7 @@
 //! `kalmap mode`: ask the running estimator to switch mode, and wait for its answer.
 
 use anyhow::{Context, Result, bail};
-use kalmap_protocol::{Association, Mode, ModeRequest, services, static_str};
+use kalmap_protocol::{Association, EstimatorMode, ModeRequest, services, static_str};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 )]
 pub struct ModeArgs {
     /// The mode to switch to: localization, slam or prior-slam.
-    pub mode: Mode,
+    pub mode: EstimatorMode,
     /// Prior file for prior-slam (`id x y var_xx var_xy var_yy` or MRCLAM's
     /// Landmark_Groundtruth.dat). Default: the world's priors.
     #[arg(long)]
@@ -53,7 +53,8 @@ fn absolute(path: &std::path::Path) -> Result<String> {
 }
 
 fn mode_name(code: u32) -> String {
-    Mode::try_from(code).map_or_else(|_| format!("unknown({code})"), |m| m.as_str().to_owned())
+    EstimatorMode::try_from(code)
+        .map_or_else(|_| format!("unknown({code})"), |m| m.as_str().to_owned())
 }
 
 /// Returns the process exit code: 0 accepted, 1 refused or no answer.

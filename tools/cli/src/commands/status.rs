@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use kalmap_protocol::{
-    AssociationStats, Estimate, HealthReport, Ipc, Mode, Rejection, RejectionCounts, Supervision,
-    estimate_flags, process_state, services,
+    AssociationStats, Estimate, EstimatorMode, HealthReport, Ipc, Rejection, RejectionCounts,
+    Supervision, estimate_flags, process_state, services,
 };
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -282,7 +282,7 @@ pub fn execute(args: StatusArgs) -> Result<()> {
         .map(|(n, c)| (format!("kalmap/{n}"), c as f64 / seconds))
         .collect();
     let estimator = latest.map(|e| EstimatorStatus {
-        mode: Mode::try_from(e.mode).map_or_else(
+        mode: EstimatorMode::try_from(e.mode).map_or_else(
             |_| format!("unknown({})", e.mode),
             |m| m.as_str().to_owned(),
         ),

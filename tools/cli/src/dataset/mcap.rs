@@ -10,7 +10,7 @@
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
-use kalmap_protocol::{Association, MotionModel, Odometry, Scan, estimate_flags};
+use kalmap_protocol::{Association, ControlKind, Odometry, Scan, estimate_flags};
 use kalmap_run_setup::ConfigSource;
 use kalmap_run_setup::filter_source::{FilterSource, FilterSourceError};
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -145,8 +145,8 @@ pub fn inputs(run: &RecordedRun, association: AssociationMethod) -> Vec<Input> {
     // (stamp, stream: odometry 0 / scan 1, seq), as the process's reorder buffer orders them.
     let mut keyed: Vec<((u64, u8, u64), Input)> = Vec::new();
     for o in &run.odometry {
-        let second = match o.motion_model() {
-            Ok(MotionModel::Ackermann) => o.steer_rad,
+        let second = match o.control_kind() {
+            Ok(ControlKind::Ackermann) => o.steer_rad,
             _ => o.omega_radps,
         };
         if o.v_mps.is_finite() && second.is_finite() {
@@ -210,7 +210,7 @@ fn recorded_setup(run: &RecordedRun) -> Result<(Mode, AssociationMethod), McapEr
             "is from an estimator that joined late (its start is not in the recording)".into(),
         ));
     }
-    let mode = kalmap_protocol::Mode::try_from(first.mode)
+    let mode = kalmap_protocol::EstimatorMode::try_from(first.mode)
         .map(kalmap_wire::ekf_mode)
         .map_err(|e| McapError::Unsupported(e.to_string()))?;
     // An estimate names a method, never `keep`; a `keep` reads as `known`.

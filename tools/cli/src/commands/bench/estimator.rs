@@ -10,7 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{Node, PortFactory};
 use iceoryx2_bb_container::vector::Vector;
-use kalmap_protocol::{Estimate, Ipc, Odometry, RangeBearing, Scan, services};
+use kalmap_protocol::{Estimate, Ipc, Odometry, Scan, Sighting, services};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -104,7 +104,7 @@ impl BenchEstimator {
     pub fn tick(
         &self,
         k: u64,
-        observations: impl IntoIterator<Item = RangeBearing>,
+        observations: impl IntoIterator<Item = Sighting>,
         timeout: Duration,
     ) -> Result<TickEstimate> {
         const EPOCH_NS: u64 = 1_767_225_600_000_000_000;

@@ -5,7 +5,7 @@
 
 use super::median;
 use anyhow::{Context, Result, bail};
-use kalmap_protocol::RangeBearing;
+use kalmap_protocol::Sighting;
 use std::os::unix::fs::MetadataExt;
 use std::time::Duration;
 
@@ -112,12 +112,12 @@ fn shm_of(domain: &str, list: bool) -> Result<(usize, f64, f64, f64, f64)> {
 }
 
 /// Where landmark `k` (0-based) is seen from the robot at the origin: 50 ranges × 40 bearings.
-fn sighting(k: usize, wobble: f64) -> RangeBearing {
-    RangeBearing {
+fn sighting(k: usize, wobble: f64) -> Sighting {
+    Sighting {
         landmark_id: k as u32 + 1,
         range_m: 2.0 + 0.12 * (k % 50) as f64 + wobble,
         bearing_rad: -1.4 + 0.07 * ((k / 50) % 40) as f64 + 0.001 * (k / 2000) as f64,
-        ..RangeBearing::default()
+        ..Sighting::default()
     }
 }
 
@@ -145,12 +145,11 @@ pub fn map(args: MapBenchArgs) -> Result<()> {
     let mut k = 0u64;
     // Sends one scan and waits for its estimate; returns the latency, the map size and the
     // estimate's seq.
-    let mut step =
-        |observations: &mut dyn Iterator<Item = RangeBearing>| -> Result<(f64, u64, u64)> {
-            let tick = group.tick(k, observations, Duration::from_secs(30))?;
-            k += 1;
-            Ok((tick.latency_us, tick.landmarks_total, tick.seq))
-        };
+    let mut step = |observations: &mut dyn Iterator<Item = Sighting>| -> Result<(f64, u64, u64)> {
+        let tick = group.tick(k, observations, Duration::from_secs(30))?;
+        k += 1;
+        Ok((tick.latency_us, tick.landmarks_total, tick.seq))
+    };
 
     for first in (0..args.map_landmarks).step_by(20) {
         let last = (first + 20).min(args.map_landmarks);

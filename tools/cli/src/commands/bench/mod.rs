@@ -14,7 +14,7 @@ mod replay;
 mod victoria;
 
 use anyhow::{Context, Result, bail};
-use kalmap_protocol::{Association, Mode, ModeRequest, RangeBearing, services};
+use kalmap_protocol::{Association, EstimatorMode, ModeRequest, Sighting, services};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -161,11 +161,11 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
         let observations = (0..args.landmarks).map(|i| {
             let bearing = -1.4 + 2.8 * i as f64 / args.landmarks.max(2) as f64;
             let wobble = 1e-3 * ((k * 7 + i as u64) % 11) as f64; // small, varying residuals
-            RangeBearing {
+            Sighting {
                 landmark_id: i as u32 + 1,
                 range_m: 5.0 + wobble,
                 bearing_rad: bearing,
-                ..RangeBearing::default()
+                ..Sighting::default()
             }
         });
         let tick = group.tick(k, observations, Duration::from_secs(2))?;
@@ -187,9 +187,9 @@ fn pipeline_latency(args: &PipelineArgs) -> Result<PipelineReport> {
     let mut switches = Vec::with_capacity(args.switches);
     for i in 0..args.switches {
         let mode = if i % 2 == 0 {
-            Mode::Localization
+            EstimatorMode::Localization
         } else {
-            Mode::Slam
+            EstimatorMode::Slam
         };
         let started = Instant::now();
         let pending = client.send_copy(ModeRequest::new(i as u64, mode, Association::Keep))?;

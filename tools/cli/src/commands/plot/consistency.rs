@@ -44,7 +44,7 @@ fn nees(data: &RunData) -> Vec<(f64, f64)> {
 }
 
 fn mode_of(code: u32) -> Option<Mode> {
-    kalmap_protocol::Mode::try_from(code)
+    kalmap_protocol::EstimatorMode::try_from(code)
         .ok()
         .map(kalmap_wire::ekf_mode)
 }
