@@ -11,7 +11,7 @@
 //! confirmation votes).
 
 use super::support::{GroupSpec, TestDomain, read, start_group, status_json, stop_all, topic};
-use kalmap_cli::eval::{EvalOptions, run};
+use kalmap_cli::sim_eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_protocol::{Estimate, Scan};
 use kalmap_sim::Scenario;

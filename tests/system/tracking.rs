@@ -2,7 +2,7 @@
 //! `kalmap eval`'s bit for bit.
 
 use super::support::{GroupSpec, TestDomain, read, start_group, stop_all, topic};
-use kalmap_cli::eval::{EvalOptions, run};
+use kalmap_cli::sim_eval::{EvalOptions, run};
 use kalmap_ekf::Mode;
 use kalmap_protocol::{Estimate, GroundTruth};
 use kalmap_sim::Scenario;

@@ -5,7 +5,7 @@ mod figure;
 mod recording;
 
 use anyhow::{Context, Result, bail};
-use kalmap_cli::eval::{EvalOptions, run};
+use kalmap_cli::sim_eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, LandmarkMap, Linearisation, Mode};
 use kalmap_sim::Scenario;
 use std::path::PathBuf;

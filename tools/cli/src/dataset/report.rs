@@ -2,7 +2,7 @@
 
 use super::align::{MapAlignment, map_alignment};
 use super::{DatasetRun, DatasetSpec};
-use crate::eval::EvalReport;
+use crate::sim_eval::EvalReport;
 use kalmap_datasets::interp::PoseTrack;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::{LandmarkMap, Mode};

@@ -2,7 +2,7 @@
 //! detections and hidden ids, over 20 seeds: JCBB's pooled precision and recall, and no
 //! spurious or duplicate landmark in the final map of any seed (nn is printed beside it).
 
-use kalmap_cli::eval::{EvalOptions, run};
+use kalmap_cli::sim_eval::{EvalOptions, run};
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_sim::Scenario;
 

@@ -1,7 +1,7 @@
 //! Localization is consistent: over 100 seeded Monte Carlo runs of 500 steps, the average pose
 //! NEES lies inside the two-sided 95 % χ² band on at least 90 % of the steps.
 
-use kalmap_cli::eval::{EvalOptions, run};
+use kalmap_cli::sim_eval::{EvalOptions, run};
 use kalmap_ekf::{Mode, chi2};
 use kalmap_sim::Scenario;
 

@@ -2,7 +2,7 @@
 //! stays `ok` after every scan, in every mode; a robot kidnapped mid-run, or localizing
 //! against a wrong map, goes `lost` within seconds. Run with `--nocapture` for the figures.
 
-use kalmap_cli::eval::{EvalOptions, initial_estimator};
+use kalmap_cli::sim_eval::{EvalOptions, initial_estimator};
 use kalmap_cli::sim_inputs::SimInputs;
 use kalmap_ekf::map::{LandmarkMap, MapLandmark};
 use kalmap_ekf::{AssociationMethod, Estimator, Health, Input, Mode, chi2};
@@ -426,7 +426,7 @@ fn a_kidnapped_robot_is_found_again_once_in_every_mode_and_its_map_survives() {
             let mut calm = scenario.clone();
             calm.kidnap = None;
             let eval = |scenario: Scenario| {
-                kalmap_cli::eval::run(&EvalOptions {
+                kalmap_cli::sim_eval::run(&EvalOptions {
                     association: scenario.association_config(AssociationMethod::Known),
                     scenario,
                     mode,

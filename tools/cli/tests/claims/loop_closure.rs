@@ -1,7 +1,7 @@
 //! Loop closure on `sim:loop`: at the first re-observation of the first landmark the robot's
 //! position covariance drops at least 5×, and every landmark's covariance shrinks.
 
-use kalmap_cli::eval::{EvalOptions, TickPhase, run_with};
+use kalmap_cli::sim_eval::{EvalOptions, TickPhase, run_with};
 use kalmap_ekf::{Mode, pipeline::Input};
 use kalmap_sim::Scenario;
 use std::collections::HashMap;
@@ -107,7 +107,7 @@ fn the_example_scenario_file_loads_and_runs() {
         map: None,
         association: Default::default(),
     };
-    let run = kalmap_cli::eval::run(&options).expect("runs");
+    let run = kalmap_cli::sim_eval::run(&options).expect("runs");
     assert_eq!(run.report.landmarks_mapped, 9);
     // A smoke bound: a diverged filter is metres off; this run measures about 1 m.
     assert!(

@@ -2,7 +2,7 @@
 //! and the landmark RMSE of plain SLAM, and the first sighting of a prior landmark shrinks the
 //! robot's position covariance at least 3×.
 
-use kalmap_cli::eval::{EvalOptions, TickPhase, run_with};
+use kalmap_cli::sim_eval::{EvalOptions, TickPhase, run_with};
 use kalmap_ekf::{Mode, pipeline::Input};
 use kalmap_sim::Scenario;
 

@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow};
-use kalmap_cli::eval::{EvalOptions, initial_estimator};
+use kalmap_cli::sim_eval::{EvalOptions, initial_estimator};
 use kalmap_ekf::Fate;
 use kalmap_ekf::filter::Observation;
 use kalmap_ekf::observation::RangeBearing;

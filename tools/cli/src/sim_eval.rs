@@ -1,4 +1,5 @@
-//! `kalmap eval`: run the filter in-process over a scenario and score it against the truth.
+//! A run over a simulated scenario: the filter in-process over the scenario's inputs, scored
+//! against its truth (what `kalmap eval --dataset sim:…` reports, and the claims tests run).
 
 use crate::sim_inputs::{SimInputs, TickInputs};
 use kalmap_ekf::angle::wrap_angle;
