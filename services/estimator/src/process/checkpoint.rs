@@ -112,6 +112,11 @@ fn layout_hash() -> u64 {
             control: [33.0, 34.0],
             inputs_processed: 35,
             inputs_refused: 36,
+            odometry_scale: kalmap_ekf::OdometryScale::new(kalmap_ekf::OdometryScaleConfig {
+                enabled: true,
+                prior_sigma: [37.0, 38.0],
+                drift_sigma_per_sqrt_s: [39.0, 40.0],
+            }),
         },
     };
     // Encoding a value built here cannot fail; a failure would only weaken the check.
