@@ -18,40 +18,24 @@ use kalmap_protocol::{
 };
 use kalmap_run_setup::filter_source::FilterSource;
 use kalmap_sim::Scenario;
+use rand::seq::IndexedRandom;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
-/// splitmix64: small, seedable, good enough to explore inputs.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
+/// The fuzz's draws, on a seeded ChaCha8 stream (`rand`).
+trait Draw: RngExt {
+    /// One of `items` (not empty), uniformly.
     fn pick<T: Copy>(&mut self, items: &[T]) -> T {
-        items[self.below(items.len() as u64) as usize]
+        *items.choose(self).expect("something to pick from")
     }
+
     /// Any bit pattern, or one of the values that break careless code.
     fn nasty(&mut self) -> f64 {
-        if self.chance(0.3) {
-            return f64::from_bits(self.next());
+        if self.random_bool(0.3) {
+            return f64::from_bits(self.random());
         }
         self.pick(&[
             f64::NAN,
@@ -75,7 +59,9 @@ impl Rng {
     }
 }
 
-fn non_finite(rng: &mut Rng) -> f64 {
+impl<R: RngExt> Draw for R {}
+
+fn non_finite(rng: &mut ChaCha8Rng) -> f64 {
     rng.pick(&[f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -f64::NAN])
 }
 
@@ -95,21 +81,21 @@ fn limits() -> InputLimits {
     }
 }
 
-fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (Sighting, Expect) {
+fn observation(rng: &mut ChaCha8Rng, l: &InputLimits, core: &Core) -> (Sighting, Expect) {
     let ekf = core.estimator.ekf();
     let known = ekf.association().method == AssociationMethod::Known;
     let localization = ekf.mode() == Mode::Localization;
     let mut o = Sighting {
-        landmark_id: rng.below(u64::from(IDS)) as u32,
+        landmark_id: rng.random_range(0..IDS),
         // Truth is only scored, never estimated with: any value must be harmless.
-        truth_id: rng.below(u64::from(u32::MAX) + 1) as u32,
-        range_m: rng.range(0.5, l.max_range_m),
-        bearing_rad: rng.range(-PI, PI).max((-PI).next_up()),
+        truth_id: rng.random(),
+        range_m: rng.random_range(0.5..l.max_range_m),
+        bearing_rad: rng.random_range(-PI..PI).max((-PI).next_up()),
     };
-    let kind = rng.below(10);
+    let kind = rng.random_range(0..10);
     let expect = match kind {
         0 => {
-            if rng.chance(0.5) {
+            if rng.random_bool(0.5) {
                 o.range_m = non_finite(rng);
             } else {
                 o.bearing_rad = non_finite(rng);
@@ -117,7 +103,7 @@ fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (Sighting, Expect
             Some(Some(Rejection::NonFinite))
         }
         1 => {
-            o.range_m = -rng.range(f64::MIN_POSITIVE, 1e6);
+            o.range_m = -rng.random_range(f64::MIN_POSITIVE..1e6);
             Some(Some(Rejection::RangeNegative))
         }
         2 => {
@@ -133,14 +119,14 @@ fn observation(rng: &mut Rng, l: &InputLimits, core: &Core) -> (Sighting, Expect
             Some(known.then_some(Rejection::MissingLandmarkId))
         }
         5 => {
-            o.landmark_id = IDS + 1_000 + rng.below(8) as u32;
+            o.landmark_id = IDS + 1_000 + rng.random_range(0..8);
             // Ids outside the map only matter in known-association localization (a map frozen
             // from SLAM may hold such ids: they were valid new landmarks then).
             let lacks = localization && ekf.fixed_map().get(o.landmark_id).is_none();
             Some((known && lacks).then_some(Rejection::UnknownLandmarkId))
         }
         6 => {
-            let any = rng.next() as u32;
+            let any: u32 = rng.random();
             o.landmark_id = rng.pick(&[any, UNKNOWN_LANDMARK, 0, u32::MAX - 1, 1_000_000]);
             o.range_m = rng.nasty();
             o.bearing_rad = rng.nasty();
@@ -186,21 +172,21 @@ struct Streams {
 impl Streams {
     /// Mostly advancing stamps and seqs, sometimes a step back, a repeat, or one stamp far in
     /// the future (a corrupt clock: refused, and the stream goes on at its own time).
-    fn next(&mut self, rng: &mut Rng, k: usize) -> (u64, u64) {
-        let r = rng.below(100);
+    fn next(&mut self, rng: &mut ChaCha8Rng, k: usize) -> (u64, u64) {
+        let r = rng.random_range(0..100);
         if r < 2 {
             // Back in time (still queued if the buffer has not released that far).
-            let back = rng.below(3_000_000_000);
+            let back = rng.random_range(0..3_000_000_000);
             return (self.stamp_ns[k].saturating_sub(back), self.seq[k] + 1);
         }
         if r < 4 {
             return (self.stamp_ns[k], self.seq[k]); // a repeat: same seq, same stamp
         }
         if r < 5 {
-            let ahead = 61_000_000_000 + rng.below(u64::MAX / 2);
+            let ahead = 61_000_000_000 + rng.random_range(0..u64::MAX / 2);
             return (self.stamp_ns[k].saturating_add(ahead), self.seq[k] + 1);
         }
-        self.stamp_ns[k] += 1 + rng.below(200_000_000);
+        self.stamp_ns[k] += 1 + rng.random_range(0..200_000_000);
         self.seq[k] += 1;
         (self.stamp_ns[k], self.seq[k])
     }
@@ -233,7 +219,7 @@ impl Drop for Files {
     }
 }
 
-fn mode_request(rng: &mut Rng, files: &Files, seq: u64) -> (ModeRequest, Option<Rejection>) {
+fn mode_request(rng: &mut ChaCha8Rng, files: &Files, seq: u64) -> (ModeRequest, Option<Rejection>) {
     let mode = rng.pick(&[0u32, 1, 2, 0, 1, 2, 3, u32::MAX]);
     let association = rng.pick(&[0u32, 1, 2, 1, 0, 4, u32::MAX]);
     let mut request = ModeRequest {
@@ -258,7 +244,7 @@ fn mode_request(rng: &mut Rng, files: &Files, seq: u64) -> (ModeRequest, Option<
     };
     if !file.is_empty() {
         let path = files.path(file);
-        request = if rng.chance(0.5) {
+        request = if rng.random_bool(0.5) {
             request.with_map_path(&path)
         } else {
             request.with_prior_path(&path)
@@ -331,7 +317,7 @@ fn fuzz(messages: u64, seed: u64, start: (Mode, AssociationMethod), budget: u64)
 }
 
 fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
-    let mut rng = Rng(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let files = Files::new(&core);
     let l = core.limits;
     let mut tally = Tally::default();
@@ -344,7 +330,7 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
         tally.messages += 1;
         let now = t0 + Duration::from_millis(m);
         let before = *core.rejections.counts();
-        let kind = rng.below(1000);
+        let kind = rng.random_range(0..1000);
         if kind < 5 {
             // A mode request (the server counts a refusal; no reply without iceoryx2).
             tally.mode_requests += 1;
@@ -375,15 +361,15 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
             let mut o = Odometry {
                 stamp_ns,
                 seq,
-                v_mps: rng.range(-l.max_speed_mps, l.max_speed_mps),
-                omega_radps: rng.range(-l.max_yaw_rate_radps, l.max_yaw_rate_radps),
+                v_mps: rng.random_range(-l.max_speed_mps..l.max_speed_mps),
+                omega_radps: rng.random_range(-l.max_yaw_rate_radps..l.max_yaw_rate_radps),
                 steer_rad: 0.0,
                 model: ControlKind::Unicycle.as_u32(),
                 _pad: 0,
             };
-            let expect: Expect = match rng.below(10) {
+            let expect: Expect = match rng.random_range(0..10) {
                 0 => {
-                    match rng.below(3) {
+                    match rng.random_range(0..3) {
                         0 => o.v_mps = non_finite(&mut rng),
                         1 => o.omega_radps = non_finite(&mut rng),
                         _ => o.steer_rad = non_finite(&mut rng),
@@ -395,10 +381,11 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
                     Some(Some(Rejection::MotionModelMismatch))
                 }
                 2 => {
-                    if rng.chance(0.5) {
+                    if rng.random_bool(0.5) {
                         o.v_mps = l.max_speed_mps.next_up() * rng.pick(&[1.0, -1.0, 1e6]);
                     } else {
-                        o.omega_radps = -l.max_yaw_rate_radps.next_up() * rng.range(1.0, 1e3);
+                        o.omega_radps =
+                            -l.max_yaw_rate_radps.next_up() * rng.random_range(1.0..1e3);
                     }
                     Some(Some(Rejection::ControlOutOfLimits))
                 }
@@ -406,7 +393,7 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
                     o.v_mps = rng.nasty();
                     o.omega_radps = rng.nasty();
                     o.steer_rad = rng.nasty();
-                    let any = rng.next() as u32;
+                    let any: u32 = rng.random();
                     o.model = rng.pick(&[0, 0, 1, any]);
                     None
                 }
@@ -424,10 +411,10 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
                 seq,
                 ..Scan::default()
             };
-            let n = if rng.chance(0.05) {
-                l.max_observations + 1 + rng.below(16) as usize
+            let n = if rng.random_bool(0.05) {
+                l.max_observations + 1 + rng.random_range(0..16)
             } else {
-                rng.below(12) as usize
+                rng.random_range(0..12)
             };
             let mut planted = Vec::new();
             for _ in 0..n.min(kalmap_protocol::MAX_OBSERVATIONS) {
