@@ -57,6 +57,9 @@ impl Default for OdometryScaleConfig {
 /// slipping, a stuck encoder): the estimate stays inside `[1/LIMIT, LIMIT]`.
 const SCALE_LIMIT: f64 = 2.0;
 
+/// The gate on one scan's step of the scales.
+const STEP_GATE_PROBABILITY: f64 = 0.999;
+
 /// Largest state the scales are conditioned over (a Cholesky factorisation per scan).
 pub const MAX_STATE_DIM: usize = 203;
 
@@ -284,15 +287,23 @@ impl OdometryScale {
             }
             let step = a.transpose() * delta;
             let shrink = a.transpose() * (p0 - p1) * &a;
-            let p_s = self.cov()
-                - Matrix2::new(
-                    shrink[(0, 0)],
-                    shrink[(0, 1)],
-                    shrink[(1, 0)],
-                    shrink[(1, 1)],
-                );
-            let moved = self.scale() + Vector2::new(step[0], step[1]);
-            if p_s[(0, 0)] > 0.0 && p_s[(1, 1)] > 0.0 && moved.iter().all(|s| s.is_finite()) {
+            let step = Vector2::new(step[0], step[1]);
+            // The step's own covariance is what it takes off P_s: a step far outside it is
+            // the state's correction saying something the odometry cannot have done (a
+            // kidnap, a burst of bad sightings the health test has not caught yet).
+            let shrink = Matrix2::new(
+                shrink[(0, 0)],
+                shrink[(0, 1)],
+                shrink[(1, 0)],
+                shrink[(1, 1)],
+            );
+            let p_s = self.cov() - shrink;
+            let moved = self.scale() + step;
+            if p_s[(0, 0)] > 0.0
+                && p_s[(1, 1)] > 0.0
+                && moved.iter().all(|s| s.is_finite())
+                && plausible_step(&step, &shrink)
+            {
                 self.scale = [
                     moved[0].clamp(1.0 / SCALE_LIMIT, SCALE_LIMIT),
                     moved[1].clamp(1.0 / SCALE_LIMIT, SCALE_LIMIT),
@@ -325,5 +336,36 @@ impl OdometryScale {
                 )
             })
             .collect();
+    }
+}
+
+/// Whether a step of the scales is within the gate of its own covariance (χ², 2 degrees of
+/// freedom, 0.999). Held instead, `s` and `P_s` stay; `C⁺ = P⁺ A` is then still exact
+/// (`(I − KH) C`).
+fn plausible_step(step: &Vector2<f64>, cov: &Matrix2<f64>) -> bool {
+    // A scan that informs one direction only (driving straight: not the turn rate) leaves
+    // `cov` singular, and the step lies in its range: the pseudo-inverse measures it there.
+    let tolerance = 1e-9 * cov.trace().abs().max(f64::MIN_POSITIVE);
+    let Ok(info) = cov.pseudo_inverse(tolerance) else {
+        return false;
+    };
+    let nis = (step.transpose() * info * step)[(0, 0)];
+    nis.is_finite() && nis <= crate::chi2::quantile(STEP_GATE_PROBABILITY, 2.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_step_is_judged_against_its_own_covariance() {
+        let cov = Matrix2::new(1e-4, 0.0, 0.0, 4e-4);
+        assert!(plausible_step(&Vector2::new(0.02, -0.03), &cov));
+        assert!(!plausible_step(&Vector2::new(0.1, 0.0), &cov), "10 σ");
+        // Driving straight informs the speed's factor only: the step lies along it.
+        let straight = Matrix2::new(1e-4, 0.0, 0.0, 0.0);
+        assert!(plausible_step(&Vector2::new(0.02, 0.0), &straight));
+        assert!(!plausible_step(&Vector2::new(0.5, 0.0), &straight));
+        assert!(!plausible_step(&Vector2::new(f64::NAN, 0.0), &cov));
     }
 }
