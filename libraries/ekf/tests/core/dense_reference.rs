@@ -62,64 +62,7 @@ impl DenseEkf {
     }
 
     fn update(&mut self, id: u32, z: Vector2<f64>) {
-        let sensor = config().sensor;
-        let r = config().measurement_cov_at(1.0);
-        let r = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
-        let n = self.x.len();
-        let pose = Vector3::new(self.x[0], self.x[1], self.x[2]);
-        match self.index.get(&id) {
-            Some(&k) => {
-                let l = Vector2::new(self.x[k], self.x[k + 1]);
-                let pred = sensor.predict(&pose, &l).expect("valid geometry");
-                let mut h = DMatrix::zeros(2, n);
-                for i in 0..2 {
-                    for j in 0..3 {
-                        h[(i, j)] = pred.jac_pose[(i, j)];
-                    }
-                    for j in 0..2 {
-                        h[(i, k + j)] = pred.jac_landmark[(i, j)];
-                    }
-                }
-                let nu = DVector::from_vec(vec![z[0] - pred.z[0], wrap_angle(z[1] - pred.z[1])]);
-                let s = &h * &self.p * h.transpose() + &r;
-                let s_inv = s.clone().try_inverse().expect("S invertible");
-                if (nu.transpose() * &s_inv * &nu)[(0, 0)] > self.gate {
-                    return;
-                }
-                let k_gain = &self.p * h.transpose() * s_inv;
-                self.x += &k_gain * nu;
-                self.x[2] = wrap_angle(self.x[2]);
-                let i_kh = DMatrix::identity(n, n) - &k_gain * &h;
-                self.p = &i_kh * &self.p * i_kh.transpose() + &k_gain * r * k_gain.transpose();
-            }
-            None => {
-                let init = sensor.initialise(
-                    &pose,
-                    &kalmap_ekf::observation::RangeBearing {
-                        range_m: z[0],
-                        bearing_rad: z[1],
-                    },
-                );
-                let mut gx = DMatrix::zeros(n + 2, n);
-                for i in 0..n {
-                    gx[(i, i)] = 1.0;
-                }
-                let mut gz = DMatrix::zeros(n + 2, 2);
-                for i in 0..2 {
-                    for j in 0..3 {
-                        gx[(n + i, j)] = init.jac_pose[(i, j)];
-                    }
-                    for j in 0..2 {
-                        gz[(n + i, j)] = init.jac_measurement[(i, j)];
-                    }
-                }
-                self.p = &gx * &self.p * gx.transpose() + &gz * r * gz.transpose();
-                self.x = self.x.clone().insert_rows(n, 2, 0.0);
-                self.x[n] = init.position[0];
-                self.x[n + 1] = init.position[1];
-                self.index.insert(id, n);
-            }
-        }
+        textbook_update(&mut self.x, &mut self.p, &mut self.index, self.gate, id, z);
     }
 
     fn process(&mut self, input: &Input) {
@@ -138,6 +81,77 @@ impl DenseEkf {
                     self.update(o.landmark_id, o.z.as_vector());
                 }
             }
+        }
+    }
+}
+
+/// The textbook EKF SLAM update of one range-bearing sighting over a dense state whose first
+/// three elements are the pose: a landmark in `index` is updated (full H, Joseph form) unless
+/// its NIS is beyond `gate`; an unknown id is appended (full G_x, G_z).
+pub(super) fn textbook_update(
+    x: &mut DVector<f64>,
+    p: &mut DMatrix<f64>,
+    index: &mut HashMap<u32, usize>,
+    gate: f64,
+    id: u32,
+    z: Vector2<f64>,
+) {
+    let sensor = config().sensor;
+    let r = config().measurement_cov_at(1.0);
+    let r = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
+    let n = x.len();
+    let pose = Vector3::new(x[0], x[1], x[2]);
+    match index.get(&id) {
+        Some(&k) => {
+            let l = Vector2::new(x[k], x[k + 1]);
+            let pred = sensor.predict(&pose, &l).expect("valid geometry");
+            let mut h = DMatrix::zeros(2, n);
+            for i in 0..2 {
+                for j in 0..3 {
+                    h[(i, j)] = pred.jac_pose[(i, j)];
+                }
+                for j in 0..2 {
+                    h[(i, k + j)] = pred.jac_landmark[(i, j)];
+                }
+            }
+            let nu = DVector::from_vec(vec![z[0] - pred.z[0], wrap_angle(z[1] - pred.z[1])]);
+            let s = &h * &*p * h.transpose() + &r;
+            let s_inv = s.clone().try_inverse().expect("S invertible");
+            if (nu.transpose() * &s_inv * &nu)[(0, 0)] > gate {
+                return;
+            }
+            let k_gain = &*p * h.transpose() * s_inv;
+            *x += &k_gain * nu;
+            x[2] = wrap_angle(x[2]);
+            let i_kh = DMatrix::identity(n, n) - &k_gain * &h;
+            *p = &i_kh * &*p * i_kh.transpose() + &k_gain * r * k_gain.transpose();
+        }
+        None => {
+            let init = sensor.initialise(
+                &pose,
+                &kalmap_ekf::observation::RangeBearing {
+                    range_m: z[0],
+                    bearing_rad: z[1],
+                },
+            );
+            let mut gx = DMatrix::zeros(n + 2, n);
+            for i in 0..n {
+                gx[(i, i)] = 1.0;
+            }
+            let mut gz = DMatrix::zeros(n + 2, 2);
+            for i in 0..2 {
+                for j in 0..3 {
+                    gx[(n + i, j)] = init.jac_pose[(i, j)];
+                }
+                for j in 0..2 {
+                    gz[(n + i, j)] = init.jac_measurement[(i, j)];
+                }
+            }
+            *p = &gx * &*p * gx.transpose() + &gz * r * gz.transpose();
+            *x = x.clone().insert_rows(n, 2, 0.0);
+            x[n] = init.position[0];
+            x[n + 1] = init.position[1];
+            index.insert(id, n);
         }
     }
 }

@@ -1,9 +1,10 @@
 //! The odometry's scales estimated beside the filter must equal the textbook augmented EKF
-//! SLAM over `[pose, s, landmarks]` (dense F, H and Joseph-form update), and must find a
-//! calibration error that is there.
+//! SLAM over `[pose, s, landmarks]` (dense F, H and Joseph-form update; the scales sit after
+//! the pose, so the update is the dense reference's), and must find a calibration error that
+//! is there.
 
-use super::common::{circle_inputs, config, new_ekf, noise, ring_landmarks};
-use kalmap_ekf::angle::wrap_angle;
+use super::common::{circle_inputs, new_ekf, noise, ring_landmarks};
+use super::dense_reference::textbook_update;
 use kalmap_ekf::chi2;
 use kalmap_ekf::motion::{MotionModel, VelocityModel};
 use kalmap_ekf::{Estimator, Input, OdometryScaleConfig};
@@ -94,64 +95,7 @@ impl AugmentedEkf {
     }
 
     fn update(&mut self, id: u32, z: Vector2<f64>) {
-        let sensor = config().sensor;
-        let r = config().measurement_cov_at(1.0);
-        let r = DMatrix::from_fn(2, 2, |i, j| r[(i, j)]);
-        let n = self.x.len();
-        let pose = self.pose();
-        match self.index.get(&id) {
-            Some(&k) => {
-                let l = Vector2::new(self.x[k], self.x[k + 1]);
-                let pred = sensor.predict(&pose, &l).expect("valid geometry");
-                let mut h = DMatrix::zeros(2, n);
-                for i in 0..2 {
-                    for j in 0..3 {
-                        h[(i, j)] = pred.jac_pose[(i, j)];
-                    }
-                    for j in 0..2 {
-                        h[(i, k + j)] = pred.jac_landmark[(i, j)];
-                    }
-                }
-                let nu = DVector::from_vec(vec![z[0] - pred.z[0], wrap_angle(z[1] - pred.z[1])]);
-                let s = &h * &self.p * h.transpose() + &r;
-                let s_inv = s.clone().try_inverse().expect("S invertible");
-                if (nu.transpose() * &s_inv * &nu)[(0, 0)] > self.gate {
-                    return;
-                }
-                let k_gain = &self.p * h.transpose() * s_inv;
-                self.x += &k_gain * nu;
-                self.x[2] = wrap_angle(self.x[2]);
-                let i_kh = DMatrix::identity(n, n) - &k_gain * &h;
-                self.p = &i_kh * &self.p * i_kh.transpose() + &k_gain * r * k_gain.transpose();
-            }
-            None => {
-                let init = sensor.initialise(
-                    &pose,
-                    &kalmap_ekf::observation::RangeBearing {
-                        range_m: z[0],
-                        bearing_rad: z[1],
-                    },
-                );
-                let mut gx = DMatrix::zeros(n + 2, n);
-                for i in 0..n {
-                    gx[(i, i)] = 1.0;
-                }
-                let mut gz = DMatrix::zeros(n + 2, 2);
-                for i in 0..2 {
-                    for j in 0..3 {
-                        gx[(n + i, j)] = init.jac_pose[(i, j)];
-                    }
-                    for j in 0..2 {
-                        gz[(n + i, j)] = init.jac_measurement[(i, j)];
-                    }
-                }
-                self.p = &gx * &self.p * gx.transpose() + &gz * r * gz.transpose();
-                self.x = self.x.clone().insert_rows(n, 2, 0.0);
-                self.x[n] = init.position[0];
-                self.x[n + 1] = init.position[1];
-                self.index.insert(id, n);
-            }
-        }
+        textbook_update(&mut self.x, &mut self.p, &mut self.index, self.gate, id, z);
     }
 
     fn process(&mut self, input: &Input) {
