@@ -43,7 +43,7 @@ fn peak_rss_kb() -> u64 {
         .unwrap_or(0)
 }
 
-/// Starts the peak RSS over from the current RSS (what other tests of this binary left).
+/// Starts the peak RSS over from the current RSS.
 fn reset_peak_rss() {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
@@ -96,9 +96,36 @@ fn arc_eq(a: &Option<Arc<serde_json::Value>>, b: &Option<Arc<serde_json::Value>>
     matches!((a, b), (Some(a), Some(b)) if Arc::ptr_eq(a, b))
 }
 
+/// Set in the process the test re-runs itself in.
+const ALONE_ENV: &str = "KALMAP_TEST_VICTORIA_PARK_ALONE";
+
 #[test]
 fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
     let _serial = super::support::exclusive();
+    if std::env::var_os(ALONE_ENV).is_none() {
+        // Run in a process of its own, so its peak RSS is its own: what the other tests of
+        // this binary allocated and freed stays in this process's RSS (the allocator keeps it).
+        let exe = std::env::current_exe().expect("test binary path");
+        let out = std::process::Command::new(exe)
+            .args([
+                "--exact",
+                "victoria_park_replay::victoria_park_through_the_group_equals_eval_bit_for_bit",
+                "--nocapture",
+                "--test-threads",
+                "1",
+            ])
+            .env(ALONE_ENV, "1")
+            .output()
+            .expect("the test binary runs");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        eprintln!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success() && stdout.contains("test result: ok. 1 passed"),
+            "in its own process: {}",
+            out.status
+        );
+        return;
+    }
     reset_peak_rss();
     let spec = victoria_park();
     let loaded = DatasetRef::parse(&spec, 1)
