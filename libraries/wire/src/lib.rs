@@ -1,6 +1,9 @@
 //! The filter's enums as the protocol codes them: one conversion each way between
 //! `kalmap-ekf` and `kalmap-protocol`, for the estimator and for the tools that read its
-//! messages back (`kalmap eval --dataset mcap:`, `kalmap plot --consistency`).
+//! messages back (`kalmap eval --dataset mcap:`, `kalmap plot --consistency`); and the
+//! protocol's input messages as filter inputs ([`input`]).
+
+pub mod input;
 
 use kalmap_ekf::{AssociationMethod, Mode};
 use kalmap_protocol::{Association, EstimatorMode};

@@ -9,11 +9,8 @@ use super::Core;
 use super::limits::InputLimits;
 use super::reorder::{DropReason, Stream};
 use kalmap_ekf::filter::Observation;
-use kalmap_ekf::observation::RangeBearing;
-use kalmap_ekf::{AssociationMethod, Ekf, Input, Mode, UNKNOWN_ID};
+use kalmap_ekf::{AssociationMethod, Ekf, Input, Mode};
 use kalmap_protocol::{ControlKind, Odometry, Rejection, Scan};
-use nalgebra::Vector2;
-use std::f64::consts::PI;
 use std::time::Instant;
 
 /// Odometry as a filter input, or why not. `unicycle`: the filter's controls are `(v, ω)`;
@@ -23,33 +20,23 @@ pub fn validate_odometry(
     limits: &InputLimits,
     unicycle: bool,
 ) -> Result<Input, Rejection> {
-    let o = odometry;
-    if ![o.v_mps, o.omega_radps, o.steer_rad]
-        .iter()
-        .all(|v| v.is_finite())
-    {
-        return Err(Rejection::NonFinite);
-    }
-    let expected = if unicycle {
+    let kind = if unicycle {
         ControlKind::Unicycle
     } else {
         ControlKind::Ackermann
     };
-    if !o.control_kind().is_ok_and(|m| m == expected) {
-        return Err(Rejection::MotionModelMismatch);
-    }
-    let second = if unicycle { o.omega_radps } else { o.steer_rad };
+    let control = kalmap_wire::input::control(odometry, kind)?;
     let second_limit = if unicycle {
         limits.max_yaw_rate_radps
     } else {
         std::f64::consts::FRAC_PI_2
     };
-    if o.v_mps.abs() > limits.max_speed_mps || second.abs() > second_limit {
+    if control[0].abs() > limits.max_speed_mps || control[1].abs() > second_limit {
         return Err(Rejection::ControlOutOfLimits);
     }
     Ok(Input::Control {
-        stamp_ns: o.stamp_ns,
-        control: Vector2::new(o.v_mps, second),
+        stamp_ns: odometry.stamp_ns,
+        control,
     })
 }
 
@@ -60,18 +47,7 @@ pub fn validate_observation(
     limits: &InputLimits,
     ekf: &Ekf,
 ) -> Result<Observation, Rejection> {
-    if !(o.range_m.is_finite() && o.bearing_rad.is_finite()) {
-        return Err(Rejection::NonFinite);
-    }
-    if o.range_m < 0.0 {
-        return Err(Rejection::RangeNegative);
-    }
-    if o.range_m == 0.0 || o.range_m > limits.max_range_m {
-        return Err(Rejection::RangeOutOfLimits);
-    }
-    if !(o.bearing_rad > -PI && o.bearing_rad <= PI) {
-        return Err(Rejection::BearingOutOfRange);
-    }
+    let observation = kalmap_wire::input::observation(o, limits.max_range_m)?;
     let known = ekf.association().method == AssociationMethod::Known;
     if known && !o.has_id() {
         return Err(Rejection::MissingLandmarkId);
@@ -79,18 +55,7 @@ pub fn validate_observation(
     if known && ekf.mode() == Mode::Localization && ekf.fixed_map().get(o.landmark_id).is_none() {
         return Err(Rejection::UnknownLandmarkId);
     }
-    let landmark_id = if o.has_id() {
-        o.landmark_id
-    } else {
-        UNKNOWN_ID
-    };
-    Ok(Observation {
-        landmark_id,
-        z: RangeBearing {
-            range_m: o.range_m,
-            bearing_rad: o.bearing_rad,
-        },
-    })
+    Ok(observation)
 }
 
 /// A scan checked as a whole and observation by observation.

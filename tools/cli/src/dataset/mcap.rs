@@ -7,13 +7,11 @@
 //! and an empty scan leaves the filter as it is, as in the process. So a recording of a run
 //! that lost nothing and switched no mode is reproduced bit for bit.
 
-use kalmap_ekf::filter::Observation;
-use kalmap_ekf::observation::RangeBearing;
 use kalmap_ekf::{AssociationMethod, Estimator, Input, Mode};
-use kalmap_protocol::{Association, ControlKind, Odometry, Scan, estimate_flags};
+use kalmap_protocol::{Association, Odometry, Scan, estimate_flags};
 use kalmap_run_setup::ConfigSource;
 use kalmap_run_setup::filter_source::{FilterSource, FilterSourceError};
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
@@ -145,16 +143,11 @@ pub fn inputs(run: &RecordedRun, association: AssociationMethod) -> Vec<Input> {
     // (stamp, stream: odometry 0 / scan 1, seq), as the process's reorder buffer orders them.
     let mut keyed: Vec<((u64, u8, u64), Input)> = Vec::new();
     for o in &run.odometry {
-        let second = match o.control_kind() {
-            Ok(ControlKind::Ackermann) => o.steer_rad,
-            _ => o.omega_radps,
+        // Each message by its own control kind: a recording holds the one the group ran.
+        let Ok(kind) = o.control_kind() else {
+            continue;
         };
-        if o.v_mps.is_finite() && second.is_finite() {
-            let control = Vector2::new(o.v_mps, second);
-            let input = Input::Control {
-                stamp_ns: o.stamp_ns,
-                control,
-            };
+        if let Ok(input) = kalmap_wire::input::odometry_input(o, kind) {
             keyed.push(((o.stamp_ns, 0, o.seq), input));
         }
     }
@@ -163,15 +156,8 @@ pub fn inputs(run: &RecordedRun, association: AssociationMethod) -> Vec<Input> {
         let observations = s
             .observations
             .iter()
-            .filter(|o| (o.has_id() || associates) && o.range_m.is_finite())
-            .filter(|o| o.bearing_rad.is_finite())
-            .map(|o| Observation {
-                landmark_id: o.landmark_id,
-                z: RangeBearing {
-                    range_m: o.range_m,
-                    bearing_rad: o.bearing_rad,
-                },
-            })
+            .filter(|o| o.has_id() || associates)
+            .filter_map(|o| kalmap_wire::input::observation(o, f64::INFINITY).ok())
             .collect();
         let input = Input::Scan {
             stamp_ns: s.stamp_ns,
