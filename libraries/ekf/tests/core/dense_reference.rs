@@ -31,56 +31,93 @@ impl DenseEkf {
             gate: chi2::quantile(0.999, 2.0),
         }
     }
+}
 
+impl TextbookFilter for DenseEkf {
     fn predict(&mut self, dt: f64) {
-        let n = self.x.len();
-        let pose = Vector3::new(self.x[0], self.x[1], self.x[2]);
-        let step = self.model.step(&pose, &self.control, dt);
-        let mut f = DMatrix::identity(n, n);
-        let mut g = DMatrix::zeros(n, 2);
-        for i in 0..3 {
-            for j in 0..3 {
-                f[(i, j)] = step.jac_pose[(i, j)];
-            }
-            for j in 0..2 {
-                g[(i, j)] = step.jac_control[(i, j)];
-            }
-        }
-        let m = self.model.control_covariance(&self.control, dt);
-        let m = DMatrix::from_fn(2, 2, |i, j| m[(i, j)]);
-        let mut q = DMatrix::zeros(n, n);
-        let qa = self.model.additive_noise(dt);
-        for i in 0..3 {
-            for j in 0..3 {
-                q[(i, j)] = qa[(i, j)];
-            }
-        }
-        self.p = &f * &self.p * f.transpose() + &g * m * g.transpose() + q;
-        for i in 0..3 {
-            self.x[i] = step.pose[i];
-        }
+        let prediction = TextbookPrediction::new(&self.model, &self.x, &self.control, dt);
+        prediction.apply(&mut self.x, &mut self.p);
     }
 
     fn update(&mut self, id: u32, z: Vector2<f64>) {
         textbook_update(&mut self.x, &mut self.p, &mut self.index, self.gate, id, z);
     }
 
+    fn clock(&mut self) -> (&mut Option<u64>, &mut Vector2<f64>) {
+        (&mut self.last_ns, &mut self.control)
+    }
+}
+
+/// A textbook reference filter: it predicts to each input's stamp, then takes a control or
+/// the scan's sightings one by one, as the estimator does.
+pub(super) trait TextbookFilter {
+    fn predict(&mut self, dt: f64);
+    fn update(&mut self, id: u32, z: Vector2<f64>);
+    /// The last input's stamp and the control in force.
+    fn clock(&mut self) -> (&mut Option<u64>, &mut Vector2<f64>);
+
     fn process(&mut self, input: &Input) {
         let stamp = input.stamp_ns();
-        if let Some(last) = self.last_ns {
+        if let Some(last) = *self.clock().0 {
             let dt = (stamp - last) as f64 * 1e-9;
             if dt > 0.0 {
                 self.predict(dt);
             }
         }
-        self.last_ns = Some(stamp);
+        *self.clock().0 = Some(stamp);
         match input {
-            Input::Control { control, .. } => self.control = *control,
+            Input::Control { control, .. } => *self.clock().1 = *control,
             Input::Scan { observations, .. } => {
                 for o in observations {
                     self.update(o.landmark_id, o.z.as_vector());
                 }
             }
+        }
+    }
+}
+
+/// The textbook EKF SLAM prediction over a dense state whose first three elements are the
+/// pose: `P ← F P Fᵀ + G M Gᵀ + Q`, F and G the motion model's Jacobians in the pose rows.
+pub(super) struct TextbookPrediction {
+    pub pose: Vector3<f64>,
+    pub f: DMatrix<f64>,
+    pub g: DMatrix<f64>,
+    pub m: DMatrix<f64>,
+    pub q: DMatrix<f64>,
+}
+
+impl TextbookPrediction {
+    pub fn new(model: &VelocityModel, x: &DVector<f64>, control: &Vector2<f64>, dt: f64) -> Self {
+        let n = x.len();
+        let pose = Vector3::new(x[0], x[1], x[2]);
+        let step = model.step(&pose, control, dt);
+        let mut f = DMatrix::identity(n, n);
+        let mut g = DMatrix::zeros(n, 2);
+        let mut q = DMatrix::zeros(n, n);
+        let qa = model.additive_noise(dt);
+        for i in 0..3 {
+            for j in 0..3 {
+                f[(i, j)] = step.jac_pose[(i, j)];
+                q[(i, j)] = qa[(i, j)];
+            }
+            for j in 0..2 {
+                g[(i, j)] = step.jac_control[(i, j)];
+            }
+        }
+        let m = model.control_covariance(control, dt);
+        Self {
+            pose: step.pose,
+            f,
+            g,
+            m: DMatrix::from_fn(2, 2, |i, j| m[(i, j)]),
+            q,
+        }
+    }
+
+    pub fn apply(&self, x: &mut DVector<f64>, p: &mut DMatrix<f64>) {
+        *p = &self.f * &*p * self.f.transpose() + &self.g * &self.m * self.g.transpose() + &self.q;
+        for i in 0..3 {
+            x[i] = self.pose[i];
         }
     }
 }

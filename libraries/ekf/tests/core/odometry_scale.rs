@@ -4,11 +4,11 @@
 //! is there.
 
 use super::common::{circle_inputs, new_ekf, noise, ring_landmarks};
-use super::dense_reference::textbook_update;
+use super::dense_reference::{TextbookFilter, TextbookPrediction, textbook_update};
 use kalmap_ekf::chi2;
-use kalmap_ekf::motion::{MotionModel, VelocityModel};
+use kalmap_ekf::motion::VelocityModel;
 use kalmap_ekf::{Estimator, Input, OdometryScaleConfig};
-use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Vector2};
 use std::collections::HashMap;
 
 /// Where the scales sit in the reference's state.
@@ -55,68 +55,6 @@ impl AugmentedEkf {
         }
     }
 
-    fn pose(&self) -> Vector3<f64> {
-        Vector3::new(self.x[0], self.x[1], self.x[2])
-    }
-
-    fn predict(&mut self, dt: f64) {
-        let n = self.x.len();
-        let scaled = self
-            .control
-            .component_mul(&Vector2::new(self.x[S], self.x[S + 1]));
-        let step = self.model.step(&self.pose(), &scaled, dt);
-        let jac_scale = step.jac_control * nalgebra::Matrix2::from_diagonal(&self.control);
-        let mut f = DMatrix::identity(n, n);
-        let mut g = DMatrix::zeros(n, 2);
-        for i in 0..3 {
-            for j in 0..3 {
-                f[(i, j)] = step.jac_pose[(i, j)];
-            }
-            for j in 0..2 {
-                f[(i, S + j)] = jac_scale[(i, j)];
-                g[(i, j)] = step.jac_control[(i, j)];
-            }
-        }
-        let m = self.model.control_covariance(&scaled, dt);
-        let m = DMatrix::from_fn(2, 2, |i, j| m[(i, j)]);
-        let mut q = DMatrix::zeros(n, n);
-        let qa = self.model.additive_noise(dt);
-        for i in 0..3 {
-            for j in 0..3 {
-                q[(i, j)] = qa[(i, j)];
-            }
-        }
-        q[(S, S)] = self.drift[0].powi(2) * dt;
-        q[(S + 1, S + 1)] = self.drift[1].powi(2) * dt;
-        self.p = &f * &self.p * f.transpose() + &g * m * g.transpose() + q;
-        for i in 0..3 {
-            self.x[i] = step.pose[i];
-        }
-    }
-
-    fn update(&mut self, id: u32, z: Vector2<f64>) {
-        textbook_update(&mut self.x, &mut self.p, &mut self.index, self.gate, id, z);
-    }
-
-    fn process(&mut self, input: &Input) {
-        let stamp = input.stamp_ns();
-        if let Some(last) = self.last_ns {
-            let dt = (stamp - last) as f64 * 1e-9;
-            if dt > 0.0 {
-                self.predict(dt);
-            }
-        }
-        self.last_ns = Some(stamp);
-        match input {
-            Input::Control { control, .. } => self.control = *control,
-            Input::Scan { observations, .. } => {
-                for o in observations {
-                    self.update(o.landmark_id, o.z.as_vector());
-                }
-            }
-        }
-    }
-
     /// The filter's part of the state (pose and landmarks, the scales left out).
     fn filter_part(&self) -> (DVector<f64>, DMatrix<f64>) {
         let keep: Vec<usize> = (0..self.x.len()).filter(|i| !(S..L).contains(i)).collect();
@@ -124,6 +62,34 @@ impl AugmentedEkf {
             self.x.select_rows(&keep),
             self.p.select_rows(&keep).select_columns(&keep),
         )
+    }
+}
+
+impl TextbookFilter for AugmentedEkf {
+    fn predict(&mut self, dt: f64) {
+        let scaled = self
+            .control
+            .component_mul(&Vector2::new(self.x[S], self.x[S + 1]));
+        let mut prediction = TextbookPrediction::new(&self.model, &self.x, &scaled, dt);
+        // The scales' columns of F (∂pose'/∂s = V·diag(u)) and their drift.
+        let jac_scale =
+            prediction.g.fixed_view::<3, 2>(0, 0) * nalgebra::Matrix2::from_diagonal(&self.control);
+        for i in 0..3 {
+            for j in 0..2 {
+                prediction.f[(i, S + j)] = jac_scale[(i, j)];
+            }
+        }
+        prediction.q[(S, S)] = self.drift[0].powi(2) * dt;
+        prediction.q[(S + 1, S + 1)] = self.drift[1].powi(2) * dt;
+        prediction.apply(&mut self.x, &mut self.p);
+    }
+
+    fn update(&mut self, id: u32, z: Vector2<f64>) {
+        textbook_update(&mut self.x, &mut self.p, &mut self.index, self.gate, id, z);
+    }
+
+    fn clock(&mut self) -> (&mut Option<u64>, &mut Vector2<f64>) {
+        (&mut self.last_ns, &mut self.control)
     }
 }
 
