@@ -62,6 +62,11 @@ required = true
         launcher.log()
     );
     let log = launcher.log();
+    // Piped, nobody's output carries terminal colour codes (a log file, a CI page).
+    assert!(
+        !log.contains('\u{1b}'),
+        "ANSI escapes in a piped log:\n{log:?}"
+    );
     let order: Vec<usize> = [
         "stopping robot",
         "stopping sensor",

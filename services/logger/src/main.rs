@@ -4,7 +4,6 @@ mod capture;
 mod world;
 
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -117,9 +116,7 @@ fn parse_key_value(s: &str) -> Result<(String, String), String> {
 }
 
 fn main() -> ExitCode {
-    kalmap_node::logging::subscriber("info")
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+    kalmap_node::logging::init("info");
     // One line with the whole cause chain, as the other kalmap processes report a failure.
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
