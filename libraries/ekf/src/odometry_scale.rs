@@ -138,10 +138,6 @@ impl OdometryScale {
 
     /// `P_s`, the factors' covariance.
     pub fn covariance(&self) -> Matrix2<f64> {
-        self.cov()
-    }
-
-    fn cov(&self) -> Matrix2<f64> {
         Matrix2::from_row_slice(&self.cov)
     }
 
@@ -204,7 +200,7 @@ impl OdometryScale {
         dt_s: f64,
     ) -> (Matrix3<f64>, Matrix3x2<f64>) {
         let g = v * Matrix2::from_diagonal(raw);
-        let (p_s, c) = (self.cov(), self.cross());
+        let (p_s, c) = (self.covariance(), self.cross());
         let f_c_gt = f * c * g.transpose();
         let extra = g * p_s * g.transpose() + f_c_gt + f_c_gt.transpose();
         let [d0, d1] = self.config.drift_sigma_per_sqrt_s;
@@ -285,19 +281,14 @@ impl OdometryScale {
                     p1[(r, q)] = post_cov.get(i, j);
                 }
             }
-            let step = a.transpose() * delta;
-            let shrink = a.transpose() * (p0 - p1) * &a;
-            let step = Vector2::new(step[0], step[1]);
+            let step: Vector2<f64> = (a.transpose() * delta).fixed_rows::<2>(0).into_owned();
             // The step's own covariance is what it takes off P_s: a step far outside it is
             // the state's correction saying something the odometry cannot have done (a
             // kidnap, a burst of bad sightings the health test has not caught yet).
-            let shrink = Matrix2::new(
-                shrink[(0, 0)],
-                shrink[(0, 1)],
-                shrink[(1, 0)],
-                shrink[(1, 1)],
-            );
-            let p_s = self.cov() - shrink;
+            let shrink: Matrix2<f64> = (a.transpose() * (p0 - p1) * &a)
+                .fixed_view::<2, 2>(0, 0)
+                .into_owned();
+            let p_s = self.covariance() - shrink;
             let moved = self.scale() + step;
             if p_s[(0, 0)] > 0.0
                 && p_s[(1, 1)] > 0.0
@@ -311,14 +302,7 @@ impl OdometryScale {
                 self.store_cov(p_s);
             }
         }
-        self.store_cross(&Matrix3x2::new(
-            c_next[(0, 0)],
-            c_next[(0, 1)],
-            c_next[(1, 0)],
-            c_next[(1, 1)],
-            c_next[(2, 0)],
-            c_next[(2, 1)],
-        ));
+        self.store_cross(&c_next.fixed_view::<3, 2>(0, 0).into_owned());
         self.landmark_cross = posterior
             .landmark_ids()
             .iter()

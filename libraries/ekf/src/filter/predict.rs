@@ -15,16 +15,16 @@ impl Ekf {
 
     /// [`Self::predict`] with process noise `extra(F, V)` added to the pose block, given the
     /// pose Jacobian F the covariance is propagated with and the control Jacobian V (the
-    /// odometry scales' share, [`crate::odometry_scale`]). Returns whether it predicted
-    /// (`dt_s` positive).
+    /// odometry scales' share, [`crate::odometry_scale`]); `extra` is called only when it
+    /// predicts (`dt_s` positive).
     pub fn predict_with(
         &mut self,
         control: &Vector2<f64>,
         dt_s: f64,
         extra: impl FnOnce(&Matrix3<f64>, &Matrix3x2<f64>) -> Matrix3<f64>,
-    ) -> bool {
+    ) {
         if dt_s.is_nan() || dt_s <= 0.0 {
-            return false;
+            return;
         }
         let pose = self.state.pose();
         let step = self.motion.step(&pose, control, dt_s);
@@ -40,7 +40,7 @@ impl Ekf {
             self.compressed.predict(&f, &q);
             self.store_compressed_pose_block();
             self.finish_prediction(&pose, &step.pose, dt_s);
-            return true;
+            return;
         }
         let cov = &mut self.state.cov;
         let p_rr = cov.block::<3, 3>(0, 0);
@@ -57,7 +57,6 @@ impl Ekf {
             (*p0, *p1, *p2) = (moved[0], moved[1], moved[2]);
         }
         self.finish_prediction(&pose, &step.pose, dt_s);
-        true
     }
 
     fn finish_prediction(&mut self, pose: &Vector3<f64>, predicted: &Vector3<f64>, dt_s: f64) {
