@@ -1,5 +1,5 @@
 //! Victoria Park through the launched group: the whole dataset (61 945 controls, id-less tree
-//! detections, slam with nn association, 512 landmarks at the end) replayed by `kalmap-robot`
+//! detections, slam with nn association, 283 landmarks at the end) replayed by `kalmap-robot`
 //! and `kalmap-sensor` at `--rate max` into the estimator and the logger, with the flags of
 //! `tools/launch/configs/victoria-park.toml`. Every recorded estimate equals the offline
 //! pipeline's (`kalmap eval --dataset victoria-park:…`, the same setup and inputs) bit for bit,
@@ -134,7 +134,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         .expect("Victoria Park reads");
     let (eval, offline) = offline_runs(&loaded, kalmap_ekf::Mode::Slam);
 
-    // As in the launch config: nn (the dataset's association), the full state rarely (8.6 MB
+    // As in the launch config: nn (the dataset's association), the full state rarely (2.6 MB
     // at the end), a stall timeout of seconds so a starved sensor is waited for.
     let flags = GroupFlags {
         logger: &["--dataset", &spec],
@@ -190,7 +190,7 @@ fn victoria_park_through_the_group_equals_eval_bit_for_bit() {
         map_bits(eval_map),
         "the final map"
     );
-    assert!(last_map.len() > 400, "{} landmarks", last_map.len());
+    assert!(last_map.len() > 200, "{} landmarks", last_map.len());
     assert!(
         maps.maps < run.estimates.len() / 5,
         "{} maps written for {} estimates",

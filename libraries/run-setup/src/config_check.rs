@@ -175,11 +175,11 @@ impl CheckedConfig for VictoriaConfig {
             &[&[n.speed_density, n.steering_density][..], &n.additive].concat(),
         )?;
         check_association(&self.association)?;
-        // Its detections carry no ids, and `--association` can only say nn (see `Loaded`).
-        if self.association.method != AssociationMethod::NearestNeighbor {
+        // Its detections carry no ids.
+        if self.association.method == AssociationMethod::Known {
             return Err(format!(
-                "`association.method` = {:?}: Victoria Park runs NearestNeighbor (its detections \
-                 carry no ids)",
+                "`association.method` = {:?}: Victoria Park runs NearestNeighbor or Jcbb (its \
+                 detections carry no ids)",
                 self.association.method
             ));
         }
@@ -192,6 +192,7 @@ impl CheckedConfig for VictoriaConfig {
         }
         non_negative("initial_pose_sigma", &self.initial_pose_sigma)?;
         check_odometry_scale(&self.odometry_scale)?;
+        non_negative("heading_alignment_s", &[self.heading_alignment_s])?;
         positive("heading_baseline_m", self.heading_baseline_m)
     }
 }
@@ -256,8 +257,12 @@ mod tests {
         v.limits.min_m = 80.0;
         assert!(v.check().unwrap_err().contains("limits"));
         let mut v = VictoriaConfig::default();
-        v.association.method = AssociationMethod::Jcbb;
+        v.association.method = AssociationMethod::Known;
         assert!(v.check().unwrap_err().contains("association.method"));
+        v.association.method = AssociationMethod::Jcbb;
+        assert_eq!(v.check(), Ok(()));
+        v.heading_alignment_s = -1.0;
+        assert!(v.check().unwrap_err().contains("heading_alignment_s"));
         let mut v = VictoriaConfig::default();
         v.association.provisional.score.confirm_llr = f64::NAN;
         assert!(v.check().unwrap_err().contains("score.confirm_llr"));

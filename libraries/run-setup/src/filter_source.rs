@@ -113,9 +113,9 @@ impl FilterSource {
             Self::Dataset(loaded) => {
                 let association = loaded.association(method)?;
                 let mut setup = loaded.setup(mode, None, None)?;
-                // As `kalmap eval` sets it up: MRCLAM with nn / jcbb associates (its barcodes,
-                // hidden by the sensor's --hide-ids, only score it); otherwise the dataset's own.
-                if loaded.is_unicycle() && method != AssociationMethod::Known {
+                // As `kalmap eval` sets it up: nn / jcbb associate (MRCLAM's barcodes, hidden by
+                // the sensor's --hide-ids, only score it); otherwise the dataset's own.
+                if method != AssociationMethod::Known {
                     setup.association = Some(association);
                 }
                 Ok(initial_estimator(setup)?)

@@ -8,6 +8,7 @@
 pub mod config_check;
 pub mod config_file;
 pub mod filter_source;
+pub mod heading_alignment;
 /// Global initialisation lives with the filter (it also re-localizes a lost one).
 pub use kalmap_ekf::global_fix as global_init;
 pub mod mrclam;

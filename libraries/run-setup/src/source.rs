@@ -200,7 +200,8 @@ impl Loaded {
     }
 
     /// The association this dataset runs with: MRCLAM only `known` (barcodes identify the
-    /// landmarks), Victoria Park always `nn` (its detections carry no ids).
+    /// landmarks), Victoria Park `nn` or `jcbb` (its detections carry no ids; `known` means
+    /// its configured method).
     pub fn association(&self, method: AssociationMethod) -> Result<AssociationConfig, SourceError> {
         match self {
             Loaded::Mrclam { .. } if method == AssociationMethod::Known => {
@@ -209,12 +210,11 @@ impl Loaded {
             // nn / jcbb: the barcodes are the truth the association is scored against.
             Loaded::Mrclam { .. } => Ok(mrclam::association_config(method)),
             Loaded::VictoriaPark { config, .. } => match method {
-                AssociationMethod::Known | AssociationMethod::NearestNeighbor => {
-                    Ok(config.association)
-                }
-                AssociationMethod::Jcbb => Err(SourceError::Unsupported(
-                    "victoria-park: --association nn (detections carry no ids)".into(),
-                )),
+                AssociationMethod::Known => Ok(config.association),
+                method => Ok(AssociationConfig {
+                    method,
+                    ..config.association
+                }),
             },
         }
     }

@@ -3,11 +3,15 @@
 //!
 //! Initial pose: the position is the GPS fix interpolated at the first control stamp; the heading
 //! is the direction from the first fix to the first fix at least `heading_baseline_m` away
-//! (the car drives straight at the start). Nothing is fitted afterwards.
+//! (the car drives straight at the start), then, with `heading_alignment_s` > 0, corrected by
+//! the rotation that lays the filter's trajectory of the first `heading_alignment_s` seconds
+//! onto the GPS fixes of that time ([`crate::heading_alignment`]). Nothing is fitted afterwards.
 
 use super::{DatasetSpec, RunSetup};
+use crate::heading_alignment::{self, HeadingAlignment};
 use kalmap_datasets::DatasetError;
 use kalmap_datasets::victoria_park::{RangeLimits, read};
+use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::association::{AssociationConfig, AssociationMethod};
 use kalmap_ekf::motion::{AckermannModel, AckermannNoise};
 use kalmap_ekf::{FilterConfig, Linearisation, Mode};
@@ -25,6 +29,9 @@ pub struct VictoriaConfig {
     pub limits: RangeLimits,
     pub initial_pose_sigma: [f64; 3],
     pub heading_baseline_m: f64,
+    /// Seconds of the start whose GPS fixes align the start heading (0: the chord alone).
+    #[serde(default)]
+    pub heading_alignment_s: f64,
     /// Use only the inputs up to this many seconds (tuning runs); `None`: the whole run.
     #[serde(skip)]
     pub end_s: Option<f64>,
@@ -38,10 +45,10 @@ pub struct VictoriaConfig {
 }
 
 impl Default for VictoriaConfig {
-    /// Leung's RFS-SLAM range limits (5–70 m). Noise chosen on the first 100–200 s against GPS
-    /// (see the report): σ_range 0.5 m, σ_bearing 0.02 rad (Leung's 0.158 m / 0.005 rad made
-    /// SLAM worse than dead reckoning), control densities 5e-4 (m/s)²·s and 6.25e-5 rad²·s
-    /// (σ 0.14 m/s and 0.05 rad over a 25 ms step).
+    /// Detections within 1–30 m (farther trunks add landmarks and time, not accuracy);
+    /// σ_range 0.5 m, σ_bearing 0.02 rad; control densities 0.01225 (m/s)²·s and
+    /// 7.6e-6 rad²·s (σ 0.7 m/s and 1° over a 25 ms step: the encoder's speed is the least
+    /// reliable input); the start heading aligned on the first minute of GPS.
     fn default() -> Self {
         Self {
             filter: FilterConfig {
@@ -54,17 +61,18 @@ impl Default for VictoriaConfig {
                 ..FilterConfig::default()
             },
             noise: AckermannNoise {
-                speed_density: 5e-4,
-                steering_density: 6.25e-5,
+                speed_density: 0.01225,
+                steering_density: 7.6e-6,
                 additive: [0.0; 3],
             },
             association: AssociationConfig::with_method(AssociationMethod::NearestNeighbor),
             limits: RangeLimits {
-                min_m: 5.0,
-                max_m: 70.0,
+                min_m: 1.0,
+                max_m: 30.0,
             },
             initial_pose_sigma: [1.0, 1.0, 0.05],
             heading_baseline_m: 5.0,
+            heading_alignment_s: 60.0,
             end_s: None,
             compressed: true,
             odometry_scale: kalmap_ekf::OdometryScaleConfig::default(),
@@ -126,12 +134,66 @@ pub fn initial_pose(gps: &[(u64, Vector2<f64>)], at_ns: u64, baseline_m: f64) ->
 
 pub fn setup(data: &VictoriaData, config: &VictoriaConfig) -> RunSetup {
     let start_stamp_ns = data.spec.inputs.first().map_or(0, |i| i.stamp_ns());
+    let mut pose = initial_pose(&data.spec.gps, start_stamp_ns, config.heading_baseline_m);
+    if config.heading_alignment_s > 0.0
+        && let Some(alignment) = align_heading(data, config, pose)
+    {
+        pose[2] = wrap_angle(pose[2] + alignment.rotation_rad);
+    }
+    setup_from(config, start_stamp_ns, pose)
+}
+
+/// The rotation of the start heading that lays the trajectory of the first
+/// `heading_alignment_s` seconds, run from `pose`, onto the GPS fixes of that time.
+pub fn align_heading(
+    data: &VictoriaData,
+    config: &VictoriaConfig,
+    pose: Vector3<f64>,
+) -> Option<HeadingAlignment> {
+    let start_ns = data.spec.inputs.first()?.stamp_ns();
+    let end_ns = start_ns.saturating_add((config.heading_alignment_s * 1e9) as u64);
+    let mut estimator = crate::initial_estimator(setup_from(config, start_ns, pose)).ok()?;
+    let mut track = Vec::new();
+    for input in data
+        .spec
+        .inputs
+        .iter()
+        .take_while(|i| i.stamp_ns() <= end_ns)
+    {
+        estimator.process(input).ok()?;
+        let p = estimator.ekf().state().pose();
+        track.push((input.stamp_ns(), Vector2::new(p[0], p[1])));
+    }
+    // Several inputs share a stamp: the last estimate at a stamp stands for it.
+    track.dedup_by(|later, earlier| {
+        let same = later.0 == earlier.0;
+        if same {
+            earlier.1 = later.1;
+        }
+        same
+    });
+    let window: Vec<_> = data
+        .spec
+        .gps
+        .iter()
+        .copied()
+        .filter(|(t, _)| (start_ns..=end_ns).contains(t))
+        .collect();
+    let (estimated, gps) = heading_alignment::pairs_at(&track, &window);
+    heading_alignment::fit(&estimated, &gps)
+}
+
+fn setup_from(
+    config: &VictoriaConfig,
+    start_stamp_ns: u64,
+    initial_pose: Vector3<f64>,
+) -> RunSetup {
     let s = config.initial_pose_sigma;
     RunSetup {
         mode: Mode::Slam,
         filter: config.filter,
         motion: Box::new(AckermannModel::victoria_park(config.noise)),
-        initial_pose: initial_pose(&data.spec.gps, start_stamp_ns, config.heading_baseline_m),
+        initial_pose,
         initial_pose_cov: Matrix3::from_diagonal(&Vector3::new(
             s[0] * s[0],
             s[1] * s[1],

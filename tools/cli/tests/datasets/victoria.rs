@@ -107,10 +107,11 @@ fn compressed_filter_equals_the_dense_one_on_victoria_park() {
     assert!(relative < 1e-6, "P {relative:e}");
 }
 
-/// The whole run: the defaults (first-estimate Jacobians) against the plain EKF's Jacobians.
+/// The whole run: the defaults (first-estimate Jacobians) within the GPS error a plain
+/// maximum-likelihood EKF SLAM reaches (3.2 m), and better than the plain EKF's Jacobians.
 #[test]
-fn first_estimate_jacobians_halve_the_gps_error_on_victoria_park() {
-    // Measured: gps_rmse_m 8.03 m (512 landmarks) with the defaults, 15.93 m (517) with the
+fn the_defaults_track_gps_and_first_estimates_beat_plain_jacobians_on_victoria_park() {
+    // Measured: gps_rmse_m 3.03 m (283 landmarks) with the defaults, 4.53 m (284) with the
     // plain EKF, whose spurious heading information turns the map as it grows.
     let gps_rmse = |config: &victoria_park::VictoriaConfig| {
         let data = victoria_park::load(&dir(), config).expect("reads");
@@ -134,6 +135,6 @@ fn first_estimate_jacobians_halve_the_gps_error_on_victoria_park() {
     plain.filter.linearisation = Linearisation::Current;
     let (fej, plain) = (gps_rmse(&defaults), gps_rmse(&plain));
     eprintln!("gps_rmse_m: first estimates {fej:.2}, plain {plain:.2}");
-    assert!(fej < 10.0, "{fej}");
-    assert!(plain > 1.5 * fej, "plain {plain} against {fej}");
+    assert!(fej <= 3.2, "{fej}");
+    assert!(plain > 1.3 * fej, "plain {plain} against {fej}");
 }

@@ -81,9 +81,11 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         prior = Some(subset);
     }
     let mut setup = loaded.setup(args.mode, map, prior)?;
+    if method != AssociationMethod::Known {
+        setup.association = Some(association);
+    }
     let (mut report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
-        setup.association = Some(association);
         let hidden = hidden_ids::hide(loaded.spec());
         let scored = hidden_ids::run(&hidden, setup)?;
         let mut report = dataset::report::score(&hidden.spec, &scored.run);
