@@ -49,6 +49,9 @@ pub struct EkfSnapshot {
     /// (Absent in snapshots made before landmark expiry: none counted.)
     #[serde(default)]
     pub misses_in_view: Vec<(u32, u32)>,
+    /// Pairs of landmarks matched in one scan (`a < b`, sorted).
+    #[serde(default)]
+    pub seen_together: Vec<(u32, u32)>,
     /// First-estimates linearisation points: the last predicted pose and each landmark's
     /// first position (sorted by id).
     #[serde(default)]
@@ -125,6 +128,7 @@ impl Estimator {
                 last_matched_scan: sorted(&ekf.last_matched_scan),
                 reacquire_votes: sorted(&ekf.reacquire_votes),
                 misses_in_view: sorted(&ekf.misses_in_view),
+                seen_together: ekf.seen_together.pairs(),
                 predicted_pose: ekf
                     .first_estimates
                     .predicted_pose
@@ -206,6 +210,7 @@ impl Estimator {
         ekf.last_matched_scan = s.last_matched_scan.iter().copied().collect();
         ekf.reacquire_votes = s.reacquire_votes.iter().copied().collect();
         ekf.misses_in_view = s.misses_in_view.iter().copied().collect();
+        ekf.seen_together = crate::association::SeenTogether::from_pairs(&s.seen_together);
         ekf.first_estimates.predicted_pose = s.predicted_pose.map(Vector3::from);
         ekf.first_estimates.landmarks = s
             .first_landmarks

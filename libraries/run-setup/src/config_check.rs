@@ -79,6 +79,12 @@ fn check_association(a: &AssociationConfig) -> Result<(), String> {
             a.min_match_posterior
         ));
     }
+    if !(0.0..1.0).contains(&a.merge_probability) {
+        return Err(format!(
+            "`association.merge_probability` = {} must be in [0, 1) (0: no merging)",
+            a.merge_probability
+        ));
+    }
     if let Some(noise) = a.range_noise {
         positive("association.range_noise.sigma_m", noise.sigma_m)?;
         non_negative("association.range_noise.sigma_per_m", &[noise.sigma_per_m])?;
@@ -261,6 +267,9 @@ mod tests {
         assert!(v.check().unwrap_err().contains("association.method"));
         v.association.method = AssociationMethod::Jcbb;
         assert_eq!(v.check(), Ok(()));
+        v.association.merge_probability = 1.0;
+        assert!(v.check().unwrap_err().contains("merge_probability"));
+        v.association.merge_probability = 0.0;
         v.heading_alignment_s = -1.0;
         assert!(v.check().unwrap_err().contains("heading_alignment_s"));
         let mut v = VictoriaConfig::default();

@@ -16,13 +16,17 @@ mod candidates;
 mod confirmation;
 pub mod expiry;
 mod jcbb;
+mod merge;
 mod nn;
 pub mod provisional;
+mod seen_together;
 mod tally;
 
 pub use candidates::Candidate;
 pub use expiry::SensorView;
+pub use merge::MergeTest;
 pub use provisional::{ProvisionalConfig, TrackScore};
+pub use seen_together::SeenTogether;
 pub use tally::{AssociationReport, AssociationTally};
 
 use crate::chi2;
@@ -110,6 +114,10 @@ pub struct AssociationConfig {
     pub view: Option<SensorView>,
     #[serde(default = "default_expire_after_misses")]
     pub expire_after_misses: u32,
+    /// χ²(2) probability of the test that merges two landmarks as one (see [`merge`]); 0
+    /// turns merging off.
+    #[serde(default)]
+    pub merge_probability: f64,
 }
 
 fn default_reacquire_update_iterations() -> u32 {
@@ -144,6 +152,7 @@ impl Default for AssociationConfig {
             range_noise: None,
             view: None,
             expire_after_misses: expiry::DEFAULT_EXPIRE_AFTER_MISSES,
+            merge_probability: 0.0,
         }
     }
 }

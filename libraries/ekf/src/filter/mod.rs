@@ -119,6 +119,9 @@ pub struct Counters {
     pub observations_ambiguous: u64,
     /// Tentative landmarks removed for lack of confirmation.
     pub landmarks_removed: u64,
+    /// Landmarks merged into another as its duplicate.
+    #[serde(default)]
+    pub landmarks_merged: u64,
 }
 
 /// One observation handed to the filter with its (known) association.
@@ -213,6 +216,8 @@ pub struct Ekf {
     pub(crate) reacquire_held_this_scan: Vec<u32>,
     /// Consecutive scans each confirmed landmark went unseen while surely in view.
     pub(crate) misses_in_view: std::collections::HashMap<u32, u32>,
+    /// Landmarks matched in one scan: different landmarks, never merged.
+    pub(crate) seen_together: crate::association::SeenTogether,
     /// Heading rate of the last prediction (for the time-stamp jitter term of R).
     pub(crate) heading_rate_radps: f64,
     /// Linearisation points of the first-estimates Jacobians (kept whether used or not).
@@ -247,6 +252,7 @@ impl Ekf {
             last_matched_scan: std::collections::HashMap::new(),
             reacquire_votes: std::collections::HashMap::new(),
             misses_in_view: std::collections::HashMap::new(),
+            seen_together: crate::association::SeenTogether::default(),
             reacquire_votes_this_scan: Vec::new(),
             reacquire_held_this_scan: Vec::new(),
             heading_rate_radps: 0.0,

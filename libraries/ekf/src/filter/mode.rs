@@ -137,6 +137,7 @@ impl Ekf {
                 self.state.truncate_to_pose();
                 self.provisional.clear();
                 self.first_estimates.landmarks.clear();
+                self.seen_together.clear();
             }
             Mode::Slam | Mode::PriorSlam => {
                 if from_localization {

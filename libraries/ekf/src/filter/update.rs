@@ -303,6 +303,7 @@ impl Ekf {
         {
             self.end_tentative_scan(&fates, &config);
             self.expire_unseen(&fates, &config);
+            self.merge_duplicates(observations, &fates, &config);
         }
         fates
     }

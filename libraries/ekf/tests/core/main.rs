@@ -9,6 +9,7 @@ mod dense_reference;
 mod iterated;
 mod jacobians;
 mod long_run;
+mod merge;
 mod modes;
 mod odometry_scale;
 mod reacquire;

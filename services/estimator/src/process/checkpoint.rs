@@ -86,6 +86,7 @@ fn layout_hash() -> u64 {
         last_matched_scan: vec![(17, 18)],
         reacquire_votes: vec![(19, 20)],
         misses_in_view: vec![(32, 33)],
+        seen_together: vec![(34, 35)],
         predicted_pose: Some([36.0, 37.0, 38.0]),
         first_landmarks: vec![(39, [40.0, 41.0])],
         heading_rate_radps: 42.0,
