@@ -61,6 +61,8 @@ pub fn odometry() -> Value {
             "omega_radps": f64_("yaw rate, rad/s (unicycle)"),
             "steer_rad": f64_("steering angle, rad (ackermann)"),
             "model": u32_("0 = unicycle (v, omega), 1 = ackermann (v, steer)"),
+            "end_stamp_ns": json!({"type": "integer", "minimum": 0,
+                "description": "stamp of a dataset replay's last control, ns; 0: no known end"}),
         })),
     )
 }

@@ -25,9 +25,14 @@ pub struct Odometry {
     pub model: u32,
     #[serde(skip)]
     pub _pad: u32,
+    /// Stamp of the last control a replay of a recorded dataset will send, so a watcher can
+    /// show how far the replay has got; 0 when the run has no known end (a simulation).
+    /// Recordings made before it existed read as 0.
+    #[serde(default)]
+    pub end_stamp_ns: u64,
 }
 
-const _: () = assert!(size_of::<Odometry>() == 48);
+const _: () = assert!(size_of::<Odometry>() == 56);
 
 impl Odometry {
     /// The decoded kind of control.

@@ -60,7 +60,7 @@ fn a_stale_publish_subscribe_peer_is_named_with_both_layouts() {
             "{text}"
         );
         assert!(
-            text.contains("expects payload kalmap::Odometry (48 B, align 8)"),
+            text.contains("expects payload kalmap::Odometry (56 B, align 8)"),
             "{text}"
         );
     }

@@ -37,10 +37,12 @@ fn odometry() {
         steer_rad: F[2],
         model: ControlKind::Ackermann.as_u32(),
         _pad: 0,
+        end_stamp_ns: u64::MAX - 1,
     };
     let back = roundtrip(&o);
     assert_eq!(back.omega_radps.to_bits(), F[1].to_bits());
     assert_eq!(back.steer_rad.to_bits(), F[2].to_bits());
+    assert_eq!(back.end_stamp_ns, u64::MAX - 1);
 }
 
 #[test]

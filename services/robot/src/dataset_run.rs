@@ -42,6 +42,8 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
     }
     tracing::info!(dataset = %args.dataset.spec, robot = args.robot, controls = controls.len(), rate = ?args.rate, "robot replaying");
     let mut truth_seq = 0u64;
+    // Lets a watcher (the launcher) show how far the replay has got.
+    let end_stamp_ns = controls.last().map_or(0, |c| c.stamp_ns);
     for c in &controls {
         // At --rate max only the record stamps are paced: the estimator publishes an estimate
         // at each (the sensor's clock scan), not at the controls in between.
@@ -72,6 +74,7 @@ pub fn run(args: &Args, source: &DatasetRef) -> Result<()> {
             seq: c.index,
             v_mps: c.control[0],
             model: model.as_u32(),
+            end_stamp_ns,
             ..Odometry::default()
         };
         match model {

@@ -366,6 +366,7 @@ fn fuzz_core(mut core: Core, messages: u64, seed: u64, budget: u64) -> Tally {
                 steer_rad: 0.0,
                 model: ControlKind::Unicycle.as_u32(),
                 _pad: 0,
+                end_stamp_ns: 0,
             };
             let expect: Expect = match rng.random_range(0..10) {
                 0 => {
