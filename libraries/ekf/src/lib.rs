@@ -16,6 +16,7 @@ pub mod health;
 pub mod map;
 pub mod motion;
 mod names;
+pub mod nees;
 pub mod observation;
 pub mod odometry_scale;
 pub mod pipeline;
