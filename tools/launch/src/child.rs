@@ -24,6 +24,15 @@ pub fn resolve(bin: &str) -> PathBuf {
     }
 }
 
+/// What `{restart}` becomes on the `attempt`-th start (0 = first).
+pub fn restart_tag(attempt: u32) -> String {
+    if attempt == 0 {
+        String::new()
+    } else {
+        format!("-restart{attempt}")
+    }
+}
+
 /// A fully expanded process to run.
 #[derive(Debug, Clone)]
 pub struct Spec {
@@ -41,11 +50,7 @@ impl Spec {
     /// becomes "" the first time and `-restart<N>` after that, so e.g. a restarted logger
     /// records to a new file instead of overwriting the first one.
     pub fn for_attempt(&self, attempt: u32) -> Spec {
-        let tag = if attempt == 0 {
-            String::new()
-        } else {
-            format!("-restart{attempt}")
-        };
+        let tag = restart_tag(attempt);
         let sub = |s: &String| s.replace("{restart}", &tag);
         let mut env: Vec<(String, String)> =
             self.env.iter().map(|(k, v)| (k.clone(), sub(v))).collect();

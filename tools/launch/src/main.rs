@@ -6,9 +6,15 @@
 mod child;
 mod config;
 mod output;
+mod progress;
 mod report;
+mod run_stats;
+mod status_line;
+mod summary;
 mod supervisor;
 mod timestamp;
+mod truth_match;
+mod watch;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -138,7 +144,7 @@ fn run(args: Args) -> anyhow::Result<ExitCode> {
         signals,
     };
     if let Some(r) = &vars.record {
-        let first = r.replace("{restart}", "");
+        let first = r.replace("{restart}", &child::restart_tag(0));
         output::line(
             true,
             &format!("[launch] domain {domain}, recording to {first}"),
@@ -153,13 +159,39 @@ fn run(args: Args) -> anyhow::Result<ExitCode> {
             )
         })
         .ok();
-    let outcome = supervisor::run(entries, &opts, reporter);
+    // The estimator's output for the status line and the summary; optional like the table.
+    let watch = watch::Watch::new(&domain)
+        .map_err(|e| output::line(true, &format!("[launch] no status from the group: {e:#}")))
+        .ok();
+    let finished = supervisor::run(entries, &opts, reporter, watch);
+    let stats = finished.stats.unwrap_or_default();
+    let summary = summary::Summary::of(
+        &stats,
+        finished.wall_s,
+        finished.restarts,
+        recordings(vars.record.as_deref(), finished.restarts),
+    );
+    output::line(false, &summary::format(&summary));
     remove_domain_leftovers(&domain);
-    Ok(match outcome {
+    Ok(match finished.outcome {
         Outcome::Completed => ExitCode::SUCCESS,
         Outcome::Interrupted => ExitCode::from(130),
         Outcome::RequiredFailed => ExitCode::from(1),
     })
+}
+
+/// The files a logger recording to `template` has written: the first start's and one per
+/// restart (`{restart}`), those that exist.
+fn recordings(template: Option<&str>, restarts: u32) -> Vec<PathBuf> {
+    let Some(template) = template else {
+        return Vec::new();
+    };
+    let mut files: Vec<PathBuf> = (0..=restarts)
+        .map(|n| PathBuf::from(template.replace("{restart}", &child::restart_tag(n))))
+        .filter(|p| p.is_file())
+        .collect();
+    files.dedup();
+    files
 }
 
 fn build_entries(file: &LaunchFile, vars: &Vars) -> anyhow::Result<Vec<Entry>> {

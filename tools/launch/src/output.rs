@@ -1,61 +1,54 @@
-//! Launcher output: child lines prefixed with `[name]`, and one live status line.
+//! Launcher output: child lines prefixed with `[name]`, the status line, the summary.
 //!
-//! All writes go through one lock so lines never interleave. On a terminal the status line
-//! sits at the bottom of stderr and is cleared before any other line is printed.
+//! All writes go through one lock so lines never interleave. On a terminal the status line is
+//! an indicatif bar at the bottom of stderr ([`set_bar`]): every other line is printed above
+//! it, with the bar lifted while it is written.
 
 use std::io::{BufRead, BufReader, IsTerminal, Read, Write};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-static LOCK: Mutex<()> = Mutex::new(());
-static STATUS_SHOWN: AtomicBool = AtomicBool::new(false);
+use indicatif::ProgressBar;
+
+static LOCK: Mutex<Option<ProgressBar>> = Mutex::new(None);
 
 /// Whether the live (redrawn) status line is used.
 pub fn stderr_is_terminal() -> bool {
     std::io::stderr().is_terminal()
 }
 
-fn clear_status(err: &mut impl Write) {
-    if STATUS_SHOWN.swap(false, Ordering::Relaxed) {
-        let _ = write!(err, "\r\x1b[2K");
+/// The bar other output must be printed around (`None`: none drawn).
+pub fn set_bar(bar: Option<ProgressBar>) {
+    *LOCK.lock().unwrap_or_else(|p| p.into_inner()) = bar;
+}
+
+/// Runs `write` under the lock, with the bar (if any) cleared meanwhile and redrawn after.
+fn around_bar<R>(write: impl FnOnce() -> R) -> R {
+    let guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
+    match guard.as_ref() {
+        Some(bar) => bar.suspend(write),
+        None => write(),
     }
 }
 
 /// Print one line to stdout or stderr.
 pub fn line(to_stderr: bool, text: &str) {
-    let _guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
-    let mut err = std::io::stderr().lock();
-    clear_status(&mut err);
-    if to_stderr {
-        let _ = writeln!(err, "{text}");
-    } else {
-        let _ = err.flush();
-        let mut out = std::io::stdout().lock();
-        let _ = writeln!(out, "{text}");
-        let _ = out.flush();
-    }
+    around_bar(|| {
+        if to_stderr {
+            let mut err = std::io::stderr().lock();
+            let _ = writeln!(err, "{text}");
+            let _ = err.flush();
+        } else {
+            let _ = std::io::stderr().flush();
+            let mut out = std::io::stdout().lock();
+            let _ = writeln!(out, "{text}");
+            let _ = out.flush();
+        }
+    });
 }
 
-/// Draw the status line: redrawn in place on a terminal, a plain line otherwise.
-pub fn status(text: &str, live: bool) {
-    let _guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
-    let mut err = std::io::stderr().lock();
-    if live {
-        let _ = write!(err, "\r\x1b[2K{text}");
-        STATUS_SHOWN.store(true, Ordering::Relaxed);
-    } else {
-        clear_status(&mut err);
-        let _ = writeln!(err, "{text}");
-    }
-    let _ = err.flush();
-}
-
-/// Remove the live status line (before exiting).
-pub fn finish() {
-    let _guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
-    let mut err = std::io::stderr().lock();
-    clear_status(&mut err);
-    let _ = err.flush();
+/// A status line printed as a line of its own (on stderr, with the launcher's messages).
+pub fn status(text: &str) {
+    line(true, text);
 }
 
 /// Copy a child's pipe line by line with a `[name]` prefix (on its own thread).
@@ -84,10 +77,7 @@ pub struct Sink;
 
 impl Write for Sink {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let _guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
-        let mut err = std::io::stderr().lock();
-        clear_status(&mut err);
-        err.write_all(buf)?;
+        around_bar(|| std::io::stderr().lock().write_all(buf))?;
         Ok(buf.len())
     }
 

@@ -8,11 +8,18 @@ use std::time::{Duration, Instant};
 use crate::child::{self, Spec};
 use crate::config::Restart;
 use crate::output;
+use crate::progress::StatusDisplay;
 use crate::report::Reporter;
+use crate::run_stats::RunStats;
+use crate::status_line::{EstimatorView, Snapshot};
+use crate::watch::Watch;
 use kalmap_protocol::{SupervisedProcess, process_state};
 
 /// How often children are polled.
 const TICK: Duration = Duration::from_millis(50);
+/// The group's topics are read this many times per tick, so the launcher's queues rarely
+/// overflow at `--rate max` (when they do, the launcher loses samples, nobody else).
+const WATCH_POLLS_PER_TICK: u32 = 5;
 /// Restart back-off cap.
 const MAX_BACKOFF: Duration = Duration::from_secs(30);
 
@@ -82,6 +89,16 @@ pub enum Outcome {
     RequiredFailed,
 }
 
+/// The end of a run, for the summary.
+pub struct Finished {
+    pub outcome: Outcome,
+    /// Restarts of every process.
+    pub restarts: u32,
+    /// What the watch saw (`None`: the launcher could not subscribe).
+    pub stats: Option<RunStats>,
+    pub wall_s: f64,
+}
+
 pub struct Options {
     pub grace: Duration,
     pub stop_after: Option<Duration>,
@@ -98,8 +115,13 @@ fn failed(st: &ExitStatus) -> bool {
 }
 
 /// Run the group to the end; always reaps every child before returning.
-pub fn run(entries: Vec<Entry>, opts: &Options, mut reporter: Option<Reporter>) -> Outcome {
-    let live = output::stderr_is_terminal();
+pub fn run(
+    entries: Vec<Entry>,
+    opts: &Options,
+    mut reporter: Option<Reporter>,
+    mut topics: Option<Watch>,
+) -> Finished {
+    let mut display = StatusDisplay::new(output::stderr_is_terminal());
     let mut slots: Vec<Slot> = Vec::with_capacity(entries.len());
     let mut outcome = Outcome::Completed;
     let t0 = Instant::now();
@@ -135,12 +157,8 @@ pub fn run(entries: Vec<Entry>, opts: &Options, mut reporter: Option<Reporter>) 
         }
     }
 
-    let mut last_status = Instant::now() - Duration::from_secs(60);
-    let status_every = if live {
-        Duration::from_secs(1)
-    } else {
-        Duration::from_secs(5)
-    };
+    let mut last_status = Instant::now();
+    let status_every = display.period();
     while outcome == Outcome::Completed {
         if opts.signals.load(Ordering::SeqCst) > 0 {
             say("interrupted, stopping");
@@ -163,22 +181,32 @@ pub fn run(entries: Vec<Entry>, opts: &Options, mut reporter: Option<Reporter>) 
             break;
         }
         if last_status.elapsed() >= status_every {
-            output::status(&status_line(&slots, t0), live);
+            display.show(&snapshot(&slots, t0, topics.as_ref()));
             last_status = Instant::now();
         }
         if let Some(r) = reporter.as_mut() {
             r.report(table(&slots));
         }
-        std::thread::sleep(TICK);
+        for _ in 0..WATCH_POLLS_PER_TICK {
+            if let Some(w) = topics.as_mut() {
+                w.poll();
+            }
+            std::thread::sleep(TICK / WATCH_POLLS_PER_TICK);
+        }
     }
     if let Some(r) = reporter.as_mut() {
         r.report(table(&slots));
     }
+    // The state the run ends in stays on screen, above the stop messages and the summary.
+    display.last(&snapshot(&slots, t0, topics.as_ref()));
 
     if shutdown(&mut slots, opts) {
         outcome = Outcome::Interrupted;
     }
-    output::finish();
+    // What the estimator published while it stopped.
+    if let Some(w) = topics.as_mut() {
+        w.poll();
+    }
     for s in &slots {
         let end = match &s.state {
             State::Exited(st) => child::describe(st),
@@ -189,7 +217,12 @@ pub fn run(entries: Vec<Entry>, opts: &Options, mut reporter: Option<Reporter>) 
             s.entry.spec.name, s.restarts
         ));
     }
-    outcome
+    Finished {
+        outcome,
+        restarts: slots.iter().map(|s| s.restarts).sum(),
+        stats: topics.map(Watch::into_stats),
+        wall_s: t0.elapsed().as_secs_f64(),
+    }
 }
 
 /// Reap exits, apply restart policies. Returns an outcome when the group must stop.
@@ -252,24 +285,26 @@ fn watch(slots: &mut [Slot]) -> Option<Outcome> {
     stop
 }
 
-fn status_line(slots: &[Slot], t0: Instant) -> String {
-    let parts: Vec<String> = slots
+/// What the status line shows now.
+fn snapshot(slots: &[Slot], t0: Instant, watch: Option<&Watch>) -> Snapshot {
+    let not_running = slots
         .iter()
-        .map(|s| {
+        .filter_map(|s| {
             let n = &s.entry.spec.name;
             match &s.state {
-                State::Running(_) => format!("{n}:up"),
-                State::Backoff(_) => format!("{n}:restarting"),
-                State::Exited(st) => format!("{n}:exited({})", child::describe(st)),
-                State::Failed => format!("{n}:failed"),
+                State::Running(_) => None,
+                State::Backoff(_) => Some(format!("{n} restarting")),
+                State::Exited(st) => Some(format!("{n} exited ({})", child::describe(st))),
+                State::Failed => Some(format!("{n} failed")),
             }
         })
         .collect();
-    format!(
-        "[launch] {:>6.1}s  {}",
-        t0.elapsed().as_secs_f64(),
-        parts.join("  ")
-    )
+    Snapshot {
+        wall_s: t0.elapsed().as_secs_f64(),
+        estimator: watch.and_then(|w| EstimatorView::of(w.stats())),
+        restarts: slots.iter().map(|s| s.restarts).sum(),
+        not_running,
+    }
 }
 
 /// Stop every child, producers first (reverse start order): SIGINT, grace, SIGTERM, grace,
