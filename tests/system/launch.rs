@@ -67,6 +67,28 @@ required = true
         !log.contains('\u{1b}'),
         "ANSI escapes in a piped log:\n{log:?}"
     );
+    // The status line says what the estimator is doing (the last one is printed at the stop).
+    let status = log
+        .lines()
+        .rfind(|l| l.starts_with("[launch]") && l.contains("  mode "))
+        .unwrap_or_else(|| panic!("no status line with a mode in\n{log}"));
+    assert!(status.contains("mode slam"), "{status}");
+    let landmarks = number_after(status, "landmarks ");
+    assert!(landmarks.is_some(), "a landmark count: {status}");
+    // The summary scores the run against the simulator's truth and names the recording.
+    let summary = &log[log
+        .find("[launch] summary")
+        .unwrap_or_else(|| panic!("no summary in\n{log}"))..];
+    let rmse = number_after(summary, "position RMSE ");
+    assert!(
+        rmse.is_some_and(|v| v.is_finite() && v >= 0.0),
+        "a position RMSE: {summary}"
+    );
+    assert!(
+        summary.contains(&format!("recording {}", recording.display())),
+        "{summary}"
+    );
+    assert!(summary.contains(" plot "), "how to draw it: {summary}");
     let order: Vec<usize> = [
         "stopping robot",
         "stopping sensor",
@@ -91,4 +113,10 @@ required = true
         Vec::<String>::new(),
         "no shared memory or root files left"
     );
+}
+
+/// The number right after `key` in `text`.
+fn number_after(text: &str, key: &str) -> Option<f64> {
+    let rest = &text[text.find(key)? + key.len()..];
+    rest.split_whitespace().next()?.parse().ok()
 }
