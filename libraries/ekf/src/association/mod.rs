@@ -114,8 +114,8 @@ pub struct AssociationConfig {
     pub view: Option<SensorView>,
     #[serde(default = "default_expire_after_misses")]
     pub expire_after_misses: u32,
-    /// χ²(2) probability of the test that merges two landmarks as one (see [`merge`]); 0
-    /// turns merging off.
+    /// χ²(2) probability of the test that merges two landmarks as one (see
+    /// [`crate::Ekf::merge_landmarks`]); 0 turns merging off.
     #[serde(default)]
     pub merge_probability: f64,
 }

@@ -1,5 +1,5 @@
 //! Which landmarks have been matched in the same scan: one-to-one association says those are
-//! different landmarks, so they are never merged ([`super::merge`]).
+//! different landmarks, so they are never merged (see `merge`).
 
 use std::collections::{HashMap, HashSet};
 
