@@ -4,8 +4,8 @@
 //! service is opened and answers a mismatch with a bare `IncompatibleTypes` (request-response:
 //! `IncompatibleRequestOrResponseType`). This module reads what the existing service carries
 //! from its static config and names both sides, so a stale binary fails at start with e.g.
-//! `kalmap/odometry carries payload kalmap::Odometry (56 B, align 8), this process expects
-//! kalmap::Odometry (48 B, align 8)`.
+//! `kalmap/odometry carries payload kalmap::Odometry (48 B, align 8), this process expects
+//! kalmap::Odometry (56 B, align 8)`.
 
 use iceoryx2::prelude::{Node, ServiceName, ZeroCopySend};
 use iceoryx2::service::Service as _;
