@@ -81,7 +81,8 @@ pub struct HealthTime {
 }
 
 impl HealthTime {
-    fn add(&mut self, health: Health, dt_s: f64) {
+    /// `dt_s` more spent in `health`.
+    pub fn add(&mut self, health: Health, dt_s: f64) {
         match health {
             Health::Ok => self.ok_s += dt_s,
             Health::Degraded => self.degraded_s += dt_s,

@@ -6,7 +6,7 @@
 pub mod input;
 
 use kalmap_ekf::{AssociationMethod, Mode};
-use kalmap_protocol::{Association, EstimatorMode};
+use kalmap_protocol::{Association, EstimatorMode, Health};
 
 pub fn ekf_mode(mode: EstimatorMode) -> Mode {
     match mode {
@@ -21,6 +21,23 @@ pub fn mode_code(mode: Mode) -> u32 {
         Mode::Localization => EstimatorMode::Localization,
         Mode::Slam => EstimatorMode::Slam,
         Mode::PriorSlam => EstimatorMode::PriorSlam,
+    }
+    .as_u32()
+}
+
+pub fn ekf_health(health: Health) -> kalmap_ekf::Health {
+    match health {
+        Health::Ok => kalmap_ekf::Health::Ok,
+        Health::Degraded => kalmap_ekf::Health::Degraded,
+        Health::Lost => kalmap_ekf::Health::Lost,
+    }
+}
+
+pub fn health_code(health: kalmap_ekf::Health) -> u32 {
+    match health {
+        kalmap_ekf::Health::Ok => Health::Ok,
+        kalmap_ekf::Health::Degraded => Health::Degraded,
+        kalmap_ekf::Health::Lost => Health::Lost,
     }
     .as_u32()
 }

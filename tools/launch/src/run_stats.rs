@@ -3,6 +3,7 @@
 
 use std::collections::VecDeque;
 
+use kalmap_ekf::HealthTime;
 use kalmap_ekf::angle::wrap_angle;
 use kalmap_ekf::nees::pose_nees;
 use kalmap_protocol::{Estimate, EstimatorMode, Health};
@@ -82,18 +83,6 @@ impl PoseError {
     }
 }
 
-/// Sim time spent in each health state, s (indexed by [`Health`]'s code).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct HealthSplit {
-    pub seconds: [f64; 3],
-}
-
-impl HealthSplit {
-    pub fn of(&self, h: Health) -> f64 {
-        self.seconds[h.as_u32() as usize]
-    }
-}
-
 #[derive(Debug, Default)]
 pub struct RunStats {
     latest: Option<EstimateSample>,
@@ -108,7 +97,7 @@ pub struct RunStats {
     matched: u64,
     nees_sum: f64,
     nees_count: u64,
-    health: HealthSplit,
+    health: HealthTime,
     estimates_seen: u64,
     /// Estimates the launcher did not read (seq gaps: it loses samples rather than slow the
     /// estimator).
@@ -126,8 +115,10 @@ impl RunStats {
             if e.stamp_ns > prev.stamp_ns
                 && let Some(h) = prev.health()
             {
-                self.health.seconds[h.as_u32() as usize] +=
-                    (e.stamp_ns - prev.stamp_ns) as f64 * 1e-9;
+                self.health.add(
+                    kalmap_wire::ekf_health(h),
+                    (e.stamp_ns - prev.stamp_ns) as f64 * 1e-9,
+                );
             }
         }
         self.first_stamp_ns.get_or_insert(e.stamp_ns);
@@ -224,7 +215,8 @@ impl RunStats {
         self.matched
     }
 
-    pub fn health_split(&self) -> HealthSplit {
+    /// Sim time in each health state (the previous verdict holds until the next estimate).
+    pub fn health_time(&self) -> HealthTime {
         self.health
     }
 
@@ -283,10 +275,10 @@ mod tests {
         s.estimate(sample(1, 2.0, 0.0, Health::Degraded), 0.1);
         s.estimate(sample(5, 3.0, 0.0, Health::Lost), 0.2);
         s.estimate(sample(6, 3.5, 0.0, Health::Ok), 0.3);
-        let h = s.health_split();
-        assert_eq!(h.of(Health::Ok), 2.0);
-        assert_eq!(h.of(Health::Degraded), 1.0);
-        assert_eq!(h.of(Health::Lost), 0.5);
+        let h = s.health_time();
+        assert_eq!(h.ok_s, 2.0);
+        assert_eq!(h.degraded_s, 1.0);
+        assert_eq!(h.lost_s, 0.5);
         assert_eq!(s.estimates_missed(), 3);
         assert_eq!(s.position_rmse_m(), None, "no ground truth");
         assert_eq!(s.replay(), None, "no known end");

@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use kalmap_protocol::Health;
+use kalmap_ekf::HealthTime;
 
-use crate::run_stats::{HealthSplit, PoseError, RunStats};
+use crate::run_stats::{PoseError, RunStats};
 
 /// What the summary reports.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,7 +22,7 @@ pub struct Summary {
     pub nees_mean: Option<f64>,
     pub landmarks: Option<u64>,
     pub inputs_dropped: Option<u64>,
-    pub health: HealthSplit,
+    pub health: HealthTime,
     pub restarts: u32,
     /// The recordings the logger wrote (a restarted logger writes a new file).
     pub recordings: Vec<PathBuf>,
@@ -44,7 +44,7 @@ impl Summary {
             nees_mean: stats.nees_mean(),
             landmarks: latest.map(|e| e.landmarks),
             inputs_dropped: latest.map(|e| e.inputs_dropped),
-            health: stats.health_split(),
+            health: stats.health_time(),
             restarts,
             recordings,
             kalmap: kalmap_command(),
@@ -111,9 +111,7 @@ pub fn format(s: &Summary) -> String {
         let h = &s.health;
         out.push(format!(
             "  health ok {:.1} s, degraded {:.1} s, lost {:.1} s",
-            h.of(Health::Ok),
-            h.of(Health::Degraded),
-            h.of(Health::Lost)
+            h.ok_s, h.degraded_s, h.lost_s
         ));
     } else {
         out.push(format!("  restarts {}", s.restarts));
@@ -159,8 +157,10 @@ mod tests {
             nees_mean: Some(2.914),
             landmarks: Some(24),
             inputs_dropped: Some(0),
-            health: HealthSplit {
-                seconds: [148.0, 2.04, 0.0],
+            health: HealthTime {
+                ok_s: 148.0,
+                degraded_s: 2.04,
+                lost_s: 0.0,
             },
             restarts: 0,
             recordings: vec![PathBuf::from("runs/sim-20250101-000000.mcap")],

@@ -13,8 +13,8 @@ use iceoryx2_bb_container::vector::Vector;
 use kalmap_ekf::state::POSE_DIM;
 use kalmap_protocol::services::{self, qos};
 use kalmap_protocol::{
-    Estimate, Health, HealthReport, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader,
-    estimate_flags, state_len,
+    Estimate, HealthReport, Ipc, LandmarkEstimate, MAX_LANDMARKS, StateHeader, estimate_flags,
+    state_len,
 };
 use std::time::{Duration, Instant};
 
@@ -25,13 +25,8 @@ pub fn health_report(
     pose_inflations: u64,
     recoveries: u64,
 ) -> HealthReport {
-    let state = match h.health {
-        kalmap_ekf::Health::Ok => Health::Ok,
-        kalmap_ekf::Health::Degraded => Health::Degraded,
-        kalmap_ekf::Health::Lost => Health::Lost,
-    };
     HealthReport {
-        state: state.as_u32(),
+        state: kalmap_wire::health_code(h.health),
         window_observations: h.window_observations as u32,
         // JSON has no infinity: a gated-out innovation with an infinite NIS is sent as MAX.
         nis_sum: h.nis_sum.min(f64::MAX),
@@ -243,6 +238,7 @@ mod tests {
     use super::*;
     use kalmap_ekf::observation::RangeBearing;
     use kalmap_ekf::{AssociationMethod, Input, Mode, Observation};
+    use kalmap_protocol::Health;
 
     #[test]
     fn the_health_report_carries_the_inflations_and_recoveries_and_saturates() {
