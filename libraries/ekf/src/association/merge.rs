@@ -90,42 +90,42 @@ impl Ekf {
                 *x -= wr[0] * v[0] + wr[1] * v[1];
             }
         }
-        self.forget_landmark(gone, Some(keep));
+        self.hand_over(gone, keep);
         self.state.remove_landmark(gone);
         self.counters.landmarks_merged += 1;
         true
     }
 
-    /// Drops what the filter keeps about landmark `id` beside the state; `heir` takes over its
-    /// history (last match, which landmarks it was seen with).
-    fn forget_landmark(&mut self, id: u32, heir: Option<u32>) {
-        self.first_estimates.landmarks.remove(&id);
-        self.misses_in_view.remove(&id);
-        self.reacquire_votes.remove(&id);
-        let last = self.last_matched_scan.remove(&id);
-        let partners = self.seen_together.remove_landmark(id);
-        if let Some(heir) = heir {
-            if let Some(last) = last {
-                let kept = self.last_matched_scan.entry(heir).or_insert(last);
-                *kept = (*kept).max(last);
-            }
-            for partner in partners {
-                if partner != heir {
-                    self.seen_together.insert(heir, partner);
-                }
+    /// Drops what the filter keeps about landmark `gone` beside the state; `heir` takes over
+    /// its history (last match, which landmarks it was seen with).
+    fn hand_over(&mut self, gone: u32, heir: u32) {
+        self.first_estimates.landmarks.remove(&gone);
+        self.misses_in_view.remove(&gone);
+        self.reacquire_votes.remove(&gone);
+        if let Some(last) = self.last_matched_scan.remove(&gone) {
+            let kept = self.last_matched_scan.entry(heir).or_insert(last);
+            *kept = (*kept).max(last);
+        }
+        for partner in self.seen_together.remove_landmark(gone) {
+            if partner != heir {
+                self.seen_together.insert(heir, partner);
             }
         }
     }
 
-    /// After a scan's association: the confirmed landmarks near its sightings that are one
-    /// with another (see the module docs) are merged, the older keeping its id; a landmark
-    /// compatible with more than one other is left alone (the evidence does not say which).
+    /// After a scan's association, with merging on: the scan's matches are recorded as seen
+    /// together, and the confirmed landmarks near its sightings that are one with another (see
+    /// the module docs) are merged, the older keeping its id; a landmark compatible with more
+    /// than one other is left alone (the evidence does not say which).
     pub(crate) fn merge_duplicates(
         &mut self,
         observations: &[Observation],
         fates: &[Fate],
         config: &AssociationConfig,
     ) {
+        if config.merge_probability <= 0.0 {
+            return;
+        }
         let matched: Vec<u32> = fates
             .iter()
             .filter_map(|f| match f {
@@ -134,9 +134,6 @@ impl Ekf {
             })
             .collect();
         self.seen_together.record_scan(&matched);
-        if config.merge_probability <= 0.0 {
-            return;
-        }
         let gate = crate::chi2::quantile(config.merge_probability, 2.0);
         let near = self.landmarks_near(observations, config.search_margin_m);
         let mut pairs = Vec::new();

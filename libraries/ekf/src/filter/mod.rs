@@ -216,7 +216,7 @@ pub struct Ekf {
     pub(crate) reacquire_held_this_scan: Vec<u32>,
     /// Consecutive scans each confirmed landmark went unseen while surely in view.
     pub(crate) misses_in_view: std::collections::HashMap<u32, u32>,
-    /// Landmarks matched in one scan: different landmarks, never merged.
+    /// Landmarks matched in one scan while merging is on: different landmarks, never merged.
     pub(crate) seen_together: crate::association::SeenTogether,
     /// Heading rate of the last prediction (for the time-stamp jitter term of R).
     pub(crate) heading_rate_radps: f64,
