@@ -153,7 +153,7 @@ pub fn align_heading(
     let start_ns = data.spec.inputs.first()?.stamp_ns();
     let end_ns = start_ns.saturating_add((config.heading_alignment_s * 1e9) as u64);
     let mut estimator = crate::initial_estimator(setup_from(config, start_ns, pose)).ok()?;
-    let mut track = Vec::new();
+    let mut track: Vec<(u64, Vector2<f64>)> = Vec::new();
     for input in data
         .spec
         .inputs
@@ -162,16 +162,13 @@ pub fn align_heading(
     {
         estimator.process(input).ok()?;
         let p = estimator.ekf().state().pose();
-        track.push((input.stamp_ns(), Vector2::new(p[0], p[1])));
-    }
-    // Several inputs share a stamp: the last estimate at a stamp stands for it.
-    track.dedup_by(|later, earlier| {
-        let same = later.0 == earlier.0;
-        if same {
-            earlier.1 = later.1;
+        let sample = (input.stamp_ns(), Vector2::new(p[0], p[1]));
+        // Several inputs share a stamp: the last estimate at a stamp stands for it.
+        match track.last_mut() {
+            Some(last) if last.0 == sample.0 => *last = sample,
+            _ => track.push(sample),
         }
-        same
-    });
+    }
     let window: Vec<_> = data
         .spec
         .gps
