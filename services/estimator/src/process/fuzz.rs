@@ -595,18 +595,34 @@ const STARTS: [(Mode, AssociationMethod); 4] = [
     (Mode::Localization, AssociationMethod::Jcbb),
 ];
 
-/// A million messages, every queued input through the real filter (about 30 s in a debug
-/// build on a loaded 2-core machine).
-#[test]
-fn fuzz_a_million_messages() {
+/// A million messages in four quarters, one per start (separate tests, so the harness runs
+/// them side by side), every queued input through the real filter.
+fn fuzz_a_quarter_million_messages(k: usize) {
     let started = Instant::now();
-    let mut total = 0;
-    for (k, start) in STARTS.iter().enumerate() {
-        let t = fuzz(250_000, 0xf00d + k as u64, *start, u64::MAX);
-        total += t.messages;
-        report(&format!("{start:?}"), &t, started.elapsed());
-    }
-    assert_eq!(total, 1_000_000);
+    let start = STARTS[k];
+    let t = fuzz(250_000, 0xf00d + k as u64, start, u64::MAX);
+    report(&format!("{start:?}"), &t, started.elapsed());
+    assert_eq!(t.messages, 250_000);
+}
+
+#[test]
+fn fuzz_a_quarter_million_messages_in_slam_known() {
+    fuzz_a_quarter_million_messages(0);
+}
+
+#[test]
+fn fuzz_a_quarter_million_messages_in_localization_known() {
+    fuzz_a_quarter_million_messages(1);
+}
+
+#[test]
+fn fuzz_a_quarter_million_messages_in_prior_slam_nn() {
+    fuzz_a_quarter_million_messages(2);
+}
+
+#[test]
+fn fuzz_a_quarter_million_messages_in_localization_jcbb() {
+    fuzz_a_quarter_million_messages(3);
 }
 
 /// The same through the compressed filter (mode switches settle it, landmarks come and go).
