@@ -1,4 +1,5 @@
-//! The estimation core's claims, measured on the simulator (issue "estimation core" §3–5).
+//! The estimation core's claims (consistency, association, health, priors, …), measured on the
+//! simulator.
 //! Run with `--nocapture` to see the measured figures.
 
 mod association;

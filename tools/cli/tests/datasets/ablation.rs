@@ -54,25 +54,26 @@ fn ablation_table() {
         &calibrated(&base, 0.97, none),
     );
     row(
-        "w_scale 0.91 (the issue's)",
+        "w_scale 0.91 (all commands)",
         &calibrated(&base, 0.91, fitted),
     );
-    // ... and each alone on the plain EKF with the calibration.
+    // ... and each alone on the plain EKF with ω 0.91 (the gain over all commands, short ones
+    // included) and no range correction.
     let plain = calibrated(&with(1, current, 0.0), 0.91, none);
-    row("plain ekf, issue's calibration", &plain);
+    row("plain ekf, w_scale 0.91", &plain);
     row("plain + oc-ekf", &calibrated(&base, 0.91, none));
     row(
         "plain + range correction",
         &calibrated(&plain, 0.91, fitted),
     );
     row("plain + w_scale 0.97", &calibrated(&plain, 0.97, none));
-    // What the defaults leave out: iterated updates and a Cauchy loss (the previous defaults,
-    // with FEJ, ω scale 0.91 and no range correction).
+    // What the defaults leave out: iterated updates and a Cauchy loss, alone, together, and
+    // with FEJ, ω scale 0.91 and no range correction.
     row("+ iterated updates (5)", &with(5, oc, 0.0));
     row("+ cauchy loss", &with(1, oc, 1.0));
     row("+ both", &with(5, oc, 1.0));
     row(
-        "previous defaults",
+        "5 iter + cauchy + fej, w 0.91",
         &calibrated(&with(5, fej, 1.0), 0.91, none),
     );
     for w_scale in [0.94, 0.96, 0.98, 1.0] {

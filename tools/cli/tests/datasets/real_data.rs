@@ -54,7 +54,7 @@ fn dataset6_localization_and_prior_slam_meet_the_targets() {
         assert!(loc_m <= LOCALIZATION_TARGET_M[i], "robot {robot}: {loc_m}");
         let prior = run_mrclam(6, robot, Mode::PriorSlam, &config, Some(&[6, 9, 12, 15]));
         assert!(prior.scored_steps > 45_000);
-        // The target: between localization and slam.
+        // Prior-slam lies between localization and slam.
         let slam_m = run_mrclam(6, robot, Mode::Slam, &config, None)
             .core
             .position_rmse_m;
@@ -126,7 +126,7 @@ fn plain_ekf() -> MrclamConfig {
     config
 }
 
-/// The slam targets, 1.5× the online smoother's: position RMSE and final landmark RMSE,
+/// The slam targets, 1.5× the online smoother's: position RMSE and final landmark RMSE,
 /// robots 1–5.
 const SLAM_POSITION_TARGET_M: [f64; 5] = [0.458, 0.587, 0.321, 0.648, 0.635];
 const SLAM_LANDMARK_TARGET_M: [f64; 5] = [0.288, 0.272, 0.263, 0.543, 0.788];
@@ -189,7 +189,7 @@ fn the_run_starts_when_the_first_command_takes_effect() {
     );
 }
 
-/// The localization targets (1.1× the online smoother's RMSE), robots 1–5.
+/// The localization targets (1.1× the online smoother's RMSE), robots 1–5.
 const LOCALIZATION_TARGET_M: [f64; 5] = [0.187, 0.228, 0.176, 0.297, 0.174];
 
 #[test]
