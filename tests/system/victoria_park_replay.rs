@@ -8,9 +8,9 @@
 //!
 //! The recording (~320 MB) is read once, one message at a time, so the test's memory stays
 //! bounded: its peak RSS is checked (a recording with the map in every estimate, read whole as
-//! JSON, did not fit in 24 GB). Run time: the whole dataset, about 40 s in the
-//! debug profile on 2 cores at load 1.5 (the group ~14 s, eval twice 7 s, reading 11 s,
-//! re-estimating 3.5 s).
+//! JSON, did not fit in 24 GB). Run time: the whole dataset, about 28 s in the
+//! debug profile on 2 cores (the group, eval twice, reading the run's four topics and
+//! re-estimating).
 
 use super::dataset_replay::{
     GroupFlags, assert_recording_equals_offline, assert_reestimates_bit_for_bit, offline_runs,

@@ -23,6 +23,6 @@ pub mod viz;
 
 pub use read::{
     ReadError, Recorded, Recording, RecordingInfo, read_messages, read_recording, visit_bytes,
-    visit_recording,
+    visit_recording, visit_topics,
 };
 pub use recorder::{FlushPolicy, RecordError, Recorder};

@@ -188,9 +188,32 @@ pub fn visit_recording<E: From<ReadError>>(
     visit_bytes(&read_file(path.as_ref())?, visit)
 }
 
+/// [`visit_recording`] over the messages on `topics` only: the others are skipped without
+/// decoding their JSON (a recording's viz channels are most of its bytes).
+pub fn visit_topics<E: From<ReadError>>(
+    path: impl AsRef<Path>,
+    topics: &[&str],
+    visit: impl FnMut(Recorded) -> Result<(), E>,
+) -> Result<RecordingInfo, E> {
+    visit_bytes_with(
+        &read_file(path.as_ref())?,
+        |topic| topics.contains(&topic),
+        visit,
+    )
+}
+
 /// [`visit_recording`] on a file already read.
 pub fn visit_bytes<E: From<ReadError>>(
     bytes: &[u8],
+    visit: impl FnMut(Recorded) -> Result<(), E>,
+) -> Result<RecordingInfo, E> {
+    visit_bytes_with(bytes, |_| true, visit)
+}
+
+/// [`visit_bytes`] over the messages whose topic `wanted` accepts.
+fn visit_bytes_with<E: From<ReadError>>(
+    bytes: &[u8],
+    wanted: impl Fn(&str) -> bool,
     mut visit: impl FnMut(Recorded) -> Result<(), E>,
 ) -> Result<RecordingInfo, E> {
     let mut info = RecordingInfo::default();
@@ -214,7 +237,9 @@ pub fn visit_bytes<E: From<ReadError>>(
                 break;
             }
         };
-        visit(recorded(&m, index, &mut restorer)?)?;
+        if wanted(&m.channel.topic) {
+            visit(recorded(&m, index, &mut restorer)?)?;
+        }
     }
     Ok(info)
 }

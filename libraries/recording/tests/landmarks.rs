@@ -6,7 +6,9 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use kalmap_protocol::{Estimate, LandmarkEstimate, Vector};
-use kalmap_recording::{FlushPolicy, Recorder, read_messages, read_recording, visit_recording};
+use kalmap_recording::{
+    FlushPolicy, Recorder, read_messages, read_recording, visit_recording, visit_topics,
+};
 
 fn estimate(seq: u64, x_m: f64, landmarks: &[(u32, f64)]) -> Box<Estimate> {
     let mut e: Box<Estimate> = serde_json::from_value(serde_json::json!({
@@ -118,4 +120,24 @@ fn repeated_maps_are_left_out_of_the_file_and_restored_on_reading() {
         visited,
         published.iter().map(|e| bits(e)).collect::<Vec<_>>()
     );
+
+    // A reader of some topics only: the same estimates, restored alike; the rest skipped.
+    let topics: std::collections::BTreeSet<String> =
+        strict.iter().map(|(t, _, _)| t.clone()).collect();
+    let mut only = Vec::new();
+    visit_topics(&path, &["/kalmap/estimate"], |m| {
+        assert_eq!(m.topic, "/kalmap/estimate");
+        let e: Box<Estimate> = m.decode().expect("decode");
+        only.push(bits(&e));
+        Ok::<(), kalmap_recording::ReadError>(())
+    })
+    .expect("visit estimates");
+    assert_eq!(only, visited, "topics in the file: {topics:?}");
+    let mut none = 0;
+    visit_topics(&path, &["/not/recorded"], |_| {
+        none += 1;
+        Ok::<(), kalmap_recording::ReadError>(())
+    })
+    .expect("visit nothing");
+    assert_eq!(none, 0);
 }

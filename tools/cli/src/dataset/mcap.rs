@@ -96,7 +96,15 @@ pub fn read(path: &Path) -> Result<RecordedRun, McapError> {
     read_visiting(path, |_| {})
 }
 
-/// [`read`], showing every message to `also` first (to take more from the same pass).
+/// The topics [`read`] takes a run from.
+const RUN_TOPICS: [&str; 4] = [
+    "/kalmap/odometry",
+    "/kalmap/scan",
+    "/kalmap/estimate",
+    "/kalmap/ground_truth",
+];
+
+/// [`read`], showing each of its messages to `also` first (to take more from the same pass).
 pub fn read_visiting(
     path: &Path,
     mut also: impl FnMut(&kalmap_recording::Recorded),
@@ -105,7 +113,7 @@ pub fn read_visiting(
     let mut scans = Vec::new();
     let mut estimates = Vec::new();
     let mut truth = Vec::new();
-    let info = kalmap_recording::visit_recording(path, |m| {
+    let info = kalmap_recording::visit_topics(path, &RUN_TOPICS, |m| {
         also(&m);
         match m.topic.as_str() {
             "/kalmap/odometry" => odometry.push(decode(&m, "/kalmap/odometry")?),
