@@ -92,12 +92,13 @@ impl Ekf {
             Mode::Slam | Mode::PriorSlam => {
                 let ids = state.landmark_ids();
                 let index = |slot: usize| POSE_DIM + 2 * slot;
-                // No landmark's radius exceeds the one of the largest marginal, so beyond twice
-                // that (squared: 4×, exact) the test in `consider` rejects too: skip the
-                // covariance there. A NaN trace turns the shortcut off.
+                // No landmark's radius exceeds the one of the largest marginal, so beyond it the
+                // test in `consider` rejects too: skip the covariance there (the margin covers
+                // the rounding between the two ways the marginal is read). A NaN trace turns
+                // the shortcut off.
                 let largest_trace = self.largest_landmark_trace();
-                let reach = base_radius + 3.0 * largest_trace.sqrt();
-                let reach_squared = 4.0 * reach * reach;
+                let reach = (base_radius + 3.0 * largest_trace.sqrt()) * (1.0 + 1e-6);
+                let reach_squared = reach * reach;
                 for (slot, &id) in ids.iter().enumerate() {
                     let i = index(slot);
                     let position = Vector2::new(state.mean[i], state.mean[i + 1]);
