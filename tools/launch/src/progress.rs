@@ -30,7 +30,7 @@ impl StatusDisplay {
     pub fn new(live: bool) -> Self {
         let bar = live.then(|| {
             let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
-            bar.set_style(style("{wide_msg}"));
+            bar.set_style(style("{msg}"));
             output::set_bar(Some(bar.clone()));
             bar
         });
@@ -55,7 +55,7 @@ impl StatusDisplay {
         if let Some((done, total_s)) = snapshot.estimator.as_ref().and_then(|v| v.replay) {
             if !self.replay {
                 bar.set_style(style(
-                    "{wide_msg}\n[launch] replay {wide_bar} {percent:>3} %  ETA {eta}",
+                    "{msg}\n[launch] replay {wide_bar} {percent:>3} %  ETA {eta}",
                 ));
                 bar.set_length(ms(total_s));
                 bar.reset_eta();
@@ -63,7 +63,14 @@ impl StatusDisplay {
             }
             bar.set_position(ms(done * total_s));
         }
-        bar.set_message(status_line::format(snapshot, Style::Terminal, false));
+        // Broken between fields at the terminal's width (read each time: it can be resized).
+        let (_, columns) = console::Term::stderr().size();
+        bar.set_message(status_line::format_wrapped(
+            snapshot,
+            Style::Terminal,
+            false,
+            usize::from(columns),
+        ));
     }
 
     /// The line at the end of the run, left in place (before the summary).

@@ -88,6 +88,37 @@ fn health_word(h: Option<Health>, style: Style) -> String {
 /// The line. `with_replay`: show the replay's progress and ETA in the text (where no
 /// progress bar draws them).
 pub fn format(s: &Snapshot, style: Style, with_replay: bool) -> String {
+    parts(s, style, with_replay).join(SEPARATOR)
+}
+
+const SEPARATOR: &str = "  ";
+
+/// Where a continued line starts: under the first field after `[launch] `.
+const CONTINUATION: &str = "         ";
+
+/// [`format`] in lines of at most `columns` (a terminal's width), broken between fields, so
+/// a narrow terminal keeps every field instead of cutting the end off. A field wider than
+/// the terminal gets a line of its own.
+pub fn format_wrapped(s: &Snapshot, style: Style, with_replay: bool, columns: usize) -> String {
+    let mut lines: Vec<String> = Vec::new();
+    for part in parts(s, style, with_replay) {
+        let width = console::measure_text_width(&part);
+        match lines.last_mut() {
+            Some(line)
+                if console::measure_text_width(line) + SEPARATOR.len() + width <= columns =>
+            {
+                line.push_str(SEPARATOR);
+                line.push_str(&part);
+            }
+            Some(_) => lines.push(format!("{CONTINUATION}{part}")),
+            None => lines.push(part),
+        }
+    }
+    lines.join("\n")
+}
+
+/// The line's fields, in the order shown.
+fn parts(s: &Snapshot, style: Style, with_replay: bool) -> Vec<String> {
     let mut parts = vec![format!("[launch] {:>6.1} s", s.wall_s)];
     match &s.estimator {
         None => parts.push("waiting for the first estimate".to_owned()),
@@ -123,7 +154,7 @@ pub fn format(s: &Snapshot, style: Style, with_replay: bool) -> String {
     }
     parts.push(format!("restarts {}", s.restarts));
     parts.extend(s.not_running.iter().cloned());
-    parts.join("  ")
+    parts
 }
 
 #[cfg(test)]
@@ -179,6 +210,38 @@ pub mod tests {
              error 0.081 m -0.004 rad  dropped 2  restarts 1  sensor restarting"
         );
         assert!(!line.contains('\u{1b}'));
+    }
+
+    #[test]
+    fn a_narrow_terminal_gets_every_field_in_lines_that_fit() {
+        let err = PoseError {
+            position_m: 0.0814,
+            heading_rad: -0.0042,
+        };
+        let s = snapshot(Some(view(Some(err), Health::Ok)));
+        let one_line = format(&s, Style::Terminal, false);
+        assert_eq!(format_wrapped(&s, Style::Terminal, false, 400), one_line);
+        let wrapped = format_wrapped(&s, Style::Terminal, false, 80);
+        for line in wrapped.lines() {
+            assert!(console::measure_text_width(line) <= 80, "{line:?}");
+        }
+        assert!(wrapped.lines().count() > 1, "{wrapped}");
+        let fields = |t: &str| {
+            t.split("  ")
+                .map(str::trim)
+                .filter(|f| !f.is_empty())
+                .map(str::to_owned)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            fields(&wrapped.replace('\n', "  ")),
+            fields(&one_line),
+            "the same fields, in order"
+        );
+        assert_eq!(
+            wrapped.lines().nth(1).map(|l| l.starts_with(CONTINUATION)),
+            Some(true)
+        );
     }
 
     #[test]
