@@ -110,16 +110,11 @@ impl FilterSource {
                 let ekf = scenario.filter_for(mode, *seed, association, None, None)?;
                 Ok(Estimator::new(ekf))
             }
-            Self::Dataset(loaded) => {
-                let association = loaded.association(method)?;
-                let mut setup = loaded.setup(mode, None, None)?;
-                // As `kalmap eval` sets it up: nn / jcbb associate (MRCLAM's barcodes, hidden by
-                // the sensor's --hide-ids, only score it); otherwise the dataset's own.
-                if method != AssociationMethod::Known {
-                    setup.association = Some(association);
-                }
-                Ok(initial_estimator(setup)?)
-            }
+            // As `kalmap eval` sets it up (MRCLAM's barcodes are hidden by the sensor's
+            // --hide-ids when the estimator associates).
+            Self::Dataset(loaded) => Ok(initial_estimator(
+                loaded.setup_associating(mode, method, None, None)?,
+            )?),
         }
     }
 
@@ -187,11 +182,11 @@ impl FilterSource {
         Ok(estimator)
     }
 
-    /// The association settings for `method` (a dataset allows only its own).
-    pub fn association_config(&self, method: AssociationMethod) -> Result<AssociationConfig> {
+    /// The association settings for `method` (a dataset's: see [`Loaded::association`]).
+    pub fn association_config(&self, method: AssociationMethod) -> AssociationConfig {
         match self {
-            Self::Sim { scenario, .. } => Ok(scenario.association_config(method)),
-            Self::Dataset(loaded) => Ok(loaded.association(method)?),
+            Self::Sim { scenario, .. } => scenario.association_config(method),
+            Self::Dataset(loaded) => loaded.association(method),
         }
     }
 

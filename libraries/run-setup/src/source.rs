@@ -199,24 +199,40 @@ impl Loaded {
         }
     }
 
-    /// The association this dataset runs with: MRCLAM only `known` (barcodes identify the
-    /// landmarks), Victoria Park `nn` or `jcbb` (its detections carry no ids; `known` means
-    /// its configured method).
-    pub fn association(&self, method: AssociationMethod) -> Result<AssociationConfig, SourceError> {
+    /// The association settings for `method`: MRCLAM's barcodes identify the landmarks
+    /// (`known`), and with `nn` or `jcbb` they only score the association; Victoria Park's
+    /// detections carry no ids, so `known` means its configured method.
+    pub fn association(&self, method: AssociationMethod) -> AssociationConfig {
         match self {
             Loaded::Mrclam { .. } if method == AssociationMethod::Known => {
-                Ok(AssociationConfig::default())
+                AssociationConfig::default()
             }
-            // nn / jcbb: the barcodes are the truth the association is scored against.
-            Loaded::Mrclam { .. } => Ok(mrclam::association_config(method)),
+            Loaded::Mrclam { .. } => mrclam::association_config(method),
             Loaded::VictoriaPark { config, .. } => match method {
-                AssociationMethod::Known => Ok(config.association),
-                method => Ok(AssociationConfig {
+                AssociationMethod::Known => config.association,
+                method => AssociationConfig {
                     method,
                     ..config.association
-                }),
+                },
             },
         }
+    }
+
+    /// [`Self::setup`] associating with `method`: `nn` and `jcbb` put their association in
+    /// the set-up, `known` leaves the dataset's own (what `kalmap eval` and a dataset-fed
+    /// estimator both run).
+    pub fn setup_associating(
+        &self,
+        mode: Mode,
+        method: AssociationMethod,
+        map: Option<LandmarkMap>,
+        prior: Option<LandmarkMap>,
+    ) -> Result<RunSetup, SourceError> {
+        let mut setup = self.setup(mode, map, prior)?;
+        if method != AssociationMethod::Known {
+            setup.association = Some(self.association(method));
+        }
+        Ok(setup)
     }
 
     /// Where a run starts unless it must find the robot first (localization on MRCLAM without

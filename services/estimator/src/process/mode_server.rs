@@ -68,10 +68,7 @@ pub fn apply(core: &mut Core, request: &ModeRequest) -> Result<kalmap_ekf::Mode,
     let prior = load(&static_str(&request.prior_path))?;
     let map = load(&static_str(&request.map_path))?;
     let target = wire::ekf_mode(mode);
-    let config = association
-        .map(|method| core.source.association_config(method))
-        .transpose()
-        .map_err(|e| (Rejection::ModeNotApplicable, format!("{e:#}")))?;
+    let config = association.map(|method| core.source.association_config(method));
     core.source
         .switch(
             core.estimator.ekf_mut(),

@@ -67,7 +67,6 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         print!("{}", loaded.config_toml());
         return Ok(());
     }
-    let association = loaded.association(method)?;
     let map = args.map.as_deref().map(load_map).transpose()?;
     let mut prior = args.prior.as_deref().map(load_map).transpose()?;
     if let Some(ids) = &args.prior_subset {
@@ -80,10 +79,7 @@ pub fn execute(args: &EvalArgs) -> Result<()> {
         subset.retain_ids(ids);
         prior = Some(subset);
     }
-    let mut setup = loaded.setup(args.mode, map, prior)?;
-    if method != AssociationMethod::Known {
-        setup.association = Some(association);
-    }
+    let setup = loaded.setup_associating(args.mode, method, map, prior)?;
     let (mut report, run, spec) = if loaded.is_unicycle() && method != AssociationMethod::Known {
         // MRCLAM with the barcodes hidden: the filter associates; the barcodes only score it.
         let hidden = hidden_ids::hide(loaded.spec());
