@@ -64,8 +64,11 @@ pub fn fit(estimated: &[Vector2<f64>], gps: &[Vector2<f64>]) -> Option<HeadingAl
             return None;
         }
         let rotation = Rotation2::new(cross.atan2(dot));
-        let residual = |i: usize| ((gps[i] - g_mean) - rotation * (estimated[i] - x_mean)).norm();
-        let sum_sq: f64 = kept.iter().map(|&i| residual(i).powi(2)).sum();
+        // Every pair's, the trimmed ones too: the next iteration may take them back.
+        let residuals: Vec<f64> = (0..n)
+            .map(|i| ((gps[i] - g_mean) - rotation * (estimated[i] - x_mean)).norm())
+            .collect();
+        let sum_sq: f64 = kept.iter().map(|&i| residuals[i].powi(2)).sum();
         let rms_m = (sum_sq / kept.len() as f64).sqrt();
         result = Some(HeadingAlignment {
             rotation_rad: rotation.angle(),
@@ -75,11 +78,11 @@ pub fn fit(estimated: &[Vector2<f64>], gps: &[Vector2<f64>]) -> Option<HeadingAl
             fixes: n,
             rms_m,
         });
-        let mut residuals: Vec<f64> = kept.iter().map(|&i| residual(i)).collect();
-        residuals.sort_by(f64::total_cmp);
-        let limit = TRIM_FACTOR * residuals[residuals.len() / 2];
-        for (i, k) in keep.iter_mut().enumerate() {
-            *k = residual(i) <= limit;
+        let mut sorted: Vec<f64> = kept.iter().map(|&i| residuals[i]).collect();
+        sorted.sort_by(f64::total_cmp);
+        let limit = TRIM_FACTOR * sorted[sorted.len() / 2];
+        for (k, r) in keep.iter_mut().zip(&residuals) {
+            *k = *r <= limit;
         }
     }
     result
